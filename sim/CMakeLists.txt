@@ -1,0 +1,17 @@
+# The plant simulator: a pure model library and the boomdamp-sim command.
+add_library(boomdamp_sim STATIC
+  src/plant_config.cpp
+  src/structure.cpp
+  src/plant.cpp
+  src/sensors.cpp
+  src/scenario.cpp
+  src/metrics.cpp
+  src/linear.cpp
+  src/lockstep.cpp)
+target_include_directories(boomdamp_sim PUBLIC include)
+target_link_libraries(boomdamp_sim PUBLIC boomdamp_shared Eigen3::Eigen)
+# Eigen's dense kernels dominate the simulator's cost; keep them optimised in every build type.
+target_compile_options(boomdamp_sim PRIVATE -O2)
+
+add_executable(boomdamp-sim app/main.cpp)
+target_link_libraries(boomdamp-sim PRIVATE boomdamp_sim CLI11::CLI11 nlohmann_json::nlohmann_json)

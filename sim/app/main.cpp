@@ -1,0 +1,139 @@
+// boomdamp-sim: the plant simulator's command line.
+//   modes  linear analysis at the file's pose (C blocked, or with an ideal spring-damper)
+//   run    a scenario in lockstep (uncontrolled or with the daemon's control code)
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "boomdamp/sim/linear.hpp"
+#include "boomdamp/sim/lockstep.hpp"
+#include "boomdamp/toml_reader.hpp"
+
+using boomdamp::ConfigError;
+using nlohmann::json;
+namespace sim = boomdamp::sim;
+
+namespace {
+
+json modes_json(const sim::ModalResult& m) {
+  return json{{"frequencies_hz", m.frequencies_hz},
+              {"damping_ratios", m.damping_ratios},
+              {"static_cylinder_force_N", m.static_cylinder_force_N},
+              {"slowest_decay_rate_1_s", m.slowest_decay_rate_1_s},
+              {"dominant_damping_ratio", m.dominant_damping_ratio}};
+}
+
+json run_json(const sim::RunResult& r) {
+  return json{{"static_force_N", r.decay.static_force_N},
+              {"force_amplitude_N", r.decay.force_amplitude_N},
+              {"amplitude_at_end_N", r.decay.amplitude_at_end_N},
+              {"settle_time_s", r.decay.settle_time_s},
+              {"settled", r.decay.settled},
+              {"damping_ratio", r.decay.damping_ratio},
+              {"decay_frequency_hz", r.decay.decay_frequency_hz},
+              {"shake_frequency_hz", r.shake_frequency_hz},
+              {"realtime_factor", r.realtime_factor},
+              {"simulated_s", r.simulated_s},
+              {"loop_rate_hz", r.loop_rate_hz},
+              {"max_piston_speed_m_s", r.max_piston_speed_m_s},
+              {"max_valve_command", r.max_valve_command},
+              {"tip_jump_m", r.tip_jump_m},
+              {"velocity_rms_error_m_s", r.velocity_rms_error_m_s},
+              {"velocity_setpoint_peak_m_s", r.velocity_setpoint_peak_m_s},
+              {"energy_increase_J", r.energy_increase_J},
+              {"final_tip_z_m", r.final_tip_z_m},
+              {"final_piston_position_m", r.final_piston_position_m},
+              {"relinearisations", r.relinearisations},
+              {"damping_episodes", r.damping_episodes},
+              {"nonfinite_events", r.nonfinite_events}};
+}
+
+void print_table(const json& j) {
+  for (const auto& [k, v] : j.items()) {
+    if (v.is_array()) {
+      std::printf("%-28s", k.c_str());
+      for (const auto& e : v) std::printf(" %.4g", e.get<double>());
+      std::printf("\n");
+    } else if (v.is_boolean()) {
+      std::printf("%-28s %s\n", k.c_str(), v.get<bool>() ? "yes" : "no");
+    } else {
+      std::printf("%-28s %.6g\n", k.c_str(), v.get<double>());
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"boomdamp-sim: flexible concrete-pump boom with the C-joint cylinder"};
+  app.require_subcommand(1);
+
+  std::string plant_path, scenario_path, config_path, csv_path, damping = "off";
+  std::optional<double> c, d;
+  bool as_json = false;
+
+  CLI::App* modes = app.add_subcommand("modes", "Linear modes at the plant file's pose");
+  modes->add_option("--plant", plant_path, "Plant TOML file")->required();
+  modes->add_option("--c", c, "Ideal spring stiffness at C (N/m); needs --d");
+  modes->add_option("--d", d, "Ideal damping at C (N*s/m); needs --c");
+  modes->add_flag("--json", as_json, "Print JSON");
+
+  CLI::App* run = app.add_subcommand("run", "Run a scenario in lockstep");
+  run->add_option("--plant", plant_path, "Plant TOML file")->required();
+  run->add_option("--scenario", scenario_path, "Scenario TOML file")->required();
+  run->add_option("--damping", damping, "on|off")->check(CLI::IsMember({"on", "off"}));
+  run->add_option("--c", c, "Spring stiffness c (N/m), overrides the config");
+  run->add_option("--d", d, "Damping d (N*s/m), overrides the config");
+  run->add_option("--config", config_path, "boomdampd config (controller parameters)");
+  run->add_option("--csv", csv_path, "Write the time series to this CSV file");
+  run->add_flag("--json", as_json, "Print JSON");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "boomdamp-sim: %s (see --help)\n", e.what());
+    return 2;
+  }
+
+  try {
+    const sim::PlantConfig plant = sim::load_plant(plant_path);
+    json out;
+    if (modes->parsed()) {
+      if (c.has_value() != d.has_value()) {
+        std::fprintf(stderr, "boomdamp-sim: --c and --d go together\n");
+        return 2;
+      }
+      if (c && (*c <= 0 || *d <= 0)) {
+        std::fprintf(stderr, "boomdamp-sim: --c and --d must be > 0\n");
+        return 2;
+      }
+      out = modes_json(c ? sim::analyse_spring_damper(plant, *c, *d) : sim::analyse_blocked(plant));
+    } else {
+      const sim::Scenario scenario = sim::load_scenario(scenario_path);
+      sim::RunOptions opt;
+      opt.damping = damping == "on";
+      opt.c_N_per_m = c;
+      opt.d_Ns_per_m = d;
+      opt.config_path = config_path;
+      opt.csv_path = csv_path;
+      out = run_json(sim::run_lockstep(plant, scenario, opt));
+    }
+    if (as_json) {
+      std::cout << out.dump(2) << "\n";
+    } else {
+      print_table(out);
+    }
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "boomdamp-sim: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "boomdamp-sim: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,44 @@
+// Lockstep runs: the plant, its sensors and (with damping) the daemon's very control code, stepped
+// together at the daemon's loop rate on simulated time. Deterministic: same inputs, same output.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "boomdamp/sim/metrics.hpp"
+#include "boomdamp/sim/plant_config.hpp"
+#include "boomdamp/sim/scenario.hpp"
+
+namespace boomdamp::sim {
+
+struct RunOptions {
+  bool damping = false;               // engaged from the start (scenario events may switch it)
+  std::optional<double> c_N_per_m;    // override of the config's c
+  std::optional<double> d_Ns_per_m;   // override of the config's d
+  std::string config_path;            // daemon config (controller parameters)
+  std::string csv_path;               // time series, empty = none
+  double settle_before_s = 0;         // untouched rest before t = 0 (not recorded)
+};
+
+struct RunResult {
+  DecayMetrics decay;
+  double shake_frequency_hz = 0;
+  double realtime_factor = 0;
+  double simulated_s = 0;
+  double max_piston_speed_m_s = 0;
+  double max_valve_command = 0;
+  double tip_jump_m = 0;            // largest tip displacement caused by engaging/disengaging
+  double velocity_rms_error_m_s = 0;       // piston velocity vs v_set while damping
+  double velocity_setpoint_peak_m_s = 0;   // peak |v_set| while damping
+  double energy_increase_J = 0;     // largest rise of boom + oil energy after the excitation ends
+  double final_tip_z_m = 0;
+  double final_piston_position_m = 0;
+  double loop_rate_hz = 0;
+  int relinearisations = 0;
+  int damping_episodes = 0;
+  int nonfinite_events = 0;
+};
+
+RunResult run_lockstep(const PlantConfig& plant, const Scenario& scenario, const RunOptions& opt);
+
+}  // namespace boomdamp::sim

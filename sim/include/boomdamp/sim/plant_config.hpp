@@ -1,0 +1,113 @@
+// Every physical parameter of a simulated machine, read from a plant TOML file
+// (assets/plants/default.toml documents each value and its source).
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace boomdamp::sim {
+
+struct LinkConfig {
+  std::string name;
+  double length_m = 0;
+  double mass_per_length_kg_m = 0;
+  double bending_stiffness_N_m2 = 0;
+  double axial_stiffness_N = 0;  // EA; default 20 m^-2 * EI (box section, radius of gyration 0.22 m)
+  double joint_angle_deg = 0;    // relative to the previous link; the first link to horizontal
+  // Rotational stiffness of the joint at the link's base (its holding cylinder). Absent = the joint
+  // is rigid (a clamp). Ignored for the joint driven by the simulated C-cylinder.
+  std::optional<double> joint_stiffness_N_m_per_rad;
+  int elements = 0;  // 0 = structure.elements_per_link
+};
+
+struct StructureConfig {
+  int elements_per_link = 8;
+  double modal_damping_ratio = 0.01;  // of every fixed-interface elastic mode
+  double modal_cutoff_hz = 80;        // elastic modes above are truncated
+  int max_modes = 24;
+  double relinearise_deg = 2.0;  // re-linearise the elastic model when C moved this far
+};
+
+// Redirection mechanism at the cylinder joint (seed Fig. 7): the cylinder runs between a pivot on
+// the inner link and a pivot on the outer link, so its lever arm depends on the joint angle.
+struct LinkageConfig {
+  double base_arm_m = 1.5;         // hinge -> pivot on the inner link
+  double base_angle_deg = 225;     // direction of that pivot in the inner link's frame
+  double rod_arm_m = 1.5;          // hinge -> pivot on the outer link
+  double rod_angle_deg = -45;      // direction of that pivot in the outer link's frame
+  double retracted_length_m = 0;   // pin-to-pin length at stroke 0
+};
+
+// Measured-style valve curve: effective opening as a function of the spool position. Differs from
+// the theoretical straight line by a dead band, an asymmetry and an offset (the paper measured one).
+struct ValveCurveConfig {
+  double dead_band = 0.04;     // |spool - offset| below this passes no flow
+  double offset = 0.01;        // spool position of the hydraulic zero
+  double gain_positive = 1.0;  // opening per unit spool beyond the dead band, u > 0 (P->A)
+  double gain_negative = 0.9;  // same for u < 0 (A->T)
+};
+
+struct CylinderConfig {
+  std::string joint;  // name of the link whose base joint the cylinder drives ("C")
+  double piston_area_m2 = 0;
+  double area_ratio = 0;  // phi = A_A / A_B
+  double stroke_m = 0;
+  double dead_volume_A_m3 = 1e-3;
+  double dead_volume_B_m3 = 1e-3;
+  double oil_bulk_modulus_Pa = 0;
+  double valve_flow_coefficient = 0;  // B_V in m^3/(s*sqrt(Pa)) per metering edge
+  double supply_pressure_Pa = 0;
+  double tank_pressure_Pa = 0;
+  double relief_pressure_Pa = 35e6;
+  double relief_flow_gain_m3_s_Pa = 2e-10;   // flow per Pa above the relief setting
+  double laminar_pressure_Pa = 2e5;          // below this the orifice flow turns laminar
+  double leakage_m3_s_Pa = 2e-14;            // internal leakage A <-> B
+  double initial_pressure_B_Pa = 1e6;        // B-side pressure of the held boom at start
+  double coulomb_friction_N = 1000;
+  double viscous_friction_Ns_per_m = 5000;
+  double friction_smoothing_m_s = 2e-3;      // tanh width of the Coulomb term
+  double end_stop_stiffness_N_m = 1e8;
+  double spool_natural_frequency_hz = 15;
+  double spool_damping_ratio = 0.7;
+  LinkageConfig linkage;
+  ValveCurveConfig valve_curve;
+};
+
+struct SensorConfig {
+  double position_resolution_m = 1e-5;  // incremental encoder step
+  double position_rate_hz = 500;
+  double force_noise_N = 300;           // strain-gauge noise, 1 sigma
+  double force_offset_N = 800;          // strain-gauge zero error
+  double force_rate_hz = 500;
+  double pressure_noise_Pa = 2e4;
+  double pressure_rate_hz = 500;
+  unsigned seed = 1;
+};
+
+// The unloaded cylinder on a test bench (seed Fig. 9): only the rod and a sled move.
+struct BenchConfig {
+  double load_mass_kg = 150;
+  double load_damping_Ns_per_m = 2000;
+};
+
+struct PlantConfig {
+  std::string file;
+  std::string name;
+  double gravity_m_s2 = 9.81;
+  std::vector<LinkConfig> links;
+  double tip_mass_kg = 0;
+  StructureConfig structure;
+  std::optional<CylinderConfig> cylinder;
+  SensorConfig sensors;
+  BenchConfig bench;
+  double time_step_s = 2e-4;  // fixed integration step
+
+  // Index of the link whose base joint the cylinder drives, -1 without a cylinder.
+  int cylinder_link() const;
+};
+
+// Throws boomdamp::ConfigError with one clear line naming the key.
+PlantConfig load_plant(const std::string& path);
+
+}  // namespace boomdamp::sim

@@ -1,0 +1,365 @@
+#include "boomdamp/sim/plant.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace boomdamp::sim {
+namespace {
+
+constexpr double kDegToRad = std::numbers::pi / 180.0;
+
+// Orifice law sign(dp)*sqrt(|dp|), made smooth through zero: below the laminar pressure the flow
+// turns linear in dp, so the stiff sqrt slope at dp -> 0 never appears.
+double orifice(double dp, double p_lam) {
+  return dp / std::sqrt(std::sqrt(dp * dp + p_lam * p_lam));
+}
+
+Eigen::Vector2d rotate(const Eigen::Vector2d& v, double a) {
+  const double c = std::cos(a), s = std::sin(a);
+  return {c * v.x() - s * v.y(), s * v.x() + c * v.y()};
+}
+
+}  // namespace
+
+Plant::Plant(const PlantConfig& config, PlantOptions options) : cfg_(config), opt_(options) {
+  if (opt_.bench && !cfg_.cylinder) throw std::invalid_argument("bench mode needs a [cylinder]");
+  const int cyl = cfg_.cylinder_link();
+  theta0_ = cyl >= 0 ? cfg_.links[cyl].joint_angle_deg * kDegToRad : 0.0;
+  if (opt_.bench) {
+    nq_ = 1;
+  } else {
+    model_ = reduce(cfg_, theta0_);
+    nq_ = model_.n_q();
+  }
+  theta_ref_ = theta0_;
+  x_ = Eigen::VectorXd::Zero(2 * nq_ + 4);
+  for (auto* v : {&k1_, &k2_, &k3_, &k4_, &tmp_}) v->resize(x_.size());
+  Q_.resize(nq_);
+  reset_static();
+}
+
+double Plant::area_A_m2() const { return cfg_.cylinder ? cfg_.cylinder->piston_area_m2 : 0; }
+double Plant::area_B_m2() const {
+  return cfg_.cylinder ? cfg_.cylinder->piston_area_m2 / cfg_.cylinder->area_ratio : 0;
+}
+
+void Plant::linkage(double hinge_angle_rad, double& stroke_m, double& lever_arm_m) const {
+  const LinkageConfig& lk = cfg_.cylinder->linkage;
+  const double a_in = model_.frame.inner_link_angle_rad;
+  const double b1 = a_in + lk.base_angle_deg * kDegToRad;
+  const double b2 = a_in + hinge_angle_rad + lk.rod_angle_deg * kDegToRad;
+  const Eigen::Vector2d p1 = lk.base_arm_m * Eigen::Vector2d(std::cos(b1), std::sin(b1));
+  const Eigen::Vector2d p2 = lk.rod_arm_m * Eigen::Vector2d(std::cos(b2), std::sin(b2));
+  const Eigen::Vector2d dp2 = lk.rod_arm_m * Eigen::Vector2d(-std::sin(b2), std::cos(b2));
+  const Eigen::Vector2d d = p2 - p1;
+  const double length = d.norm();
+  stroke_m = length - lk.retracted_length_m;
+  lever_arm_m = d.dot(dp2) / length;
+}
+
+double Plant::valve_opening(double spool) const {
+  const ValveCurveConfig& vc = cfg_.cylinder->valve_curve;
+  const double s = std::clamp(spool, -1.0, 1.0) - vc.offset;
+  const double span = 1.0 - vc.dead_band;
+  if (s > vc.dead_band) return vc.gain_positive * (s - vc.dead_band) / span;
+  if (s < -vc.dead_band) return vc.gain_negative * (s + vc.dead_band) / span;
+  return 0.0;
+}
+
+double Plant::gravity_moment_Nm(double hinge_angle_rad) const {
+  const FrameModel& f = model_.frame;
+  const Eigen::Vector2d cm = rotate(f.outboard_cm_m, hinge_angle_rad - theta_ref_);
+  return -cfg_.gravity_m_s2 * f.outboard_mass_kg * cm.x();
+}
+
+double Plant::stroke_of_state(const Eigen::VectorXd& x) const {
+  if (opt_.bench) return x(0);
+  double y, r;
+  linkage(theta_ref_ + x(0), y, r);
+  return y;
+}
+
+void Plant::reset_static() {
+  x_.setZero();
+  t_s_ = 0;
+  if (theta_ref_ != theta0_) {
+    model_ = reduce(cfg_, theta0_);
+    theta_ref_ = theta0_;
+  }
+  const int h = (!opt_.bench && model_.frame.has_hinge) ? 1 : 0;
+  if (!opt_.bench) {
+    // Elastic static deflection under gravity: Omega^2 eta = Phi^T g.
+    for (int i = 0; i < model_.n_modes(); ++i) {
+      const double w = model_.omega_rad_s(i);
+      x_(h + i) = model_.gravity_eta(i) / (w * w);
+    }
+  }
+  if (!cfg_.cylinder) return;
+  const CylinderConfig& c = *cfg_.cylinder;
+  double y = 0.5 * c.stroke_m, force = 0;
+  if (opt_.bench) {
+    x_(0) = y;
+  } else {
+    double r;
+    linkage(theta0_, y, r);
+    force = -gravity_moment_Nm(theta0_) / r;
+  }
+  p_B0_ = c.initial_pressure_B_Pa;
+  p_A0_ = (force + p_B0_ * area_B_m2()) / area_A_m2();
+  x_(idx_pA()) = p_A0_;
+  x_(idx_pB()) = p_B0_;
+  V_A0_ = c.dead_volume_A_m3 + area_A_m2() * y;
+  V_B0_ = c.dead_volume_B_m3 + area_B_m2() * (c.stroke_m - y);
+  tip_z0_ = 0;
+  tip_z0_ = truth().tip_z_m;
+}
+
+struct Plant::Forces {
+  double y, ydot, r;  // stroke, velocity, lever arm
+  double F_hyd, F_fric, F_stop;
+  double QA, QB;      // net flow into each chamber (m^3/s), piston motion excluded
+  double opening;
+};
+
+Eigen::VectorXd Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in) const {
+  Eigen::VectorXd dx(x.size());
+  derivative(x, in, dx);
+  return dx;
+}
+
+void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::VectorXd& dx) const {
+  dx.setZero();
+  dx.head(nq_) = x.segment(nq_, nq_);
+  const bool hinge = !opt_.bench && model_.frame.has_hinge;
+  Eigen::VectorXd& Q = Q_;
+  Q.setZero();
+
+  if (cfg_.cylinder) {
+    const CylinderConfig& c = *cfg_.cylinder;
+    double y, r = 1.0;
+    if (opt_.bench) {
+      y = x(0);
+    } else {
+      linkage(theta_ref_ + x(0), y, r);
+    }
+    const double ydot = r * x(nq_);
+    const double pA = x(idx_pA()), pB = x(idx_pB());
+    const double AA = area_A_m2(), AB = area_B_m2();
+
+    // Valve (seed eqs. 11/12): u >= 0 connects P->A and B->T, u < 0 A->T and P->B.
+    const double opening = valve_opening(x(idx_spool()));
+    const double B = c.valve_flow_coefficient, pl = c.laminar_pressure_Pa;
+    const double p0 = c.supply_pressure_Pa, pT = c.tank_pressure_Pa;
+    double QA, QB;
+    if (opening >= 0) {
+      QA = B * opening * orifice(p0 - pA, pl);
+      QB = -B * opening * orifice(pB - pT, pl);
+    } else {
+      QA = B * opening * orifice(pA - pT, pl);
+      QB = -B * opening * orifice(p0 - pB, pl);
+    }
+    // Relief valves to tank and anti-cavitation check valves from tank.
+    const double kr = c.relief_flow_gain_m3_s_Pa;
+    QA -= kr * std::max(0.0, pA - c.relief_pressure_Pa) - kr * std::max(0.0, pT - pA);
+    QB -= kr * std::max(0.0, pB - c.relief_pressure_Pa) - kr * std::max(0.0, pT - pB);
+    if (opt_.leakage) {
+      const double q_leak = c.leakage_m3_s_Pa * (pA - pB);
+      QA -= q_leak;
+      QB += q_leak;
+    }
+    const double VA = std::max(0.5 * c.dead_volume_A_m3, c.dead_volume_A_m3 + AA * y);
+    const double VB =
+        std::max(0.5 * c.dead_volume_B_m3, c.dead_volume_B_m3 + AB * (c.stroke_m - y));
+    const double E = c.oil_bulk_modulus_Pa;
+    dx(idx_pA()) = E / VA * (QA - AA * ydot);
+    dx(idx_pB()) = E / VB * (QB + AB * ydot);
+
+    double F_fric = 0;
+    if (opt_.friction) {
+      F_fric = c.viscous_friction_Ns_per_m * ydot;
+      if (opt_.coulomb_friction) {
+        F_fric += c.coulomb_friction_N * std::tanh(ydot / c.friction_smoothing_m_s);
+      }
+    }
+    double F_stop = 0;
+    if (y < 0) F_stop = -c.end_stop_stiffness_N_m * y;
+    if (y > c.stroke_m) F_stop = -c.end_stop_stiffness_N_m * (y - c.stroke_m);
+    double F_rod = pA * AA - pB * AB - F_fric + F_stop;
+    if (opt_.ideal) {
+      F_rod = opt_.ideal->c_N_per_m * (opt_.ideal->y0_m - y) - opt_.ideal->d_Ns_per_m * ydot;
+      dx(idx_pA()) = dx(idx_pB()) = 0;
+    }
+
+    if (opt_.bench) {
+      Q(0) = F_rod - cfg_.bench.load_damping_Ns_per_m * ydot;
+    } else {
+      Q(0) = F_rod * r;
+    }
+
+    // Spool: second order towards the command; spring-centred when disabled.
+    const double w = 2 * std::numbers::pi * c.spool_natural_frequency_hz;
+    const double u = in.valve_enable ? std::clamp(in.valve_command, -1.0, 1.0) : 0.0;
+    dx(idx_spool()) = x(idx_spool_rate());
+    dx(idx_spool_rate()) =
+        w * w * (u - x(idx_spool())) - 2 * c.spool_damping_ratio * w * x(idx_spool_rate());
+  }
+
+  if (opt_.bench) {
+    dx(nq_) = Q(0) / cfg_.bench.load_mass_kg;
+    return;
+  }
+
+  const int h = hinge ? 1 : 0;
+  const int n = model_.n_modes();
+  if (hinge) Q(0) += gravity_moment_Nm(theta_ref_ + x(0));
+  for (int i = 0; i < n; ++i) {
+    const double w = model_.omega_rad_s(i);
+    const double zeta = opt_.structural_damping ? cfg_.structure.modal_damping_ratio : 0.0;
+    Q(h + i) += model_.gravity_eta(i) - w * w * x(h + i) - 2 * zeta * w * x(nq_ + h + i);
+  }
+  if (in.tip_force_N != 0) Q += model_.tip_w_q * in.tip_force_N;
+  dx.segment(nq_, nq_).noalias() = model_.M_r_inv * Q;
+}
+
+void Plant::step(double dt_s, const PlantInputs& in) {
+  const double h_max = cfg_.time_step_s;
+  const int n = std::max(1, static_cast<int>(std::ceil(dt_s / h_max - 1e-9)));
+  const double h = dt_s / n;
+  for (int i = 0; i < n; ++i) {
+    derivative(x_, in, k1_);
+    tmp_ = x_ + 0.5 * h * k1_;
+    derivative(tmp_, in, k2_);
+    tmp_ = x_ + 0.5 * h * k2_;
+    derivative(tmp_, in, k3_);
+    tmp_ = x_ + h * k3_;
+    derivative(tmp_, in, k4_);
+    x_ += (h / 6.0) * (k1_ + 2 * k2_ + 2 * k3_ + k4_);
+    if (cfg_.cylinder && !opt_.bench) {
+      const double s = x_(idx_spool());
+      if (std::abs(s) > 1) {  // spool against its mechanical stop
+        x_(idx_spool()) = std::clamp(s, -1.0, 1.0);
+        x_(idx_spool_rate()) = 0;
+      }
+      if (std::abs(x_(0)) > cfg_.structure.relinearise_deg * kDegToRad) {
+        relinearise(theta_ref_ + x_(0));
+      }
+    }
+  }
+  t_s_ += dt_s;
+}
+
+void Plant::relinearise(double hinge_angle_rad) {
+  const double delta = hinge_angle_rad - theta_ref_;
+  const int n_old = model_.n_modes();
+  // Elastic displacement and velocity fields in full dofs of the old model.
+  const Eigen::VectorXd u = model_.Phi * x_.segment(1, n_old);
+  const Eigen::VectorXd v = model_.Phi * x_.segment(nq_ + 1, n_old);
+  const double theta_dot = x_(nq_);
+  const FrameModel old_frame = model_.frame;
+
+  ReducedModel next = reduce(cfg_, hinge_angle_rad);
+  // Outboard translations rotate with the outboard part; rotations are angles and stay.
+  auto carry = [&](const Eigen::VectorXd& field) {
+    Eigen::VectorXd out = field;
+    const int cyl = cfg_.cylinder_link();
+    (void)cyl;
+    for (size_t k = old_frame.hinge_node + 1; k < old_frame.nodes.size(); ++k) {
+      const int du = old_frame.node_u[k], dw = old_frame.node_w[k];
+      const Eigen::Vector2d r = rotate({field(du), field(dw)}, delta);
+      out(du) = r.x();
+      out(dw) = r.y();
+    }
+    // eta = Phi^T M u for M-orthonormal modes (least squares in the mass metric).
+    return Eigen::VectorXd(next.Phi.transpose() * next.frame.M * out);
+  };
+  const Eigen::VectorXd eta = carry(u), eta_dot = carry(v);
+
+  const double pA = x_(idx_pA()), pB = x_(idx_pB()), s = x_(idx_spool()),
+               sr = x_(idx_spool_rate());
+  model_ = std::move(next);
+  theta_ref_ = hinge_angle_rad;
+  nq_ = model_.n_q();
+  x_ = Eigen::VectorXd::Zero(2 * nq_ + 4);
+  for (auto* k : {&k1_, &k2_, &k3_, &k4_, &tmp_}) k->resize(x_.size());
+  Q_.resize(nq_);
+  x_(0) = 0;
+  x_.segment(1, model_.n_modes()) = eta;
+  x_(nq_) = theta_dot;
+  x_.segment(nq_ + 1, model_.n_modes()) = eta_dot;
+  x_(idx_pA()) = pA;
+  x_(idx_pB()) = pB;
+  x_(idx_spool()) = s;
+  x_(idx_spool_rate()) = sr;
+  ++relinearisations_;
+}
+
+Truth Plant::truth() const {
+  Truth t;
+  t.time_s = t_s_;
+  const bool hinge = !opt_.bench && model_.frame.has_hinge;
+  const int h = hinge ? 1 : 0;
+  if (!opt_.bench) {
+    const int n = model_.n_modes();
+    const Eigen::VectorXd qd = x_.segment(nq_, nq_);
+    double e = 0.5 * qd.dot(model_.M_r * qd);
+    for (int i = 0; i < n; ++i) {
+      const double w = model_.omega_rad_s(i), eta = x_(h + i);
+      e += 0.5 * w * w * eta * eta - model_.gravity_eta(i) * eta;
+    }
+    const FrameModel& f = model_.frame;
+    const int tw = f.node_w[f.tip_node];
+    double tip = model_.Phi.row(tw).dot(x_.segment(h, n));
+    if (hinge) {
+      const double th = theta_ref_ + x_(0);
+      const Eigen::Vector2d cm = rotate(f.outboard_cm_m, th - theta_ref_);
+      e += cfg_.gravity_m_s2 * f.outboard_mass_kg * cm.y();
+      tip += f.nodes[f.hinge_node].z_m + rotate(f.tip_offset_m, th - theta_ref_).y();
+      t.hinge_angle_rad = th;
+    } else {
+      tip += f.nodes[f.tip_node].z_m;
+    }
+    t.tip_z_m = tip - tip_z0_;
+    t.boom_energy_J = e;
+  }
+  if (!cfg_.cylinder) return t;
+  const CylinderConfig& c = *cfg_.cylinder;
+  double y, r = 1.0;
+  if (opt_.bench) {
+    y = x_(0);
+  } else {
+    linkage(theta_ref_ + x_(0), y, r);
+  }
+  t.piston_position_m = y;
+  t.lever_arm_m = r;
+  t.piston_velocity_m_s = r * x_(nq_);
+  t.p_A_Pa = x_(idx_pA());
+  t.p_B_Pa = x_(idx_pB());
+  t.p0_Pa = c.supply_pressure_Pa;
+  t.hydraulic_force_N = t.p_A_Pa * area_A_m2() - t.p_B_Pa * area_B_m2();
+  double fric = 0;
+  if (opt_.friction) {
+    fric = c.viscous_friction_Ns_per_m * t.piston_velocity_m_s;
+    if (opt_.coulomb_friction) {
+      fric += c.coulomb_friction_N * std::tanh(t.piston_velocity_m_s / c.friction_smoothing_m_s);
+    }
+  }
+  t.rod_force_N = t.hydraulic_force_N - fric;
+  t.spool = x_(idx_spool());
+  t.valve_opening = valve_opening(t.spool);
+  if (opt_.bench) {
+    const double v = x_(nq_);
+    t.boom_energy_J = 0.5 * cfg_.bench.load_mass_kg * v * v;
+  }
+  // Energy in the oil of a closed chamber: -integral p dV with p = p0 + E ln(V0/V).
+  auto oil = [&](double p_ref, double V0, double V) {
+    const double E = c.oil_bulk_modulus_Pa;
+    return -(p_ref * (V - V0) + E * (V * std::log(V0 / V) + V - V0));
+  };
+  const double VA = c.dead_volume_A_m3 + area_A_m2() * y;
+  const double VB = c.dead_volume_B_m3 + area_B_m2() * (c.stroke_m - y);
+  t.oil_energy_J = oil(p_A0_, V_A0_, VA) + oil(p_B0_, V_B0_, VB);
+  return t;
+}
+
+}  // namespace boomdamp::sim

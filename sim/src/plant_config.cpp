@@ -1,0 +1,148 @@
+#include "boomdamp/sim/plant_config.hpp"
+
+#include "boomdamp/toml_reader.hpp"
+
+namespace boomdamp::sim {
+
+int PlantConfig::cylinder_link() const {
+  if (!cylinder) return -1;
+  for (size_t i = 0; i < links.size(); ++i) {
+    if (links[i].name == cylinder->joint) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+namespace {
+
+LinkConfig read_link(TableReader& r) {
+  LinkConfig l;
+  l.name = r.require_string("name");
+  l.length_m = r.require_double("length_m", 0.1, 100);
+  l.mass_per_length_kg_m = r.require_double("mass_per_length_kg_m", 0.01, 1e5);
+  l.bending_stiffness_N_m2 = r.require_double("bending_stiffness_N_m2", 1, 1e13);
+  l.axial_stiffness_N = r.get_double("axial_stiffness_N", 20.0 * l.bending_stiffness_N_m2, 1, 1e16);
+  l.joint_angle_deg = r.require_double("joint_angle_deg", -180, 180);
+  if (r.has("joint_stiffness_N_m_per_rad")) {
+    l.joint_stiffness_N_m_per_rad = r.require_double("joint_stiffness_N_m_per_rad", 1, 1e14);
+  }
+  l.elements = static_cast<int>(r.get_int("elements", 0, 1, 200));
+  r.finish();
+  return l;
+}
+
+void read_cylinder(TableReader& r, CylinderConfig& c) {
+  c.joint = r.require_string("joint");
+  c.piston_area_m2 = r.require_double("piston_area_m2", 1e-4, 1);
+  c.area_ratio = r.require_double("area_ratio", 1.0001, 20);
+  c.stroke_m = r.require_double("stroke_m", 0.05, 10);
+  c.dead_volume_A_m3 = r.get_double("dead_volume_A_m3", c.dead_volume_A_m3, 1e-6, 1);
+  c.dead_volume_B_m3 = r.get_double("dead_volume_B_m3", c.dead_volume_B_m3, 1e-6, 1);
+  c.oil_bulk_modulus_Pa = r.require_double("oil_bulk_modulus_Pa", 1e7, 1e10);
+  c.valve_flow_coefficient = r.require_double("valve_flow_coefficient", 1e-10, 1e-2);
+  c.supply_pressure_Pa = r.require_double("supply_pressure_Pa", 1e5, 1e8);
+  c.tank_pressure_Pa = r.require_double("tank_pressure_Pa", 0, 5e6);
+  c.relief_pressure_Pa = r.get_double("relief_pressure_Pa", c.relief_pressure_Pa, 1e6, 1e8);
+  c.relief_flow_gain_m3_s_Pa =
+      r.get_double("relief_flow_gain_m3_s_Pa", c.relief_flow_gain_m3_s_Pa, 1e-14, 1e-6);
+  c.laminar_pressure_Pa = r.get_double("laminar_pressure_Pa", c.laminar_pressure_Pa, 1e2, 5e6);
+  c.leakage_m3_s_Pa = r.get_double("leakage_m3_s_Pa", c.leakage_m3_s_Pa, 0, 1e-9);
+  c.initial_pressure_B_Pa =
+      r.get_double("initial_pressure_B_Pa", c.initial_pressure_B_Pa, 0, 1e8);
+  c.coulomb_friction_N = r.get_double("coulomb_friction_N", c.coulomb_friction_N, 0, 1e6);
+  c.viscous_friction_Ns_per_m =
+      r.get_double("viscous_friction_Ns_per_m", c.viscous_friction_Ns_per_m, 0, 1e8);
+  c.friction_smoothing_m_s =
+      r.get_double("friction_smoothing_m_s", c.friction_smoothing_m_s, 1e-5, 1);
+  c.end_stop_stiffness_N_m =
+      r.get_double("end_stop_stiffness_N_m", c.end_stop_stiffness_N_m, 1e4, 1e11);
+  c.spool_natural_frequency_hz =
+      r.get_double("spool_natural_frequency_hz", c.spool_natural_frequency_hz, 0.5, 500);
+  c.spool_damping_ratio = r.get_double("spool_damping_ratio", c.spool_damping_ratio, 0.05, 5);
+  if (c.supply_pressure_Pa <= c.tank_pressure_Pa) {
+    r.fail("supply_pressure_Pa", "must be above tank_pressure_Pa");
+  }
+  if (c.relief_pressure_Pa <= c.supply_pressure_Pa) {
+    r.fail("relief_pressure_Pa", "must be above supply_pressure_Pa");
+  }
+
+  TableReader lk = r.require_table("linkage");
+  c.linkage.base_arm_m = lk.require_double("base_arm_m", 0.05, 10);
+  c.linkage.base_angle_deg = lk.require_double("base_angle_deg", -360, 360);
+  c.linkage.rod_arm_m = lk.require_double("rod_arm_m", 0.05, 10);
+  c.linkage.rod_angle_deg = lk.require_double("rod_angle_deg", -360, 360);
+  c.linkage.retracted_length_m = lk.require_double("retracted_length_m", 0.05, 20);
+  lk.finish();
+
+  if (auto vc = r.get_table("valve_curve")) {
+    c.valve_curve.dead_band = vc->get_double("dead_band", c.valve_curve.dead_band, 0, 0.5);
+    c.valve_curve.offset = vc->get_double("offset", c.valve_curve.offset, -0.2, 0.2);
+    c.valve_curve.gain_positive =
+        vc->get_double("gain_positive", c.valve_curve.gain_positive, 0.1, 3);
+    c.valve_curve.gain_negative =
+        vc->get_double("gain_negative", c.valve_curve.gain_negative, 0.1, 3);
+    vc->finish();
+  }
+  r.finish();
+}
+
+}  // namespace
+
+PlantConfig load_plant(const std::string& path) {
+  toml::table root = TableReader::parse_file(path);
+  TableReader r(root, path);
+  PlantConfig p;
+  p.file = path;
+  p.name = r.get_string("name", "unnamed");
+  p.gravity_m_s2 = r.require_double("gravity_m_s2", 0, 30);
+  p.time_step_s = r.get_double("time_step_s", p.time_step_s, 1e-6, 1e-2);
+
+  if (auto s = r.get_table("structure")) {
+    StructureConfig& st = p.structure;
+    st.elements_per_link = static_cast<int>(s->get_int("elements_per_link", 8, 4, 200));
+    st.modal_damping_ratio = s->get_double("modal_damping_ratio", st.modal_damping_ratio, 0, 1);
+    st.modal_cutoff_hz = s->get_double("modal_cutoff_hz", st.modal_cutoff_hz, 1, 1e5);
+    st.max_modes = static_cast<int>(s->get_int("max_modes", st.max_modes, 1, 500));
+    st.relinearise_deg = s->get_double("relinearise_deg", st.relinearise_deg, 0.01, 90);
+    s->finish();
+  }
+
+  for (TableReader& lr : r.require_table_array("links")) p.links.push_back(read_link(lr));
+  if (p.links.empty()) r.fail("links", "needs at least one link");
+
+  TableReader tip = r.require_table("tip");
+  p.tip_mass_kg = tip.require_double("mass_kg", 0, 1e5);
+  tip.finish();
+
+  if (auto cr = r.get_table("cylinder")) {
+    CylinderConfig c;
+    read_cylinder(*cr, c);
+    p.cylinder = c;
+    if (p.cylinder_link() < 1) {
+      cr->fail("joint", "must name a link other than the first (the cylinder sits between two)");
+    }
+  }
+
+  if (auto sr = r.get_table("sensors")) {
+    SensorConfig& s = p.sensors;
+    s.position_resolution_m =
+        sr->get_double("position_resolution_m", s.position_resolution_m, 1e-8, 1e-2);
+    s.position_rate_hz = sr->get_double("position_rate_hz", s.position_rate_hz, 1, 1e5);
+    s.force_noise_N = sr->get_double("force_noise_N", s.force_noise_N, 0, 1e5);
+    s.force_offset_N = sr->get_double("force_offset_N", s.force_offset_N, -1e5, 1e5);
+    s.force_rate_hz = sr->get_double("force_rate_hz", s.force_rate_hz, 1, 1e5);
+    s.pressure_noise_Pa = sr->get_double("pressure_noise_Pa", s.pressure_noise_Pa, 0, 1e7);
+    s.pressure_rate_hz = sr->get_double("pressure_rate_hz", s.pressure_rate_hz, 1, 1e5);
+    s.seed = static_cast<unsigned>(sr->get_int("seed", s.seed, 0, 1LL << 31));
+    sr->finish();
+  }
+  if (auto br = r.get_table("bench")) {
+    p.bench.load_mass_kg = br->get_double("load_mass_kg", p.bench.load_mass_kg, 1, 1e5);
+    p.bench.load_damping_Ns_per_m =
+        br->get_double("load_damping_Ns_per_m", p.bench.load_damping_Ns_per_m, 0, 1e7);
+    br->finish();
+  }
+  r.finish();
+  return p;
+}
+
+}  // namespace boomdamp::sim
