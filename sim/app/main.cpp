@@ -30,8 +30,12 @@ json run_json(const sim::RunResult& r) {
               {"amplitude_at_end_N", r.decay.amplitude_at_end_N},
               {"settle_time_s", r.decay.settle_time_s},
               {"settled", r.decay.settled},
+              {"settle_band_N", r.decay.settle_band_N},
               {"damping_ratio", r.decay.damping_ratio},
               {"decay_frequency_hz", r.decay.decay_frequency_hz},
+              {"decay_rate_1_s", r.decay.decay_rate_1_s},
+              {"identified_frequency_hz", r.decay.identified_frequency_hz},
+              {"identified_damping_ratio", r.decay.identified_damping_ratio},
               {"shake_frequency_hz", r.shake_frequency_hz},
               {"realtime_factor", r.realtime_factor},
               {"simulated_s", r.simulated_s},
@@ -89,6 +93,11 @@ int main(int argc, char** argv) {
   run->add_option("--csv", csv_path, "Write the time series to this CSV file");
   run->add_flag("--json", as_json, "Print JSON");
 
+  CLI::App* tune = app.add_subcommand(
+      "tune", "Best passive spring-damper at C: (c, d) maximising the slowest decay rate");
+  tune->add_option("--plant", plant_path, "Plant TOML file")->required();
+  tune->add_flag("--json", as_json, "Print JSON");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -113,6 +122,18 @@ int main(int argc, char** argv) {
         return 2;
       }
       out = modes_json(c ? sim::analyse_spring_damper(plant, *c, *d) : sim::analyse_blocked(plant));
+    } else if (tune->parsed()) {
+      const sim::TuneResult t = sim::tune_spring_damper(plant);
+      const sim::ModalResult blocked = sim::analyse_blocked(plant);
+      out = json{{"c_N_per_m", t.c_N_per_m},
+                 {"d_Ns_per_m", t.d_Ns_per_m},
+                 {"optimum_damping_ratio", t.modes.dominant_damping_ratio},
+                 {"slowest_decay_rate_1_s", t.modes.slowest_decay_rate_1_s},
+                 {"settle_time_estimate_s", t.settle_time_estimate_s},
+                 {"frequencies_hz", t.modes.frequencies_hz},
+                 {"damping_ratios", t.modes.damping_ratios},
+                 {"blocked_frequencies_hz", blocked.frequencies_hz},
+                 {"blocked_damping_ratios", blocked.damping_ratios}};
     } else {
       const sim::Scenario scenario = sim::load_scenario(scenario_path);
       sim::RunOptions opt;

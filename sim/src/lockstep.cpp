@@ -5,15 +5,54 @@
 #include <fstream>
 #include <stdexcept>
 
+#include "boomdamp/can/codec.hpp"
+#include "boomdamp/control/config.hpp"
+#include "boomdamp/control/controller.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/plant.hpp"
 #include "boomdamp/sim/sensors.hpp"
 
 namespace boomdamp::sim {
+namespace {
+
+// The sensor values as the daemon receives them: through the DBC's scaling and quantisation.
+control::Measurements over_can(const SensorReadings& s, uint8_t counter) {
+  can::CylState cyl{s.piston_position_m, s.rod_force_N};
+  can::CylPressures pr{s.supply_pressure_Pa, s.pressure_A_Pa, s.pressure_B_Pa};
+  const can::Frame f1 = can::encode(cyl, counter), f2 = can::encode(pr, counter);
+  can::CylState cyl_rx{};
+  can::CylPressures pr_rx{};
+  if (can::decode(f1, cyl_rx) != can::DecodeStatus::kOk ||
+      can::decode(f2, pr_rx) != can::DecodeStatus::kOk) {
+    throw std::logic_error("lockstep: own sensor frames failed to decode");
+  }
+  return {cyl_rx.rod_force_N, cyl_rx.piston_position_m, pr_rx.supply_pressure_Pa,
+          pr_rx.pressure_a_Pa, pr_rx.pressure_b_Pa};
+}
+
+PlantInputs valve_over_can(const control::Output& out, uint8_t counter) {
+  can::ValveCmd cmd{static_cast<uint8_t>(out.valve_enable ? 1 : 0), out.valve_command};
+  can::ValveCmd rx{};
+  if (can::decode(can::encode(cmd, counter), rx) != can::DecodeStatus::kOk) {
+    throw std::logic_error("lockstep: own valve frame failed to decode");
+  }
+  PlantInputs in;
+  in.valve_enable = rx.valve_enable != 0;
+  in.valve_command = rx.valve_command;
+  return in;
+}
+
+}  // namespace
 
 RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunOptions& opt) {
   if (!config.cylinder) throw std::invalid_argument(config.file + ": a run needs a [cylinder]");
-  if (opt.damping) throw std::invalid_argument("damping on needs the control core");
+  const control::DaemonConfig dcfg = control::load_daemon_config(
+      opt.config_path.empty() ? control::default_config_path() : opt.config_path);
+  control::ControllerParams params = dcfg.controller;
+  if (opt.c_N_per_m) params.c_N_per_m = *opt.c_N_per_m;
+  if (opt.d_Ns_per_m) params.d_Ns_per_m = *opt.d_Ns_per_m;
+  control::DampingController controller(params);
+
   const Excitation& ex = sc.excitation;
   PlantOptions popt;
   popt.bench = ex.on_bench();
@@ -21,7 +60,7 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   Sensors sensors(config.sensors);
 
   RunResult res;
-  res.loop_rate_hz = 500;
+  res.loop_rate_hz = dcfg.loop.rate_hz;
   if (ex.kind == ExcitationKind::kTipShake) {
     res.shake_frequency_hz =
         ex.frequency_hz > 0 ? ex.frequency_hz : analyse_blocked(config).frequencies_hz.at(0);
@@ -40,34 +79,98 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   std::vector<double> ts, fs;
   ts.reserve(steps + 1);
   fs.reserve(steps + 1);
-  double energy_ref = 0;
-  bool energy_ref_set = false;
+
+  control::Commands cmd;
+  cmd.damping_on = opt.damping;
+  size_t next_event = 0;
+  double energy_min = 0;
+  bool energy_started = false;
+  double verr_sq = 0;
+  long verr_n = 0;
+  // Engage/disengage at rest: the tip's excursion in the 10 s after each switch.
+  double switch_time = -1, switch_tip = 0;
+  bool switch_at_rest = false;
+  bool was_active = false;
+  if (opt.damping) {
+    switch_time = 0;
+    switch_at_rest = ex.kind == ExcitationKind::kNone || ex.start_s > 10;
+  }
+  const bool quiet_excitation = ex.kind == ExcitationKind::kNone;
 
   const auto wall0 = std::chrono::steady_clock::now();
   PlantInputs in;
   for (long k = 0; k <= steps; ++k) {
     const double t = k * dt;
+    while (next_event < sc.events.size() && sc.events[next_event].time_s <= t + 1e-9) {
+      const ScenarioEvent& e = sc.events[next_event++];
+      if (e.action == ActionKind::kJog) {
+        cmd.jog_rate_m_s = e.rate_m_s;
+        continue;
+      }
+      const bool on = e.action == ActionKind::kDampingOn;
+      if (on != cmd.damping_on) {
+        cmd.damping_on = on;
+        switch_time = t;
+        switch_tip = plant.truth().tip_z_m;
+        switch_at_rest = quiet_excitation || t < ex.start_s || t > ex.end_s + 60;
+      }
+    }
     const Truth tr = plant.truth();
+    if (switch_time == t) switch_tip = tr.tip_z_m;
     std::optional<double> bench_force;
     if (popt.bench) bench_force = bench_force_N(ex, t);
     sensors.update(t, tr, bench_force);
+    const auto counter = static_cast<uint8_t>(k & 0xF);
+    const control::Measurements meas = over_can(sensors.readings(), counter);
+    const control::Output out = controller.step(meas, cmd, dt);
+    if (out.events & (control::kEventNonFiniteOutput | control::kEventNonFiniteInput)) {
+      ++res.nonfinite_events;
+    }
+    if (out.active && !was_active) ++res.damping_episodes;
+    was_active = out.active;
 
     ts.push_back(t);
     fs.push_back(popt.bench ? *bench_force : tr.rod_force_N);
     res.max_piston_speed_m_s = std::max(res.max_piston_speed_m_s, std::abs(tr.piston_velocity_m_s));
-    const double energy = tr.boom_energy_J + tr.oil_energy_J;
-    if (t >= ex.end_s) {
-      if (!energy_ref_set) energy_ref = energy, energy_ref_set = true;
-      res.energy_increase_J = std::max(res.energy_increase_J, energy - energy_ref);
+    res.max_valve_command = std::max(res.max_valve_command, std::abs(out.valve_command));
+    if (out.active) {
+      const double e = tr.piston_velocity_m_s - out.v_set_m_s;
+      verr_sq += e * e;
+      ++verr_n;
+      res.velocity_setpoint_peak_m_s = std::max(res.velocity_setpoint_peak_m_s,
+                                                std::abs(out.v_set_m_s));
+    }
+    if (switch_time >= 0 && switch_at_rest && t - switch_time <= 10) {
+      res.tip_jump_m = std::max(res.tip_jump_m, std::abs(tr.tip_z_m - switch_tip));
+    }
+    // Storage of a passive element: boom energy plus what the virtual spring (damping on) or the
+    // closed oil columns (damping off) hold. It may only fall after the excitation.
+    double storage = tr.boom_energy_J;
+    if (out.active) {
+      const double s = out.spring_base_m - tr.piston_position_m;
+      storage += 0.5 * out.c_N_per_m * s * s;
+    } else {
+      storage += tr.oil_energy_J;
+    }
+    const bool free_decay = !popt.bench && t >= ex.end_s && cmd.jog_rate_m_s == 0;
+    if (free_decay) {
+      if (!energy_started) energy_min = storage, energy_started = true;
+      res.energy_increase_J = std::max(res.energy_increase_J, storage - energy_min);
+      energy_min = std::min(energy_min, storage);
+    } else {
+      energy_started = false;
     }
     if (csv) {
       csv << t << ',' << in.tip_force_N << ',' << tr.rod_force_N << ','
           << sensors.readings().rod_force_N << ',' << tr.piston_position_m << ','
-          << tr.piston_velocity_m_s << ",0," << in.valve_command << ',' << tr.spool << ','
-          << tr.p_A_Pa << ',' << tr.p_B_Pa << ',' << tr.tip_z_m << ',' << energy << ",0\n";
+          << tr.piston_velocity_m_s << ',' << out.v_set_m_s << ',' << out.valve_command << ','
+          << tr.spool << ',' << tr.p_A_Pa << ',' << tr.p_B_Pa << ',' << tr.tip_z_m << ','
+          << storage << ',' << (out.active ? 1 : 0) << '\n';
     }
     if (k == steps) break;
-    in.tip_force_N = tip_force_N(ex, t, res.shake_frequency_hz);
+    const double tip = tip_force_N(ex, t, res.shake_frequency_hz);
+    in = valve_over_can(out, counter);
+    in.tip_force_N = tip;
     plant.step(dt, in);
   }
   const double wall_s =
@@ -75,6 +178,7 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   res.simulated_s = sc.duration_s;
   res.realtime_factor = wall_s > 0 ? sc.duration_s / wall_s : 0;
   res.decay = decay_metrics(ts, fs, ex.start_s, ex.end_s, config.sensors.force_noise_N);
+  res.velocity_rms_error_m_s = verr_n > 0 ? std::sqrt(verr_sq / verr_n) : 0;
   const Truth last = plant.truth();
   res.final_tip_z_m = last.tip_z_m;
   res.final_piston_position_m = last.piston_position_m;

@@ -1,6 +1,9 @@
 #include "boomdamp/sim/metrics.hpp"
 
+#include <Eigen/Dense>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <complex>
 #include <cmath>
 #include <numbers>
 
@@ -28,7 +31,11 @@ DecayMetrics decay_metrics(const std::vector<double>& t, const std::vector<doubl
   }
   if (i_end >= n) return m;
 
-  const double band = 0.05 * m.amplitude_at_end_N;
+  // 5 % of the amplitude at the excitation's end, but never inside the strain-gauge noise band
+  // (3 sigma): a deviation the machine's own force sensor cannot tell from noise is not an
+  // oscillation anyone can see.
+  const double band = std::max(0.05 * m.amplitude_at_end_N, 3.0 * noise_floor_N);
+  m.settle_band_N = band;
   size_t last_out = i_end;
   bool any_out = false;
   for (size_t i = i_end; i < n; ++i) {
@@ -37,22 +44,26 @@ DecayMetrics decay_metrics(const std::vector<double>& t, const std::vector<doubl
   m.settled = last_out + 1 < n;
   m.settle_time_s = any_out ? t[std::min(last_out + 1, n - 1)] - end_s : 0.0;
 
-  // Free-decay peaks: local maxima of F - F_static above the noise and above 3 % of the end
-  // amplitude, at least a few samples apart.
+  // Free-decay peaks: the largest value of each positive half-wave of F - F_static, the half-waves
+  // cut at zero crossings with a hysteresis of the noise floor, so ripples on a lobe (a faster
+  // mode riding on it, or noise) never count as peaks of their own.
   const double floor = std::max(3.0 * noise_floor_N, 0.03 * m.amplitude_at_end_N);
   std::vector<double> pt, pv;
-  const int half_window = 5;
-  for (size_t i = i_end + half_window; i + half_window < n; ++i) {
-    const double v = f[i] - fs;
-    if (v < floor) continue;
-    bool is_max = true;
-    for (int k = -half_window; k <= half_window && is_max; ++k) {
-      if (k != 0 && f[i + k] - fs > v) is_max = false;
+  {
+    bool in_lobe = false;
+    double best = 0, best_t = 0;
+    for (size_t i = i_end; i < n; ++i) {
+      const double v = f[i] - fs;
+      if (!in_lobe && v > floor) in_lobe = true, best = v, best_t = t[i];
+      if (in_lobe) {
+        if (v > best) best = v, best_t = t[i];
+        if (v < -floor * 0.5) {
+          pt.push_back(best_t);
+          pv.push_back(best);
+          in_lobe = false;
+        }
+      }
     }
-    if (!is_max) continue;
-    if (!pt.empty() && t[i] - pt.back() < 0.05) continue;
-    pt.push_back(t[i]);
-    pv.push_back(v);
   }
   m.peaks_used = static_cast<int>(pt.size());
   if (pt.size() >= 2) {
@@ -71,7 +82,86 @@ DecayMetrics decay_metrics(const std::vector<double>& t, const std::vector<doubl
     m.decay_frequency_hz = 1.0 / period;
     m.damping_ratio = sigma / std::sqrt(sigma * sigma + wd * wd);
   }
+
+  // Decay rate of the envelope: RMS of F - F_static over 0.25 s windows, a straight line through
+  // its logarithm from the excitation's end until it reaches the noise band. Unlike peaks it is
+  // defined for any mix of modes and any damping.
+  {
+    const double win = 0.25;
+    std::vector<double> wt, wl;
+    size_t i = i_end;
+    while (i < n) {
+      double sq = 0;
+      size_t k = i, cnt = 0;
+      for (; k < n && t[k] < t[i] + win; ++k) sq += (f[k] - fs) * (f[k] - fs), ++cnt;
+      if (k >= n || cnt == 0) break;
+      const double rms = std::sqrt(sq / cnt);
+      if (rms < band / 2) break;
+      wt.push_back(0.5 * (t[i] + t[k - 1]));
+      wl.push_back(std::log(rms));
+      i = k;
+    }
+    if (wt.size() >= 3) {
+      double mt = 0, ml = 0;
+      for (size_t j = 0; j < wt.size(); ++j) mt += wt[j], ml += wl[j];
+      mt /= wt.size(), ml /= wt.size();
+      double num = 0, den = 0;
+      for (size_t j = 0; j < wt.size(); ++j) {
+        num += (wt[j] - mt) * (wl[j] - ml);
+        den += (wt[j] - mt) * (wt[j] - mt);
+      }
+      m.decay_rate_1_s = den > 0 ? -num / den : 0;
+    }
+  }
+
+  // Identification on the decay while it is above the noise: decimate to ~50 Hz by block means.
+  const double dt = (t[n - 1] - t[0]) / static_cast<double>(n - 1);
+  const int decim = std::max(1, static_cast<int>(std::lround(0.02 / dt)));
+  const double t_stop = m.settled ? end_s + std::max(2.0, 1.5 * m.settle_time_s) : t[n - 1];
+  std::vector<double> x;
+  for (size_t i = i_end; i + decim <= n && t[i] <= t_stop; i += decim) {
+    double s = 0;
+    for (int k = 0; k < decim; ++k) s += f[i + k] - fs;
+    x.push_back(s / decim);
+  }
+  const auto modes = identify_modes(x, dt * decim, 6);
+  if (!modes.empty()) {
+    m.identified = true;
+    m.identified_frequency_hz = modes.front().frequency_hz;
+    m.identified_damping_ratio = modes.front().damping_ratio;
+  }
   return m;
+}
+
+std::vector<IdentifiedMode> identify_modes(const std::vector<double>& x, double dt, int order) {
+  std::vector<IdentifiedMode> out;
+  const int n = static_cast<int>(x.size());
+  if (n < 4 * order) return out;
+  Eigen::MatrixXd A(n - order, order);
+  Eigen::VectorXd b(n - order);
+  for (int k = order; k < n; ++k) {
+    for (int i = 0; i < order; ++i) A(k - order, i) = x[k - 1 - i];
+    b(k - order) = x[k];
+  }
+  const Eigen::VectorXd a = A.colPivHouseholderQr().solve(b);
+  // Companion matrix of z^p - a1 z^(p-1) - ... - ap.
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(order, order);
+  C.row(0) = a.transpose();
+  for (int i = 1; i < order; ++i) C(i, i - 1) = 1;
+  Eigen::EigenSolver<Eigen::MatrixXd> es(C, false);
+  for (int i = 0; i < order; ++i) {
+    const std::complex<double> z = es.eigenvalues()(i);
+    if (z.imag() <= 1e-9 || std::abs(z) <= 0 || std::abs(z) >= 1) continue;
+    const std::complex<double> s = std::log(z) / dt;
+    const double wn = std::abs(s);
+    const double f = wn / (2 * std::numbers::pi);
+    // Modes near the decimated Nyquist band are noise fits.
+    if (f > 0.4 / dt) continue;
+    out.push_back({f, -s.real() / wn});
+  }
+  std::sort(out.begin(), out.end(),
+            [](const IdentifiedMode& l, const IdentifiedMode& r) { return l.frequency_hz < r.frequency_hz; });
+  return out;
 }
 
 }  // namespace boomdamp::sim

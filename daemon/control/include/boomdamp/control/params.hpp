@@ -1,0 +1,86 @@
+// Every parameter of the damping controller, declared once: key, default, min, max, unit, who may
+// change it. The daemon's config loader, its IPC "set" command and the HMI's limits all read this
+// one table; the daemon, not the HMI, enforces it.
+//
+// These are the controller's *nominal* view of the machine. They come from the daemon's config,
+// never from a plant file: a real controller does not know the plant exactly.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace boomdamp::control {
+
+// The measured valve curve (seed section 3): effective opening as a function of the command,
+// sampled at increasing commands. At most kMaxCurvePoints points; fixed size so the RT thread can
+// copy it without allocating.
+inline constexpr std::size_t kMaxCurvePoints = 32;
+struct ValveCurve {
+  std::array<double, kMaxCurvePoints> command{};
+  std::array<double, kMaxCurvePoints> opening{};
+  std::size_t size = 0;
+};
+
+struct ControllerParams {
+  // Virtual spring-damper (seed eq. 10).
+  double c_N_per_m;
+  double d_Ns_per_m;
+  double c_min_N_per_m, c_max_N_per_m;
+  double d_min_Ns_per_m, d_max_Ns_per_m;
+  double max_piston_speed_m_s;      // |v_set| limit
+  double end_zone_m;                // speed towards a stroke end falls to 0 over this distance
+  double parameter_slew_s;          // c and d changes blend in over this time
+  // Spring-base motion (the operator moves the boom through the spring).
+  double jog_rate_max_m_s;
+  double jog_accel_m_s2;
+  // Nominal cylinder and circuit.
+  double piston_area_m2;            // A_P = A_A
+  double area_ratio;                // phi = A_A / A_B
+  double stroke_m;
+  double valve_flow_coefficient;    // B_V, m^3/(s*sqrt(Pa)) per edge
+  double tank_pressure_Pa;
+  double min_pressure_drop_Pa;      // floor under the sqrt of eqs. 14-17
+  // Velocity controller (seed Fig. 5).
+  double integral_gain_1_per_s;     // velocity correction per m of integrated velocity error
+  double integral_limit_m;          // anti-windup: |integrated error| bound
+  double proportional_gain;         // correction per (m/s) of velocity error, dimensionless
+  double lead_time_s;               // feed-forward of dv_set/dt: compensates the spool lag
+  double velocity_filter_hz;        // bandwidth of the velocity estimate
+  double force_filter_hz;           // first-order low-pass on the strain-gauge force (noise)
+  double opening_blend;             // |opening| below which the dead-band jump is blended
+  double pressure_side_B;           // 0: eqs. 14/15 from p_A, 1: eqs. 16/17 from p_B
+  ValveCurve valve_curve;
+};
+
+enum class Access { kOperator, kTechnician };
+
+struct ParamSpec {
+  std::string_view section;  // TOML table of the daemon config
+  std::string_view key;      // key in that table (unit in the name)
+  double default_value, min, max;
+  std::string_view unit;
+  Access access;
+  std::string_view description;
+  double ControllerParams::*field;
+};
+
+// The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
+extern const std::array<ParamSpec, 25> kParamSpecs;
+
+// Defaults from the table, with the default valve curve.
+ControllerParams default_params();
+// nullptr if unknown. `name` is "section.key".
+const ParamSpec* find_param(std::string_view name);
+// Checks cross-parameter rules (c inside its limits, ...); empty string = valid.
+std::string validate(const ControllerParams& p);
+
+// Inverse of the valve curve: the command that gives `opening`. Inside +-opening_blend the jump
+// across the dead band is blended linearly, so u stays continuous through v_set = 0.
+double invert_valve_curve(const ValveCurve& curve, double opening, double blend);
+// Forward curve (command -> opening), for tests and the HMI plot.
+double valve_curve_opening(const ValveCurve& curve, double command);
+
+}  // namespace boomdamp::control

@@ -1,0 +1,194 @@
+#include "boomdamp/control/params.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace boomdamp::control {
+
+using P = ControllerParams;
+constexpr Access kOp = Access::kOperator;
+constexpr Access kTech = Access::kTechnician;
+
+const std::array<ParamSpec, 25> kParamSpecs = {{
+    // The passive optimum of the default plant (`boomdamp-sim tune`), rounded.
+    {"spring_damper", "c_N_per_m", 1.4e6, 1e4, 1e8, "N/m", kOp,
+     "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
+    {"spring_damper", "d_Ns_per_m", 9.0e5, 1e4, 1e8, "N*s/m", kOp,
+     "virtual damping d (seed eq. 10)", &P::d_Ns_per_m},
+    {"limits", "c_min_N_per_m", 3.0e5, 1e4, 1e8, "N/m", kTech, "lowest c an operator may set",
+     &P::c_min_N_per_m},
+    {"limits", "c_max_N_per_m", 6.0e6, 1e4, 1e8, "N/m", kTech, "highest c an operator may set",
+     &P::c_max_N_per_m},
+    {"limits", "d_min_Ns_per_m", 2.0e5, 1e4, 1e8, "N*s/m", kTech, "lowest d an operator may set",
+     &P::d_min_Ns_per_m},
+    {"limits", "d_max_Ns_per_m", 4.0e6, 1e4, 1e8, "N*s/m", kTech, "highest d an operator may set",
+     &P::d_max_Ns_per_m},
+    {"limits", "max_piston_speed_m_s", 0.15, 0.001, 2, "m/s", kTech,
+     "limit of |v_set|; the valve reaches ~0.17 m/s", &P::max_piston_speed_m_s},
+    {"limits", "end_zone_m", 0.08, 0.001, 1, "m", kTech,
+     "speed towards a stroke end falls to zero over this distance", &P::end_zone_m},
+    {"spring_damper", "parameter_slew_s", 0.5, 0, 10, "s", kTech,
+     "c and d changes blend in over this time so that the boom is not jolted",
+     &P::parameter_slew_s},
+    {"spring_base", "jog_rate_max_m_s", 0.05, 0.001, 0.5, "m/s", kTech,
+     "fastest spring-base motion an operator can command", &P::jog_rate_max_m_s},
+    {"spring_base", "jog_accel_m_s2", 0.1, 0.001, 10, "m/s^2", kTech,
+     "rate limit of the jog rate", &P::jog_accel_m_s2},
+    {"cylinder", "piston_area_m2", 0.0201, 1e-4, 1, "m^2", kTech, "A_P, piston side", &P::piston_area_m2},
+    {"cylinder", "area_ratio", 1.90, 1.0001, 20, "", kTech, "phi = A_A / A_B", &P::area_ratio},
+    {"cylinder", "stroke_m", 1.5, 0.05, 10, "m", kTech, "cylinder stroke", &P::stroke_m},
+    {"valve", "valve_flow_coefficient", 1.8e-6, 1e-10, 1e-2, "m^3/(s*sqrt(Pa))", kTech,
+     "B_V per metering edge (data sheet)", &P::valve_flow_coefficient},
+    {"valve", "tank_pressure_Pa", 0.3e6, 0, 5e6, "Pa", kTech, "return line pressure",
+     &P::tank_pressure_Pa},
+    {"valve", "min_pressure_drop_Pa", 0.5e6, 1e3, 1e7, "Pa", kTech,
+     "floor under the pressure drop of eqs. 14-17 (keeps u finite near a stall)",
+     &P::min_pressure_drop_Pa},
+    {"velocity_controller", "integral_gain_1_per_s", 15, 0, 1000, "1/s", kTech,
+     "gain on the integrated velocity error (seed Fig. 5)", &P::integral_gain_1_per_s},
+    {"velocity_controller", "integral_limit_m", 0.01, 0, 1, "m", kTech,
+     "anti-windup bound of the integrated velocity error", &P::integral_limit_m},
+    {"velocity_controller", "proportional_gain", 0.0, 0, 10, "", kTech,
+     "correction per unit of velocity error", &P::proportional_gain},
+    {"velocity_controller", "lead_time_s", 0.012, 0, 0.1, "s", kTech,
+     "feed-forward of dv_set/dt; about the spool's lag 2*zeta/omega", &P::lead_time_s},
+    {"velocity_controller", "velocity_filter_hz", 25, 1, 200, "Hz", kTech,
+     "bandwidth of the velocity estimate from the incremental encoder", &P::velocity_filter_hz},
+    {"velocity_controller", "force_filter_hz", 20, 1, 250, "Hz", kTech,
+     "low-pass on the measured force before eq. 10: strain-gauge noise would otherwise move "
+     "the piston; at 20 Hz it costs < 3 deg of phase at the first mode",
+     &P::force_filter_hz},
+    {"velocity_controller", "opening_blend", 0.02, 0, 0.2, "", kTech,
+     "|opening| below which the dead-band jump of the inverse curve is blended",
+     &P::opening_blend},
+    {"velocity_controller", "pressure_side_B", 0, 0, 1, "", kTech,
+     "0: feed-forward from p_A (eqs. 14/15), 1: from p_B (eqs. 16/17)", &P::pressure_side_B},
+}};
+
+ControllerParams default_params() {
+  ControllerParams p{};
+  for (const ParamSpec& s : kParamSpecs) p.*(s.field) = s.default_value;
+  // The default plant's valve as measured on the bench: dead band of 0.04 around an offset of
+  // 0.01, 10 % less gain on the A->T edge.
+  const double cmd[] = {-1.0, -0.5, -0.03, 0.05, 0.5, 1.0};
+  const double open[] = {-0.909375, -0.440625, 0.0, 0.0, 0.46875, 0.989583};
+  p.valve_curve.size = 6;
+  for (int i = 0; i < 6; ++i) p.valve_curve.command[i] = cmd[i], p.valve_curve.opening[i] = open[i];
+  return p;
+}
+
+const ParamSpec* find_param(std::string_view name) {
+  for (const ParamSpec& s : kParamSpecs) {
+    if (name.size() == s.section.size() + 1 + s.key.size() && name.starts_with(s.section) &&
+        name[s.section.size()] == '.' && name.ends_with(s.key)) {
+      return &s;
+    }
+  }
+  return nullptr;
+}
+
+std::string validate(const ControllerParams& p) {
+  std::ostringstream e;
+  for (const ParamSpec& s : kParamSpecs) {
+    const double v = p.*(s.field);
+    if (!std::isfinite(v) || v < s.min || v > s.max) {
+      e << s.section << "." << s.key << " must be in [" << s.min << ", " << s.max << "] " << s.unit
+        << ", got " << v;
+      return e.str();
+    }
+  }
+  if (p.c_min_N_per_m > p.c_max_N_per_m) return "limits.c_min_N_per_m is above c_max_N_per_m";
+  if (p.d_min_Ns_per_m > p.d_max_Ns_per_m) return "limits.d_min_Ns_per_m is above d_max_Ns_per_m";
+  if (p.c_N_per_m < p.c_min_N_per_m || p.c_N_per_m > p.c_max_N_per_m) {
+    e << "spring_damper.c_N_per_m must be within the limits [" << p.c_min_N_per_m << ", "
+      << p.c_max_N_per_m << "] N/m, got " << p.c_N_per_m;
+    return e.str();
+  }
+  if (p.d_Ns_per_m < p.d_min_Ns_per_m || p.d_Ns_per_m > p.d_max_Ns_per_m) {
+    e << "spring_damper.d_Ns_per_m must be within the limits [" << p.d_min_Ns_per_m << ", "
+      << p.d_max_Ns_per_m << "] N*s/m, got " << p.d_Ns_per_m;
+    return e.str();
+  }
+  const ValveCurve& c = p.valve_curve;
+  if (c.size < 2) return "valve_curve needs at least 2 points";
+  bool has_negative = false, has_positive = false;
+  for (std::size_t i = 0; i < c.size; ++i) {
+    if (!std::isfinite(c.command[i]) || !std::isfinite(c.opening[i])) {
+      return "valve_curve values must be finite";
+    }
+    if (c.command[i] < -1 || c.command[i] > 1) return "valve_curve.command must be in [-1, 1]";
+    if (i > 0 && !(c.command[i] > c.command[i - 1])) {
+      return "valve_curve.command must be strictly increasing";
+    }
+    if (i > 0 && c.opening[i] < c.opening[i - 1]) {
+      return "valve_curve.opening must not decrease";
+    }
+    has_negative |= c.opening[i] < 0;
+    has_positive |= c.opening[i] > 0;
+  }
+  if (!has_negative || !has_positive) {
+    return "valve_curve must reach negative and positive openings";
+  }
+  return "";
+}
+
+double valve_curve_opening(const ValveCurve& c, double command) {
+  if (command <= c.command[0]) return c.opening[0];
+  for (std::size_t i = 1; i < c.size; ++i) {
+    if (command <= c.command[i]) {
+      const double a = (command - c.command[i - 1]) / (c.command[i] - c.command[i - 1]);
+      return c.opening[i - 1] + a * (c.opening[i] - c.opening[i - 1]);
+    }
+  }
+  return c.opening[c.size - 1];
+}
+
+namespace {
+
+// Command for a strictly positive (or strictly negative) opening: the first segment that reaches
+// it, searched from the dead band outwards so that the dead band's edge is chosen.
+double invert_strict(const ValveCurve& c, double o) {
+  if (o > 0) {
+    for (std::size_t i = 1; i < c.size; ++i) {
+      if (c.opening[i] >= o && c.opening[i] > c.opening[i - 1]) {
+        const double lo = std::max(c.opening[i - 1], 0.0);
+        const double a = std::clamp((o - lo) / (c.opening[i] - lo), 0.0, 1.0);
+        const double u_lo = c.opening[i - 1] >= 0
+                                ? c.command[i - 1]
+                                : c.command[i - 1] + (c.command[i] - c.command[i - 1]) *
+                                                         (-c.opening[i - 1]) /
+                                                         (c.opening[i] - c.opening[i - 1]);
+        return u_lo + a * (c.command[i] - u_lo);
+      }
+    }
+    return c.command[c.size - 1];
+  }
+  for (std::size_t i = c.size - 1; i > 0; --i) {
+    if (c.opening[i - 1] <= o && c.opening[i] > c.opening[i - 1]) {
+      const double hi = std::min(c.opening[i], 0.0);
+      const double a = std::clamp((hi - o) / (hi - c.opening[i - 1]), 0.0, 1.0);
+      const double u_hi = c.opening[i] <= 0
+                              ? c.command[i]
+                              : c.command[i - 1] + (c.command[i] - c.command[i - 1]) *
+                                                       (-c.opening[i - 1]) /
+                                                       (c.opening[i] - c.opening[i - 1]);
+      return u_hi - a * (u_hi - c.command[i - 1]);
+    }
+  }
+  return c.command[0];
+}
+
+}  // namespace
+
+double invert_valve_curve(const ValveCurve& c, double opening, double blend) {
+  if (blend > 0 && std::abs(opening) < blend) {
+    const double up = invert_strict(c, blend), down = invert_strict(c, -blend);
+    const double a = (opening + blend) / (2 * blend);
+    return down + a * (up - down);
+  }
+  if (opening == 0) return 0.5 * (invert_strict(c, 1e-12) + invert_strict(c, -1e-12));
+  return invert_strict(c, opening);
+}
+
+}  // namespace boomdamp::control
