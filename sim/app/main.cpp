@@ -6,6 +6,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "boomdamp/control/config.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
 #include "boomdamp/toml_reader.hpp"
@@ -59,6 +60,10 @@ void print_table(const json& j) {
       std::printf("%-28s", k.c_str());
       for (const auto& e : v) std::printf(" %.4g", e.get<double>());
       std::printf("\n");
+    } else if (v.is_object()) {
+      for (const auto& [k2, v2] : v.items()) {
+        std::printf("%-28s %.6g\n", (k + "." + k2).c_str(), v2.get<double>());
+      }
     } else if (v.is_boolean()) {
       std::printf("%-28s %s\n", k.c_str(), v.get<bool>() ? "yes" : "no");
     } else {
@@ -86,7 +91,9 @@ int main(int argc, char** argv) {
   CLI::App* run = app.add_subcommand("run", "Run a scenario in lockstep");
   run->add_option("--plant", plant_path, "Plant TOML file")->required();
   run->add_option("--scenario", scenario_path, "Scenario TOML file")->required();
-  run->add_option("--damping", damping, "on|off")->check(CLI::IsMember({"on", "off"}));
+  run->add_option("--damping", damping,
+                  "on (the daemon's control code) | off (valve closed) | ideal (the passive "
+                  "element of eq. 7, perfect velocity tracking: the limit)")->check(CLI::IsMember({"on", "off", "ideal"}));
   run->add_option("--c", c, "Spring stiffness c (N/m), overrides the config");
   run->add_option("--d", d, "Damping d (N*s/m), overrides the config");
   run->add_option("--config", config_path, "boomdampd config (controller parameters)");
@@ -96,6 +103,7 @@ int main(int argc, char** argv) {
   CLI::App* tune = app.add_subcommand(
       "tune", "Best passive spring-damper at C: (c, d) maximising the slowest decay rate");
   tune->add_option("--plant", plant_path, "Plant TOML file")->required();
+  tune->add_option("--config", config_path, "boomdampd config (loop rate, filters) for the realised loop");
   tune->add_flag("--json", as_json, "Print JSON");
 
   try {
@@ -125,6 +133,16 @@ int main(int argc, char** argv) {
     } else if (tune->parsed()) {
       const sim::TuneResult t = sim::tune_spring_damper(plant);
       const sim::ModalResult blocked = sim::analyse_blocked(plant);
+      const boomdamp::control::DaemonConfig dc = boomdamp::control::load_daemon_config(
+          config_path.empty() ? boomdamp::control::default_config_path() : config_path);
+      sim::RealisationModel loop;
+      loop.loop_rate_hz = dc.loop.rate_hz;
+      loop.force_filter_hz = dc.controller.force_filter_hz;
+      loop.integral_gain_1_per_s = dc.controller.integral_gain_1_per_s;
+      loop.lead_time_s = dc.controller.lead_time_s;
+      const sim::TuneResult real = sim::tune_realised(plant, loop);
+      const sim::ModalResult real_at_ideal =
+          sim::analyse_realised(plant, t.c_N_per_m, t.d_Ns_per_m, loop);
       out = json{{"c_N_per_m", t.c_N_per_m},
                  {"d_Ns_per_m", t.d_Ns_per_m},
                  {"optimum_damping_ratio", t.modes.dominant_damping_ratio},
@@ -133,11 +151,20 @@ int main(int argc, char** argv) {
                  {"frequencies_hz", t.modes.frequencies_hz},
                  {"damping_ratios", t.modes.damping_ratios},
                  {"blocked_frequencies_hz", blocked.frequencies_hz},
-                 {"blocked_damping_ratios", blocked.damping_ratios}};
+                 {"blocked_damping_ratios", blocked.damping_ratios},
+                 {"realised",
+                  {{"c_N_per_m", real.c_N_per_m},
+                   {"d_Ns_per_m", real.d_Ns_per_m},
+                   {"slowest_decay_rate_1_s", real.modes.slowest_decay_rate_1_s},
+                   {"settle_time_estimate_s", real.settle_time_estimate_s},
+                   {"dominant_damping_ratio", real.modes.dominant_damping_ratio},
+                   {"max_real_part_1_s", real.modes.max_real_part_1_s},
+                   {"at_ideal_optimum_decay_rate_1_s", real_at_ideal.slowest_decay_rate_1_s}}}};
     } else {
       const sim::Scenario scenario = sim::load_scenario(scenario_path);
       sim::RunOptions opt;
       opt.damping = damping == "on";
+      opt.ideal = damping == "ideal";
       opt.c_N_per_m = c;
       opt.d_Ns_per_m = d;
       opt.config_path = config_path;

@@ -12,8 +12,10 @@ namespace {
 
 // Only the low modes matter for damping the boom; faster ones are local and well damped.
 constexpr double kBandHz = 20.0;
+// The realised loop's reach: well below the 15 Hz spool.
+constexpr double kRealisedBandHz = 10.0;
 
-ModalResult eigen_analysis(const Plant& plant, int n_states) {
+Eigen::MatrixXd jacobian(const Plant& plant, int n_states) {
   const Eigen::VectorXd x0 = plant.state();
   const PlantInputs in{};
   Eigen::MatrixXd A(n_states, n_states);
@@ -25,6 +27,10 @@ ModalResult eigen_analysis(const Plant& plant, int n_states) {
     xm(j) -= h;
     A.col(j) = (plant.derivative(xp, in) - plant.derivative(xm, in)).head(n_states) / (2 * h);
   }
+  return A;
+}
+
+ModalResult eigen_analysis(const Eigen::MatrixXd& A, double band_hz = kBandHz) {
   Eigen::EigenSolver<Eigen::MatrixXd> es(A, false);
   ModalResult r;
   struct Mode {
@@ -32,7 +38,7 @@ ModalResult eigen_analysis(const Plant& plant, int n_states) {
   };
   std::vector<Mode> modes;
   double sigma_min = 1e300;
-  const double band = 2 * std::numbers::pi * kBandHz;
+  const double band = 2 * std::numbers::pi * band_hz;
   for (int i = 0; i < es.eigenvalues().size(); ++i) {
     const std::complex<double> l = es.eigenvalues()(i);
     r.eigenvalues.push_back(l);
@@ -41,6 +47,7 @@ ModalResult eigen_analysis(const Plant& plant, int n_states) {
     // mass combination, and leakage turns it into a slow creep (|lambda| ~ 1e-3). Not modes.
     if (mag < 1e-2) continue;
     if (l.imag() > 0) modes.push_back({mag / (2 * std::numbers::pi), -l.real() / mag});
+    r.max_real_part_1_s = std::max(r.max_real_part_1_s, l.real());
     if (mag < band && -l.real() < sigma_min) {
       sigma_min = -l.real();
       r.dominant_damping_ratio = -l.real() / mag;
@@ -53,8 +60,40 @@ ModalResult eigen_analysis(const Plant& plant, int n_states) {
     r.damping_ratios.push_back(m.zeta);
   }
   r.slowest_decay_rate_1_s = sigma_min;
+  return r;
+}
+
+ModalResult eigen_analysis(const Plant& plant, int n_states) {
+  ModalResult r = eigen_analysis(jacobian(plant, n_states));
   r.static_cylinder_force_N = plant.truth().rod_force_N;
   return r;
+}
+
+// Pattern search over log10(c), log10(d) maximising score.
+template <class Score>
+std::pair<double, double> maximise(Score score) {
+  double best_lc = 6, best_ld = 6, best = -1e300;
+  for (double lc = 4; lc <= 8.001; lc += 0.25) {
+    for (double ld = 4; ld <= 8.001; ld += 0.25) {
+      const double s = score(lc, ld);
+      if (s > best) best = s, best_lc = lc, best_ld = ld;
+    }
+  }
+  for (double step = 0.125; step > 0.002; step *= 0.5) {
+    bool improved = true;
+    while (improved) {
+      improved = false;
+      for (const auto& [dc, dd] :
+           {std::pair{step, 0.0}, {-step, 0.0}, {0.0, step}, {0.0, -step}}) {
+        const double s = score(best_lc + dc, best_ld + dd);
+        if (s > best + 1e-9) {
+          best = s, best_lc += dc, best_ld += dd;
+          improved = true;
+        }
+      }
+    }
+  }
+  return {std::pow(10, best_lc), std::pow(10, best_ld)};
 }
 
 }  // namespace
@@ -83,36 +122,107 @@ ModalResult analyse_spring_damper(const PlantConfig& config, double c, double d)
 }
 
 TuneResult tune_spring_damper(const PlantConfig& config) {
-  auto score = [&](double lc, double ld) {
+  const auto [c, d] = maximise([&](double lc, double ld) {
     return analyse_spring_damper(config, std::pow(10, lc), std::pow(10, ld))
         .slowest_decay_rate_1_s;
-  };
-  // Coarse log grid, then a shrinking pattern search around the best point.
-  double best_lc = 6, best_ld = 6, best = -1;
-  for (double lc = 4; lc <= 8.001; lc += 0.25) {
-    for (double ld = 4; ld <= 8.001; ld += 0.25) {
-      const double s = score(lc, ld);
-      if (s > best) best = s, best_lc = lc, best_ld = ld;
-    }
-  }
-  for (double step = 0.125; step > 0.002; step *= 0.5) {
-    bool improved = true;
-    while (improved) {
-      improved = false;
-      for (const auto& [dc, dd] :
-           {std::pair{step, 0.0}, {-step, 0.0}, {0.0, step}, {0.0, -step}}) {
-        const double s = score(best_lc + dc, best_ld + dd);
-        if (s > best + 1e-9) {
-          best = s, best_lc += dc, best_ld += dd;
-          improved = true;
-        }
-      }
-    }
-  }
+  });
   TuneResult t;
-  t.c_N_per_m = std::pow(10, best_lc);
-  t.d_Ns_per_m = std::pow(10, best_ld);
-  t.modes = analyse_spring_damper(config, t.c_N_per_m, t.d_Ns_per_m);
+  t.c_N_per_m = c;
+  t.d_Ns_per_m = d;
+  t.modes = analyse_spring_damper(config, c, d);
+  t.settle_time_estimate_s = 3.0 / t.modes.slowest_decay_rate_1_s;
+  return t;
+}
+
+ModalResult analyse_realised(const PlantConfig& config, double c, double d,
+                             const RealisationModel& loop) {
+  if (!config.cylinder) throw std::invalid_argument("realised analysis needs a [cylinder]");
+  const CylinderConfig& cyl = *config.cylinder;
+  Plant held(config);
+  const Truth t0 = held.truth();
+  // Mechanics with the rod force as an input: an element of negligible stiffness whose spring base
+  // is far away carries the static force, whatever the stroke.
+  constexpr double kTiny = 1e-3;
+  PlantOptions opt;
+  opt.coulomb_friction = false;
+  opt.ideal = IdealElement{kTiny, 0, t0.piston_position_m + t0.rod_force_N / kTiny};
+  Plant plant(config, opt);
+  const int nm = 2 * plant.n_q();
+  const Eigen::MatrixXd Am = jacobian(plant, nm);
+  // Input vector of the rod force: move the spring base by 1 N worth.
+  Eigen::VectorXd bF;
+  {
+    PlantOptions o2 = opt;
+    o2.ideal->y0_m += 1.0 / kTiny;
+    Plant pushed(config, o2);
+    pushed.set_state(plant.state());
+    bF = (pushed.derivative(plant.state(), {}) - plant.derivative(plant.state(), {})).head(nm);
+  }
+  // Stroke and its rate from the hinge coordinate.
+  const double r = t0.lever_arm_m;
+  Eigen::RowVectorXd Cy = Eigen::RowVectorXd::Zero(nm), Cv = Eigen::RowVectorXd::Zero(nm);
+  Cy(0) = r;
+  Cv(plant.n_q()) = r;
+
+  const double y = t0.piston_position_m;
+  const double AA = plant.area_A_m2(), AB = plant.area_B_m2();
+  const double VA = cyl.dead_volume_A_m3 + AA * y;
+  const double VB = cyl.dead_volume_B_m3 + AB * (cyl.stroke_m - y);
+  const double k_oil = cyl.oil_bulk_modulus_Pa * (AA * AA / VA + AB * AB / VB);
+  const double ws = 2 * std::numbers::pi * cyl.spool_natural_frequency_hz;
+  const double zs = cyl.spool_damping_ratio;
+  const double wf = 2 * std::numbers::pi * loop.force_filter_hz;
+  const double T = 1.0 / loop.loop_rate_hz;  // sample-and-hold + compute: about one period
+  const double ki = loop.integral_gain_1_per_s;
+  const double b = cyl.viscous_friction_Ns_per_m;  // seals: the rod sees F_oil - b*y'
+
+  // States: mechanics | F | F_filtered | delayed command | spool s, s' (velocity units) | e_int
+  const int iF = nm, iFf = nm + 1, iD = nm + 2, iS = nm + 3, iSd = nm + 4, iE = nm + 5;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nm + 6, nm + 6);
+  A.topLeftCorner(nm, nm) = Am - b * bF * Cv;
+  A.block(0, iF, nm, 1) = bF;
+  // Rod force: oil column between the valve's flow velocity and the stroke rate.
+  A.row(iF).head(nm) = -k_oil * Cv;
+  A(iF, iS) = k_oil;
+  // The strain gauges measure the rod force F_oil - b*y'; the filter smooths it.
+  A(iFf, iF) = wf;
+  A.row(iFf).head(nm) = -wf * b * Cv;
+  A(iFf, iFf) = -wf;
+  // v_cmd = v_set + lead * v_set' + ki e, v_set = -(F_f + c y)/d (perturbation, y0 fixed).
+  Eigen::RowVectorXd vset = Eigen::RowVectorXd::Zero(nm + 6);
+  vset(iFf) = -1.0 / d;
+  vset.head(nm) = -c / d * Cy;
+  Eigen::RowVectorXd vset_rate = Eigen::RowVectorXd::Zero(nm + 6);
+  vset_rate(iF) = -wf / d;
+  vset_rate.head(nm) = (wf * b / d) * Cv - (c / d) * Cv;
+  vset_rate(iFf) = wf / d;
+  Eigen::RowVectorXd vcmd = vset + loop.lead_time_s * vset_rate;
+  vcmd(iE) += ki;
+  A.row(iD) = vcmd / T;
+  A(iD, iD) -= 1.0 / T;
+  A(iS, iSd) = 1;
+  A(iSd, iD) = ws * ws;
+  A(iSd, iS) = -ws * ws;
+  A(iSd, iSd) = -2 * zs * ws;
+  // e' = v_set - y'
+  A(iE, iFf) = -1.0 / d;
+  A.row(iE).head(nm) = -c / d * Cy - Cv;
+  // The valve cannot act on modes above its bandwidth: they keep their structural damping and
+  // only have to stay stable. The decay that matters is that of the modes it can reach.
+  ModalResult res = eigen_analysis(A, kRealisedBandHz);
+  res.static_cylinder_force_N = t0.rod_force_N;
+  return res;
+}
+
+TuneResult tune_realised(const PlantConfig& config, const RealisationModel& loop) {
+  const auto [c, d] = maximise([&](double lc, double ld) {
+    const ModalResult m = analyse_realised(config, std::pow(10, lc), std::pow(10, ld), loop);
+    return m.max_real_part_1_s < 0 ? m.slowest_decay_rate_1_s : m.slowest_decay_rate_1_s - 1e3;
+  });
+  TuneResult t;
+  t.c_N_per_m = c;
+  t.d_Ns_per_m = d;
+  t.modes = analyse_realised(config, c, d, loop);
   t.settle_time_estimate_s = 3.0 / t.modes.slowest_decay_rate_1_s;
   return t;
 }

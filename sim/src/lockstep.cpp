@@ -56,6 +56,12 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   const Excitation& ex = sc.excitation;
   PlantOptions popt;
   popt.bench = ex.on_bench();
+  if (opt.ideal) {
+    if (popt.bench) throw std::invalid_argument("the ideal element needs the boom, not the bench");
+    const Truth t0 = Plant(config).truth();
+    popt.ideal = IdealElement{params.c_N_per_m, params.d_Ns_per_m,
+                              t0.piston_position_m + t0.rod_force_N / params.c_N_per_m};
+  }
   Plant plant(config, popt);
   Sensors sensors(config.sensors);
 
@@ -81,7 +87,7 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   fs.reserve(steps + 1);
 
   control::Commands cmd;
-  cmd.damping_on = opt.damping;
+  cmd.damping_on = opt.damping && !opt.ideal;
   size_t next_event = 0;
   double energy_min = 0;
   bool energy_started = false;
@@ -90,10 +96,12 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   // Engage/disengage at rest: the tip's excursion in the 10 s after each switch.
   double switch_time = -1, switch_tip = 0;
   bool switch_at_rest = false;
+  double switch_window_end = sc.duration_s;
   bool was_active = false;
   if (opt.damping) {
     switch_time = 0;
     switch_at_rest = ex.kind == ExcitationKind::kNone || ex.start_s > 10;
+    if (!sc.events.empty()) switch_window_end = sc.events.front().time_s;
   }
   const bool quiet_excitation = ex.kind == ExcitationKind::kNone;
 
@@ -113,6 +121,9 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
         switch_time = t;
         switch_tip = plant.truth().tip_z_m;
         switch_at_rest = quiet_excitation || t < ex.start_s || t > ex.end_s + 60;
+        // Only until the operator does something else (a jog is meant to move the tip).
+        switch_window_end =
+            next_event < sc.events.size() ? sc.events[next_event].time_s : sc.duration_s;
       }
     }
     const Truth tr = plant.truth();
@@ -140,7 +151,7 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
       res.velocity_setpoint_peak_m_s = std::max(res.velocity_setpoint_peak_m_s,
                                                 std::abs(out.v_set_m_s));
     }
-    if (switch_time >= 0 && switch_at_rest && t - switch_time <= 10) {
+    if (switch_time >= 0 && switch_at_rest && t - switch_time <= 10 && t < switch_window_end) {
       res.tip_jump_m = std::max(res.tip_jump_m, std::abs(tr.tip_z_m - switch_tip));
     }
     // Storage of a passive element: boom energy plus what the virtual spring (damping on) or the

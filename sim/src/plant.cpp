@@ -223,7 +223,9 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
 }
 
 void Plant::step(double dt_s, const PlantInputs& in) {
-  const double h_max = cfg_.time_step_s;
+  // An ideal damper on the hinge is a stiff term (d r^2 over the smallest effective inertia of the
+  // reduced model): the reference runs with it take ten times finer steps.
+  const double h_max = opt_.ideal ? 0.1 * cfg_.time_step_s : cfg_.time_step_s;
   const int n = std::max(1, static_cast<int>(std::ceil(dt_s / h_max - 1e-9)));
   const double h = dt_s / n;
   for (int i = 0; i < n; ++i) {
@@ -259,14 +261,17 @@ void Plant::relinearise(double hinge_angle_rad) {
   const FrameModel old_frame = model_.frame;
 
   ReducedModel next = reduce(cfg_, hinge_angle_rad);
-  // Outboard translations rotate with the outboard part; rotations are angles and stay.
+  // The outboard part's elastic displacements relative to the hinge rotate with it; the hinge's own
+  // displacement belongs to the inner links and stays. (Rotating the absolute displacements would
+  // tear the first outboard element axially.) Rotations are angles and stay.
   auto carry = [&](const Eigen::VectorXd& field) {
     Eigen::VectorXd out = field;
-    const int cyl = cfg_.cylinder_link();
-    (void)cyl;
+    const int hu = old_frame.node_u[old_frame.hinge_node], hw = old_frame.node_w[old_frame.hinge_node];
+    const Eigen::Vector2d uh = (hu >= 0 && hw >= 0) ? Eigen::Vector2d(field(hu), field(hw))
+                                                    : Eigen::Vector2d(0, 0);
     for (size_t k = old_frame.hinge_node + 1; k < old_frame.nodes.size(); ++k) {
       const int du = old_frame.node_u[k], dw = old_frame.node_w[k];
-      const Eigen::Vector2d r = rotate({field(du), field(dw)}, delta);
+      const Eigen::Vector2d r = uh + rotate(Eigen::Vector2d(field(du), field(dw)) - uh, delta);
       out(du) = r.x();
       out(dw) = r.y();
     }
@@ -345,6 +350,10 @@ Truth Plant::truth() const {
     }
   }
   t.rod_force_N = t.hydraulic_force_N - fric;
+  if (opt_.ideal) {
+    t.hydraulic_force_N = t.rod_force_N =
+        opt_.ideal->c_N_per_m * (opt_.ideal->y0_m - y) - opt_.ideal->d_Ns_per_m * t.piston_velocity_m_s;
+  }
   t.spool = x_(idx_spool());
   t.valve_opening = valve_opening(t.spool);
   if (opt_.bench) {

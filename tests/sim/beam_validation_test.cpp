@@ -133,9 +133,18 @@ TEST(BeamValidation, LargeRotationRelinearises) {
   PlantInputs in;
   in.valve_enable = true;
   in.valve_command = 0.4;  // extend: C lifts
+  // Re-linearising carries the state over: the piston velocity changes no more in a step with a
+  // switch than in the steps without one.
+  double jump_relin = 0, jump_other = 0, v_prev = 0;
   for (int i = 0; i < 1500 && plant.truth().hinge_angle_rad - theta0 < 0.17; ++i) {
+    const int before = plant.relinearisations();
     plant.step(0.002, in);
+    const double v = plant.truth().piston_velocity_m_s;
+    double& worst = plant.relinearisations() != before ? jump_relin : jump_other;
+    if (i > 0) worst = std::max(worst, std::abs(v - v_prev));
+    v_prev = v;
   }
+  EXPECT_LT(jump_relin, std::max(1.2 * jump_other, 1e-3));
   in.valve_enable = false;
   for (int i = 0; i < 20 * 500; ++i) plant.step(0.002, in);
   // The stop rings on at the first mode: average the force over 10 s (8 periods).

@@ -11,16 +11,16 @@ constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
 const std::array<ParamSpec, 25> kParamSpecs = {{
-    // The passive optimum of the default plant (`boomdamp-sim tune`), rounded.
-    {"spring_damper", "c_N_per_m", 1.4e6, 1e4, 1e8, "N/m", kOp,
+    // Defaults as in assets/config/boomdampd.toml, which says where they come from.
+    {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
-    {"spring_damper", "d_Ns_per_m", 9.0e5, 1e4, 1e8, "N*s/m", kOp,
+    {"spring_damper", "d_Ns_per_m", 1.2e6, 1e4, 1e8, "N*s/m", kOp,
      "virtual damping d (seed eq. 10)", &P::d_Ns_per_m},
     {"limits", "c_min_N_per_m", 3.0e5, 1e4, 1e8, "N/m", kTech, "lowest c an operator may set",
      &P::c_min_N_per_m},
     {"limits", "c_max_N_per_m", 6.0e6, 1e4, 1e8, "N/m", kTech, "highest c an operator may set",
      &P::c_max_N_per_m},
-    {"limits", "d_min_Ns_per_m", 2.0e5, 1e4, 1e8, "N*s/m", kTech, "lowest d an operator may set",
+    {"limits", "d_min_Ns_per_m", 7.0e5, 1e4, 1e8, "N*s/m", kTech, "lowest d an operator may set",
      &P::d_min_Ns_per_m},
     {"limits", "d_max_Ns_per_m", 4.0e6, 1e4, 1e8, "N*s/m", kTech, "highest d an operator may set",
      &P::d_max_Ns_per_m},
@@ -59,7 +59,7 @@ const std::array<ParamSpec, 25> kParamSpecs = {{
      "low-pass on the measured force before eq. 10: strain-gauge noise would otherwise move "
      "the piston; at 20 Hz it costs < 3 deg of phase at the first mode",
      &P::force_filter_hz},
-    {"velocity_controller", "opening_blend", 0.02, 0, 0.2, "", kTech,
+    {"velocity_controller", "opening_blend", 0.002, 0, 0.2, "", kTech,
      "|opening| below which the dead-band jump of the inverse curve is blended",
      &P::opening_blend},
     {"velocity_controller", "pressure_side_B", 0, 0, 1, "", kTech,

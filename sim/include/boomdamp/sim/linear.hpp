@@ -19,12 +19,28 @@ struct ModalResult {
   double slowest_decay_rate_1_s = 0;
   double dominant_damping_ratio = 0;  // damping ratio of the eigenvalue that sets sigma_min
   double dominant_frequency_hz = 0;
+  double max_real_part_1_s = -1e300;  // > 0: unstable
 };
 
 // C blocked by its oil columns (valve closed); without a cylinder the plain structure.
 ModalResult analyse_blocked(const PlantConfig& plant);
 // C carrying the ideal spring-damper of eq. 7 with stiffness c and damping d (cylinder units).
 ModalResult analyse_spring_damper(const PlantConfig& plant, double c_N_per_m, double d_Ns_per_m);
+
+// How the daemon realises the element: the valve's velocity response (spool second order), the
+// oil column between valve flow and rod, the force filter and one cycle of delay.
+struct RealisationModel {
+  double loop_rate_hz = 500;
+  double force_filter_hz = 20;
+  double integral_gain_1_per_s = 15;
+  double lead_time_s = 0.012;
+};
+
+// The loop as built: eq. 10 computed from the filtered measured force, the piston driven by the
+// valve through the oil column (stiffness at the pose), the velocity controller's integral. The
+// ideal element is its limit for an infinitely fast valve and stiff oil.
+ModalResult analyse_realised(const PlantConfig& plant, double c_N_per_m, double d_Ns_per_m,
+                             const RealisationModel& loop);
 
 struct TuneResult {
   double c_N_per_m = 0;
@@ -35,5 +51,7 @@ struct TuneResult {
 
 // The (c, d) that maximise the slowest decay rate: the best a passive element at C can do.
 TuneResult tune_spring_damper(const PlantConfig& plant);
+// The same for the realised loop: what this valve and this loop rate can reach.
+TuneResult tune_realised(const PlantConfig& plant, const RealisationModel& loop);
 
 }  // namespace boomdamp::sim

@@ -13,6 +13,9 @@ namespace boomdamp::sim {
 
 struct RunOptions {
   bool damping = false;               // engaged from the start (scenario events may switch it)
+  // Instead of the daemon's loop, the ideal passive element of eq. 7 (perfect velocity tracking)
+  // with the same c, d: the limit the real loop is measured against, in the same metric.
+  bool ideal = false;
   std::optional<double> c_N_per_m;    // override of the config's c
   std::optional<double> d_Ns_per_m;   // override of the config's d
   std::string config_path;            // daemon config (controller parameters)

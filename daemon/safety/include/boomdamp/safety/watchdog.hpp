@@ -1,0 +1,282 @@
+// The watchdog: every check on what the daemon receives and computes, turned into a set of active
+// fault conditions once per cycle. Pure: no I/O, no clock (time is passed in as CLOCK_MONOTONIC
+// ns), no allocation after construction, nothing throws. The supervisor decides what to do about
+// the conditions; the watchdog only says which are true now.
+//
+// One cycle of the RT loop, in this order (the order matters for "safe state in the same tick"):
+//   1. for every frame read this cycle: decode() it, then on_cyl_state() / on_cyl_pressures() /
+//      on_valve_status() with the decode status, counter, kernel receive time and values. Use the
+//      values only if the call returned can::RxEvent::kAccepted.
+//      on_hmi_heartbeat() for every heartbeat from the operator panel.
+//   2. controller.step(...) with the accepted values.
+//   3. faults = update(now_ns, {overrun, ControllerSample::from(out), enable sent last cycle, ...})
+//   4. supervisor.step({faults, sensors_ready(), requests...}); write the valve command it allows.
+// Because the controller's output is checked in step 3, before anything is written, a NaN from the
+// controller never reaches the valve: the supervisor holds in the same tick.
+//
+// "Detected within one cycle": a condition that becomes true on a frame is reported by the next
+// update() even if a later frame of the same cycle already cleared it; a time-based condition
+// (timeout, persistence, budget) is reported by the first update() at or after the moment it
+// becomes true.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "boomdamp/can/codec.hpp"
+#include "boomdamp/can/rx_monitor.hpp"
+#include "boomdamp/control/controller.hpp"
+#include "boomdamp/control/params.hpp"
+#include "boomdamp/safety/event_budget.hpp"
+#include "boomdamp/safety/fault.hpp"
+
+namespace boomdamp::safety {
+
+inline constexpr std::uint64_t kNsPerMs = 1'000'000;
+
+// Capacity of every event budget; a budget's max_events may be at most kBudgetCapacity - 1.
+inline constexpr std::size_t kBudgetCapacity = 64;
+
+// Every threshold of the watchdog, with its unit in its name. Ranges are enforced by validate();
+// the defaults fit the default machine (assets/plants/default.toml, assets/config/boomdampd.toml):
+// 500 Hz sensor frames, strain-gauge noise 300 N (1 sigma), pressure noise 20 kPa, a 1.5 m stroke.
+struct WatchdogConfig {
+  // ---- Cylinder geometry: must match the controller's (with_controller_geometry()). ----
+  double stroke_m = 1.5;          // [0.05, 10]
+  double area_A_m2 = 0.0201;      // [1e-4, 1], piston side A_A
+  double area_B_m2 = 0.0201 / 1.9;  // [1e-5, area_A_m2], rod side A_B = A_A / phi
+
+  // ---- Physical ranges (X_out_of_range). ----
+  // Position valid in [-margin, stroke + margin]: the encoder's zero is "fully retracted", so a
+  // reading beyond either end by more than its reference error means a lost reference.
+  double position_margin_m = 0.01;  // [0, 0.5]
+  // |rod force| above this is a saturated or broken strain-gauge bridge: the sensor's full scale is
+  // 500 kN (the DBC range); a real load that high is beyond the relief valves anyway.
+  double force_max_abs_N = 480e3;  // [1e3, 5e5]
+  // Any of p0, p_A, p_B above this: the secondary relief valves open at 35 MPa, so more is a
+  // sensor fault. (No lower bound: the signals are unsigned on the bus, 0 Pa is a valid reading.)
+  double pressure_max_Pa = 40e6;  // [1e6, 6e7]
+
+  // ---- Sample-to-sample steps beyond plausibility (X_noisy), between consecutive frames. ----
+  // 2 mm in 2 ms is 1 m/s, six times the fastest the valve can move the piston (0.17 m/s).
+  double position_step_max_m = 2e-3;  // [1e-4, 0.1]
+  // 10 kN: 300 N noise makes steps of ~2.5 kN at most (6 sigma of a difference); the boom's
+  // vibration changes the force by < 1 kN per frame and pumping shocks by a few kN.
+  double force_step_max_N = 10e3;  // [100, 1e6]
+  // 8 MPa: 20 kPa noise is far below; a chamber of the cylinder cannot compress that fast.
+  double pressure_step_max_Pa = 8e6;  // [1e4, 6e7]
+
+  // ---- Frozen sensors (X_frozen): one value, bit for bit, in this many frames in a row. ----
+  // Noise changes force (300 N at 1 N/bit) and pressures (20 kPa at 1 kPa/bit) in every frame, so a
+  // value that repeats for 100 frames (0.2 s) comes from a stuck amplifier or a sender replaying
+  // its last sample with a live counter. 0 disables a check: do that for a sensor whose noise is
+  // below one bit. [0 or 10, 100000]
+  std::uint32_t force_frozen_frames = 100;
+  std::uint32_t pressure_frozen_frames = 100;  // p0, p_A, p_B each
+  // The incremental encoder legitimately repeats its count whenever the piston is still, so a
+  // repeat only counts while we drive the piston: valve enabled and |v_set| above
+  // position_frozen_min_speed_m_s. Frames without such a command neither count nor reset (a dip
+  // of |v_set| through zero in an oscillation must not restart the count, or a frozen encoder
+  // would never be caught during small oscillations). The numbers must leave no doubt: at
+  // 5 mm/s for 100 frames (0.2 s) the piston travels 1 mm, 100 encoder steps, and not one was
+  // seen. If the piston truly does not move although commanded (no supply pressure, valve stuck)
+  // that is a fault of its own kind and reported the same way: damping is not working.
+  // validate() requires min_speed * frames * CYL_STATE period >= 10 encoder steps.
+  std::uint32_t position_frozen_frames = 100;  // [0 or 10, 100000]
+  double position_frozen_min_speed_m_s = 5e-3;  // [1e-4, 1]
+
+  // ---- force_implausible: strain-gauge force F vs the hydraulic force F_h = p_A*A_A - p_B*A_B.
+  // They differ by seal friction (~1 kN), the gauges' zero error (~0.8 kN), noise and the two
+  // messages' sampling skew, so only |F - F_h| > tolerance_N + tolerance_fraction * |F_h| held
+  // for longer than the persistence time counts. Evaluated only while both messages are fresh.
+  double force_tolerance_N = 10e3;                                // [0, 1e6]
+  double force_tolerance_fraction = 0.1;                          // [0, 1]
+  std::uint64_t force_implausible_persistence_ns = 100 * kNsPerMs;  // [0, 10 s]
+
+  // ---- Receive errors (X_bad_checksum, X_bad_counter, X_wrong_length), per message and kind.
+  // A single bad frame is bridged: it is not used, and the message's timeout (5 periods) covers the
+  // gap. More than rx_errors_max errors of one kind within rx_error_window_ns means the link or
+  // the sender is broken. The counter gap that follows a corrupt frame is charged to the corrupt
+  // frame only (one cause, one fault). [0, 63], [1 ms, 60 s]
+  std::uint32_t rx_errors_max = 2;
+  std::uint64_t rx_error_window_ns = 1000 * kNsPerMs;
+
+  // ---- X_period_jitter: an inter-arrival time (kernel receive timestamps of frames with a
+  // valid CRC) off the DBC period by more than period_tolerance_fraction * period is one jitter
+  // event; more than jitter_events_max within jitter_window_ns is the fault. One late frame makes
+  // two events (late, then the next one early). rx_time_ns must be the kernel's receive stamp,
+  // not the loop's time: the loop reads frames only once per tick. [0.05, 5], [0, 63], [1 ms, 60 s]
+  double period_tolerance_fraction = 0.5;
+  std::uint32_t jitter_events_max = 20;
+  std::uint64_t jitter_window_ns = 1000 * kNsPerMs;
+
+  // ---- valve_not_responding: VALVE_STATUS (fresh) says neutral while we send enable, or active
+  // while we do not, for longer than this. Covers the valve's reaction plus its 10 ms status
+  // period. (A silent valve is valve_status_timeout, not reported twice.) [10 ms, 5 s]
+  std::uint64_t valve_response_grace_ns = 100 * kNsPerMs;
+
+  // ---- loop_overrun: more than overrun_max overruns within overrun_window_cycles cycles.
+  // [0, 63], [1, 1000000]
+  std::uint32_t overrun_max = 5;
+  std::uint32_t overrun_window_cycles = 500;
+
+  // ---- hmi_heartbeat_lost: while the operator jogs, a heartbeat at most this old is required.
+  // The heartbeat is fresh while its age is below the timeout: at exactly 200 ms motion stops.
+  // [20 ms, 200 ms] (200 ms is the requirement, so the range ends there).
+  std::uint64_t hmi_heartbeat_timeout_ns = 200 * kNsPerMs;
+
+  // ---- stroke_end: piston within this of either end while the valve is driven. [0, 0.5], and
+  // less than half the stroke.
+  double stroke_end_margin_m = 0.02;
+};
+
+// nullptr if valid, else the name of the first field that is out of its range (a static string).
+const char* validate(const WatchdogConfig& config) noexcept;
+
+// The controller's nominal cylinder (stroke, A_A, A_B = A_A / phi) copied into `config`, so the
+// watchdog and the control law cannot disagree about the machine.
+WatchdogConfig with_controller_geometry(WatchdogConfig config,
+                                        const control::ControllerParams& params) noexcept;
+
+// What the watchdog checks of one controller step.
+struct ControllerSample {
+  double v_set_m_s = 0;      // piston velocity set-value
+  double valve_command = 0;  // u
+  bool output_non_finite = false;  // the controller replaced a NaN/inf output (and held)
+  bool input_non_finite = false;   // the controller was given a NaN/inf measurement
+
+  static ControllerSample from(const control::Output& out) noexcept;
+};
+
+// Everything of one cycle that is not a frame.
+struct CycleInputs {
+  bool loop_overrun = false;  // the deadline before this cycle was missed
+  ControllerSample controller;
+  bool valve_enable_sent = false;  // VALVE_ENABLE of the VALVE_CMD sent in the previous cycle
+  bool jog_requested = false;      // the operator's spring-base rate is not zero
+  bool controller_params_valid = true;  // control::validate(params) was empty at the last swap
+};
+
+// The supervised messages, for the per-message accessors.
+enum class Message : std::uint8_t { kCylState, kCylPressures, kValveStatus };
+
+class Watchdog {
+ public:
+  // start_ns arms the receive timeouts: a message that never arrives times out its DBC timeout
+  // after it. An invalid config (validate() != nullptr) is replaced by the defaults, so the
+  // machine stays supervised, and config_invalid is reported for as long as this watchdog lives.
+  Watchdog(const WatchdogConfig& config, std::uint64_t start_ns) noexcept;
+
+  // One call per received frame of that id, in arrival order, before update(). `values` are read
+  // only for an accepted frame. Returns the receive monitor's verdict.
+  can::RxEvent on_cyl_state(can::DecodeStatus status, std::uint8_t counter,
+                            std::uint64_t rx_time_ns, const can::CylState& values) noexcept;
+  can::RxEvent on_cyl_pressures(can::DecodeStatus status, std::uint8_t counter,
+                                std::uint64_t rx_time_ns,
+                                const can::CylPressures& values) noexcept;
+  can::RxEvent on_valve_status(can::DecodeStatus status, std::uint8_t counter,
+                               std::uint64_t rx_time_ns, const can::ValveStatus& values) noexcept;
+  void on_hmi_heartbeat(std::uint64_t rx_time_ns) noexcept;
+
+  // Once per cycle: the conditions active now (all classes; the supervisor sorts them).
+  const FaultSet& update(std::uint64_t now_ns, const CycleInputs& in) noexcept;
+
+  const FaultSet& active() const noexcept { return active_; }
+  // At the last update(): every supervised message fresh (received and not timed out). The
+  // supervisor refuses to start damping without it.
+  bool sensors_ready() const noexcept { return sensors_ready_; }
+  // At the last update(): a heartbeat younger than hmi_heartbeat_timeout_ns.
+  bool hmi_heartbeat_fresh() const noexcept { return hmi_fresh_; }
+
+  // Telemetry: how often each condition became active (rising edges) since construction.
+  std::uint32_t episodes(Fault f) const noexcept { return episodes_[fault_code(f)]; }
+  const can::RxCounts& rx_counts(Message m) const noexcept;
+  std::uint64_t cycles() const noexcept { return cycle_; }
+  std::uint32_t overruns() const noexcept { return overruns_; }  // lifetime total
+
+  // The config in use (the defaults if the given one was invalid).
+  const WatchdogConfig& config() const noexcept { return cfg_; }
+  bool config_valid() const noexcept { return config_valid_; }
+
+ private:
+  // Receive supervision of one message: the monitor plus the error and jitter budgets.
+  struct Rx {
+    Rx(const can::MessageDesc& desc, const WatchdogConfig& cfg, std::uint64_t start_ns,
+       Fault first_code) noexcept;
+    can::RxMonitor monitor;
+    EventBudget<kBudgetCapacity> bad_checksum, bad_counter, wrong_length, jitter;
+    std::uint64_t period_ns;
+    std::uint64_t jitter_tolerance_ns;
+    bool have_last_rx = false;
+    std::uint64_t last_rx_ns = 0;
+    bool non_finite = false;  // the last accepted frame carried a NaN/inf
+    // The last frame was corrupt (CRC or length): the sender's counter moved on under it, so the
+    // next good frame's counter gap is that frame's, not a lost one.
+    bool gap_explained = false;
+    Fault timeout_fault, bad_checksum_fault, bad_counter_fault, wrong_length_fault, jitter_fault;
+  };
+
+  struct SignalLimits {
+    double lo, hi;  // valid range
+    double step_max;
+    std::uint32_t frozen_frames;  // 0 = off
+    Fault out_of_range_fault, frozen_fault, noisy_fault;
+  };
+
+  // Per-signal history for the range, step and freeze checks.
+  struct Signal {
+    double last = 0;
+    std::uint64_t last_bits = 0;
+    bool have_last = false;  // a previous accepted value exists (for the freeze count)
+    bool step_ref = false;   // ... and it came from the frame right before (for the step check)
+    std::uint32_t same_frames = 0;  // frames carrying last_bits
+    bool out_of_range = false, frozen = false, noisy = false;
+  };
+
+  can::RxEvent on_frame(Rx& rx, can::DecodeStatus status, std::uint8_t counter,
+                        std::uint64_t rx_time_ns) noexcept;
+  // The frame is not accepted, or arrived after a timeout: the previous value is no longer the
+  // immediate predecessor of the next one, so its step must not be judged.
+  static void break_step(Signal& s) noexcept { s.step_ref = false; }
+  void check_signal(Signal& s, const SignalLimits& lim, double value, bool count_repeat) noexcept;
+  void report_signal(FaultSet& f, const Signal& s, const SignalLimits& lim) const noexcept;
+  // Persistence timer: true once `condition` has held at every update for longer than `limit_ns`.
+  static bool persists(bool condition, bool& running, std::uint64_t& since_ns,
+                       std::uint64_t now_ns, std::uint64_t limit_ns) noexcept;
+
+  WatchdogConfig cfg_;
+  bool config_valid_;
+
+  Rx cyl_state_, cyl_pressures_, valve_status_;
+
+  SignalLimits position_lim_, force_lim_, supply_lim_, pressure_A_lim_, pressure_B_lim_;
+  Signal position_, force_, supply_, pressure_A_, pressure_B_;
+
+  // Valve status as last accepted.
+  bool have_valve_status_ = false;
+  std::uint8_t valve_state_ = 0;
+  bool valve_reports_fault_ = false;
+
+  // Commanded motion in effect while the next position frames are sampled (for position_frozen).
+  bool motion_commanded_ = false;
+
+  bool implausible_running_ = false;
+  std::uint64_t implausible_since_ns_ = 0;
+  bool not_responding_running_ = false;
+  std::uint64_t not_responding_since_ns_ = 0;
+
+  bool have_heartbeat_ = false;
+  std::uint64_t last_heartbeat_ns_ = 0;
+  bool hmi_fresh_ = false;
+
+  EventBudget<kBudgetCapacity> overrun_budget_;
+  std::uint32_t overruns_ = 0;
+  std::uint64_t cycle_ = 0;
+
+  FaultSet pending_;  // raised by frames since the last update()
+  FaultSet active_;
+  bool sensors_ready_ = false;
+  std::array<std::uint32_t, 256> episodes_{};
+};
+
+}  // namespace boomdamp::safety

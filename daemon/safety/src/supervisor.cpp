@@ -1,0 +1,190 @@
+#include "boomdamp/safety/supervisor.hpp"
+
+#include "boomdamp/can/messages.gen.hpp"
+
+namespace boomdamp::safety {
+
+// The state goes on CAN as DAEMON_STATE: the enum must keep the DBC's values.
+static_assert(static_cast<std::uint8_t>(State::kStandby) ==
+              can::DaemonHeartbeat::kDaemonStateStandby);
+static_assert(static_cast<std::uint8_t>(State::kDamping) ==
+              can::DaemonHeartbeat::kDaemonStateDamping);
+static_assert(static_cast<std::uint8_t>(State::kFault) == can::DaemonHeartbeat::kDaemonStateFault);
+
+namespace {
+constexpr std::uint64_t kMaxSettleNs = 10'000'000'000;
+constexpr std::uint64_t kMaxTickPeriodNs = 1'000'000'000;
+}  // namespace
+
+const char* state_name(State s) noexcept {
+  switch (s) {
+    case State::kStandby:
+      return "standby";
+    case State::kDamping:
+      return "damping";
+    case State::kFault:
+      return "fault";
+  }
+  return "unknown";
+}
+
+const char* request_name(Request r) noexcept {
+  switch (r) {
+    case Request::kDampingOn:
+      return "damping_on";
+    case Request::kDampingOff:
+      return "damping_off";
+    case Request::kAck:
+      return "ack";
+  }
+  return "unknown";
+}
+
+const char* refusal_name(Refusal r) noexcept {
+  switch (r) {
+    case Refusal::kNone:
+      return "none";
+    case Refusal::kFaultActive:
+      return "fault_active";
+    case Refusal::kInFault:
+      return "in_fault";
+    case Refusal::kSensorsNotReady:
+      return "sensors_not_ready";
+    case Refusal::kOffRequested:
+      return "off_requested";
+    case Refusal::kCauseActive:
+      return "cause_active";
+    case Refusal::kCauseSettling:
+      return "cause_settling";
+  }
+  return "unknown";
+}
+
+bool EventQueue::push(const Event& e) noexcept {
+  if (size_ == kCapacity) {
+    ++dropped_;
+    return false;
+  }
+  events_[(head_ + size_) % kCapacity] = e;
+  ++size_;
+  return true;
+}
+
+bool EventQueue::pop(Event& out) noexcept {
+  if (size_ == 0) return false;
+  out = events_[head_];
+  head_ = (head_ + 1) % kCapacity;
+  --size_;
+  return true;
+}
+
+const char* validate(const SupervisorConfig& config, std::uint64_t tick_period_ns) noexcept {
+  if (tick_period_ns == 0 || tick_period_ns > kMaxTickPeriodNs) return "tick_period_ns";
+  if (config.cause_settle_ns > kMaxSettleNs) return "cause_settle_ns";
+  return nullptr;
+}
+
+Supervisor::Supervisor(std::uint64_t tick_period_ns, const SupervisorConfig& config) noexcept
+    : config_valid_(validate(config, tick_period_ns) == nullptr),
+      // Rounded up: the causes are gone for at least cause_settle_ns, never a tick less.
+      settle_ticks_(config_valid_
+                        ? (config.cause_settle_ns + tick_period_ns - 1) / tick_period_ns
+                        : 0) {}
+
+void Supervisor::push(Event e) noexcept {
+  e.tick = out_.tick;
+  events_.push(e);
+}
+
+void Supervisor::enter(State to, Fault cause) noexcept {
+  if (out_.state == to) return;
+  Event e;
+  e.kind = EventKind::kStateChanged;
+  e.from = out_.state;
+  e.to = to;
+  e.fault = cause;
+  push(e);
+  out_.state = to;
+  entered_tick_ = out_.tick;
+}
+
+void Supervisor::refuse(Request r, Refusal why) noexcept {
+  Event e;
+  e.kind = EventKind::kRequestRefused;
+  e.request = r;
+  e.reason = why;
+  push(e);
+}
+
+const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
+  ++out_.tick;
+  FaultSet conditions = in.conditions;
+  if (!config_valid_) conditions.set(Fault::kConfigInvalid);
+
+  // Log every edge of every condition, whatever its class: the log tells the whole story even
+  // when the state does not change (a second fault while in FAULT, a warning).
+  for (const FaultInfo& info : kFaultTable) {
+    const bool now = conditions.test(info.fault);
+    if (now == previous_.test(info.fault)) continue;
+    Event e;
+    e.kind = now ? EventKind::kFaultRaised : EventKind::kFaultCleared;
+    e.fault = info.fault;
+    push(e);
+  }
+
+  const FaultSet latching = conditions.of_class(FaultClass::kLatching);
+  const State start = out_.state;
+
+  if (latching.any()) {
+    // 1. A fault beats every request. The first fault is kept from the first tick of the episode;
+    // among faults starting together the lowest code (FaultSet::first) is named.
+    last_cause_tick_ = out_.tick;
+    const FaultSet fresh = latching.without(out_.latched);
+    if (out_.first_fault == Fault::kNone) out_.first_fault = latching.first();
+    out_.latched |= latching;
+    if (in.damping_on) refuse(Request::kDampingOn, Refusal::kFaultActive);
+    if (in.ack) refuse(Request::kAck, Refusal::kCauseActive);
+    enter(State::kFault, fresh.any() ? fresh.first() : latching.first());
+  } else if (start == State::kFault) {
+    // 2. Latched, causes gone: only an ack after the settle time leaves FAULT.
+    if (in.ack) {
+      if (out_.tick - last_cause_tick_ >= settle_ticks_) {
+        Event e;
+        e.kind = EventKind::kAcknowledged;
+        e.fault = out_.first_fault;
+        push(e);
+        out_.latched.clear();
+        out_.first_fault = Fault::kNone;
+        enter(State::kStandby, Fault::kNone);
+      } else {
+        refuse(Request::kAck, Refusal::kCauseSettling);
+      }
+    }
+    if (in.damping_on) refuse(Request::kDampingOn, Refusal::kInFault);
+  } else if (in.damping_off) {
+    // 3. Off beats on.
+    if (in.damping_on) refuse(Request::kDampingOn, Refusal::kOffRequested);
+    enter(State::kStandby, Fault::kNone);
+  } else if (in.damping_on && start == State::kStandby) {
+    // 4. The start-up condition.
+    if (in.sensors_ready) {
+      enter(State::kDamping, Fault::kNone);
+    } else {
+      refuse(Request::kDampingOn, Refusal::kSensorsNotReady);
+    }
+  }
+  // 5. Any other ack or repeated request: nothing to do.
+
+  // Spring-base motion: a dead-man with re-arm on release.
+  const bool motion_stop = conditions.of_class(FaultClass::kMotionStop).any();
+  armed_ = out_.state == State::kDamping && !motion_stop && (armed_ || !in.jog_requested);
+
+  out_.valve = out_.state == State::kDamping ? ValveAction::kControl : ValveAction::kHold;
+  out_.motion_allowed = armed_;
+  out_.active = conditions;
+  out_.ticks_in_state = out_.tick - entered_tick_;
+  previous_ = conditions;
+  return out_;
+}
+
+}  // namespace boomdamp::safety

@@ -1,0 +1,423 @@
+#include "boomdamp/safety/watchdog.hpp"
+
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <tuple>
+
+namespace boomdamp::safety {
+
+namespace {
+
+constexpr std::uint64_t kNsPerS = 1000 * kNsPerMs;
+
+// NaN fails every comparison, so written this way a NaN parameter is out of range.
+constexpr bool in_range(double v, double lo, double hi) { return v >= lo && v <= hi; }
+constexpr bool in_range(std::uint64_t v, std::uint64_t lo, std::uint64_t hi) {
+  return v >= lo && v <= hi;
+}
+constexpr bool frames_ok(std::uint32_t frames) {
+  return frames == 0 || (frames >= 10 && frames <= 100'000);
+}
+
+// Nanoseconds from `from` to `to`, 0 if `to` lies before it: a clock hiccup must not fake an age
+// through unsigned wrap-around.
+constexpr std::uint64_t age_ns(std::uint64_t from, std::uint64_t to) {
+  return to > from ? to - from : 0;
+}
+
+constexpr Fault offset(Fault base, std::uint8_t k) {
+  return static_cast<Fault>(fault_code(base) + k);
+}
+
+// Decoded values are always finite (integers times a factor), but the same watchdog also runs in
+// the lockstep simulator and behind any other source of values, so it does not rely on the codec.
+bool finite(double v) { return std::isfinite(v); }
+
+}  // namespace
+
+const char* validate(const WatchdogConfig& c) noexcept {
+  if (!in_range(c.stroke_m, 0.05, 10)) return "stroke_m";
+  if (!in_range(c.area_A_m2, 1e-4, 1)) return "area_A_m2";
+  if (!in_range(c.area_B_m2, 1e-5, c.area_A_m2)) return "area_B_m2";
+  if (!in_range(c.position_margin_m, 0, 0.5)) return "position_margin_m";
+  if (!in_range(c.force_max_abs_N, 1e3, 5e5)) return "force_max_abs_N";
+  if (!in_range(c.pressure_max_Pa, 1e6, 6e7)) return "pressure_max_Pa";
+  if (!in_range(c.position_step_max_m, 1e-4, 0.1)) return "position_step_max_m";
+  if (!in_range(c.force_step_max_N, 100, 1e6)) return "force_step_max_N";
+  if (!in_range(c.pressure_step_max_Pa, 1e4, 6e7)) return "pressure_step_max_Pa";
+  if (!frames_ok(c.force_frozen_frames)) return "force_frozen_frames";
+  if (!frames_ok(c.pressure_frozen_frames)) return "pressure_frozen_frames";
+  if (!frames_ok(c.position_frozen_frames)) return "position_frozen_frames";
+  if (!in_range(c.position_frozen_min_speed_m_s, 1e-4, 1)) return "position_frozen_min_speed_m_s";
+  if (c.position_frozen_frames != 0) {
+    // The piston must have travelled at least 10 encoder steps before "no step seen" means
+    // anything; fewer and quantisation alone could explain a still reading.
+    const auto& position_field = std::get<0>(can::MessageTraits<can::CylState>::kFields);
+    const can::SignalDesc& pos = can::kCylStateSignals[position_field.signal_index];
+    const double travel_m = c.position_frozen_min_speed_m_s * c.position_frozen_frames *
+                            (can::kCylStateDesc.period_ms * 1e-3);
+    if (travel_m < 10 * pos.factor) return "position_frozen_min_speed_m_s";
+  }
+  if (!in_range(c.force_tolerance_N, 0, 1e6)) return "force_tolerance_N";
+  if (!in_range(c.force_tolerance_fraction, 0, 1)) return "force_tolerance_fraction";
+  if (!in_range(c.force_implausible_persistence_ns, 0, 10 * kNsPerS)) {
+    return "force_implausible_persistence_ns";
+  }
+  if (c.rx_errors_max >= kBudgetCapacity) return "rx_errors_max";
+  if (!in_range(c.rx_error_window_ns, kNsPerMs, 60 * kNsPerS)) return "rx_error_window_ns";
+  if (!in_range(c.period_tolerance_fraction, 0.05, 5)) return "period_tolerance_fraction";
+  if (c.jitter_events_max >= kBudgetCapacity) return "jitter_events_max";
+  if (!in_range(c.jitter_window_ns, kNsPerMs, 60 * kNsPerS)) return "jitter_window_ns";
+  if (!in_range(c.valve_response_grace_ns, 10 * kNsPerMs, 5 * kNsPerS)) {
+    return "valve_response_grace_ns";
+  }
+  if (c.overrun_max >= kBudgetCapacity) return "overrun_max";
+  if (c.overrun_window_cycles < 1 || c.overrun_window_cycles > 1'000'000) {
+    return "overrun_window_cycles";
+  }
+  if (!in_range(c.hmi_heartbeat_timeout_ns, 20 * kNsPerMs, 200 * kNsPerMs)) {
+    return "hmi_heartbeat_timeout_ns";
+  }
+  if (!in_range(c.stroke_end_margin_m, 0, 0.5) || !(c.stroke_end_margin_m < 0.5 * c.stroke_m)) {
+    return "stroke_end_margin_m";
+  }
+  return nullptr;
+}
+
+WatchdogConfig with_controller_geometry(WatchdogConfig config,
+                                        const control::ControllerParams& params) noexcept {
+  config.stroke_m = params.stroke_m;
+  config.area_A_m2 = params.piston_area_m2;
+  config.area_B_m2 = params.piston_area_m2 / params.area_ratio;
+  return config;
+}
+
+ControllerSample ControllerSample::from(const control::Output& out) noexcept {
+  return ControllerSample{
+      .v_set_m_s = out.v_set_m_s,
+      .valve_command = out.valve_command,
+      .output_non_finite = (out.events & control::kEventNonFiniteOutput) != 0,
+      .input_non_finite = (out.events & control::kEventNonFiniteInput) != 0,
+  };
+}
+
+Watchdog::Rx::Rx(const can::MessageDesc& desc, const WatchdogConfig& cfg, std::uint64_t start_ns,
+                 Fault first_code) noexcept
+    : monitor(desc, start_ns),
+      bad_checksum(cfg.rx_errors_max, cfg.rx_error_window_ns),
+      bad_counter(cfg.rx_errors_max, cfg.rx_error_window_ns),
+      wrong_length(cfg.rx_errors_max, cfg.rx_error_window_ns),
+      jitter(cfg.jitter_events_max, cfg.jitter_window_ns),
+      period_ns(std::uint64_t{desc.period_ms} * kNsPerMs),
+      jitter_tolerance_ns(static_cast<std::uint64_t>(
+          cfg.period_tolerance_fraction * static_cast<double>(desc.period_ms) * 1e6)),
+      timeout_fault(first_code),
+      bad_checksum_fault(offset(first_code, 1)),
+      bad_counter_fault(offset(first_code, 2)),
+      wrong_length_fault(offset(first_code, 3)),
+      jitter_fault(offset(first_code, 4)) {}
+
+Watchdog::Watchdog(const WatchdogConfig& config, std::uint64_t start_ns) noexcept
+    : cfg_(validate(config) == nullptr ? config : WatchdogConfig{}),
+      config_valid_(validate(config) == nullptr),
+      cyl_state_(can::kCylStateDesc, cfg_, start_ns, Fault::kCylStateTimeout),
+      cyl_pressures_(can::kCylPressuresDesc, cfg_, start_ns, Fault::kCylPressuresTimeout),
+      valve_status_(can::kValveStatusDesc, cfg_, start_ns, Fault::kValveStatusTimeout),
+      position_lim_{-cfg_.position_margin_m, cfg_.stroke_m + cfg_.position_margin_m,
+                    cfg_.position_step_max_m, cfg_.position_frozen_frames,
+                    Fault::kPositionOutOfRange, Fault::kPositionFrozen, Fault::kPositionNoisy},
+      force_lim_{-cfg_.force_max_abs_N, cfg_.force_max_abs_N, cfg_.force_step_max_N,
+                 cfg_.force_frozen_frames, Fault::kForceOutOfRange, Fault::kForceFrozen,
+                 Fault::kForceNoisy},
+      supply_lim_{-std::numeric_limits<double>::infinity(), cfg_.pressure_max_Pa,
+                  cfg_.pressure_step_max_Pa, cfg_.pressure_frozen_frames,
+                  Fault::kSupplyPressureOutOfRange, Fault::kSupplyPressureFrozen,
+                  Fault::kSupplyPressureNoisy},
+      pressure_A_lim_{-std::numeric_limits<double>::infinity(), cfg_.pressure_max_Pa,
+                      cfg_.pressure_step_max_Pa, cfg_.pressure_frozen_frames,
+                      Fault::kPressureAOutOfRange, Fault::kPressureAFrozen,
+                      Fault::kPressureANoisy},
+      pressure_B_lim_{-std::numeric_limits<double>::infinity(), cfg_.pressure_max_Pa,
+                      cfg_.pressure_step_max_Pa, cfg_.pressure_frozen_frames,
+                      Fault::kPressureBOutOfRange, Fault::kPressureBFrozen,
+                      Fault::kPressureBNoisy},
+      overrun_budget_(cfg_.overrun_max, cfg_.overrun_window_cycles) {}
+
+const can::RxCounts& Watchdog::rx_counts(Message m) const noexcept {
+  switch (m) {
+    case Message::kCylState:
+      return cyl_state_.monitor.counts();
+    case Message::kCylPressures:
+      return cyl_pressures_.monitor.counts();
+    case Message::kValveStatus:
+      break;
+  }
+  return valve_status_.monitor.counts();
+}
+
+can::RxEvent Watchdog::on_frame(Rx& rx, can::DecodeStatus status, std::uint8_t counter,
+                                std::uint64_t rx_time_ns) noexcept {
+  const can::RxEvent event = rx.monitor.on_frame(status, counter, rx_time_ns);
+  switch (event) {
+    case can::RxEvent::kWrongId:  // not ours: the dispatcher routed it here by mistake
+      return event;
+    case can::RxEvent::kAccepted:
+      rx.gap_explained = false;
+      break;
+    case can::RxEvent::kBadChecksum:
+      rx.gap_explained = true;
+      if (rx.bad_checksum.record(rx_time_ns)) pending_.set(rx.bad_checksum_fault);
+      break;
+    case can::RxEvent::kCounterError:
+      if (!rx.gap_explained && rx.bad_counter.record(rx_time_ns)) {
+        pending_.set(rx.bad_counter_fault);
+      }
+      rx.gap_explained = false;
+      break;
+    case can::RxEvent::kWrongLength:
+      rx.gap_explained = true;
+      if (rx.wrong_length.record(rx_time_ns)) pending_.set(rx.wrong_length_fault);
+      break;
+  }
+  // Arrival times of frames with a valid CRC only: a corrupted frame's arrival says nothing about
+  // the sender's timing, and a frame with a counter error still arrived when it arrived.
+  if (status == can::DecodeStatus::kOk) {
+    if (rx.have_last_rx) {
+      // Signed, so that a frame stamped before its predecessor is a (large) deviation too.
+      const auto interval_ns = static_cast<std::int64_t>(rx_time_ns - rx.last_rx_ns);
+      const std::int64_t deviation_ns = interval_ns - static_cast<std::int64_t>(rx.period_ns);
+      const std::uint64_t magnitude_ns = deviation_ns < 0
+                                             ? static_cast<std::uint64_t>(-deviation_ns)
+                                             : static_cast<std::uint64_t>(deviation_ns);
+      if (magnitude_ns > rx.jitter_tolerance_ns && rx.jitter.record(rx_time_ns)) {
+        pending_.set(rx.jitter_fault);
+      }
+    }
+    rx.have_last_rx = true;
+    rx.last_rx_ns = rx_time_ns;
+  }
+  return event;
+}
+
+void Watchdog::check_signal(Signal& s, const SignalLimits& lim, double value,
+                            bool count_repeat) noexcept {
+  s.out_of_range = !in_range(value, lim.lo, lim.hi);
+  s.noisy = s.step_ref && std::abs(value - s.last) > lim.step_max;
+  // Bit for bit: "the same value" must not depend on rounding, and it is what a replaying sender
+  // produces.
+  const auto bits = std::bit_cast<std::uint64_t>(value);
+  if (s.have_last && bits == s.last_bits) {
+    if (count_repeat && s.same_frames < std::numeric_limits<std::uint32_t>::max()) ++s.same_frames;
+  } else {
+    s.same_frames = 1;
+  }
+  s.frozen = lim.frozen_frames != 0 && s.same_frames >= lim.frozen_frames;
+  s.last = value;
+  s.last_bits = bits;
+  s.have_last = true;
+  s.step_ref = true;
+  // Latch into this cycle's report: a later frame of the same cycle may clear the flags again.
+  if (s.out_of_range) pending_.set(lim.out_of_range_fault);
+  if (s.noisy) pending_.set(lim.noisy_fault);
+  if (s.frozen) pending_.set(lim.frozen_fault);
+}
+
+void Watchdog::report_signal(FaultSet& f, const Signal& s, const SignalLimits& lim) const noexcept {
+  if (s.out_of_range) f.set(lim.out_of_range_fault);
+  if (s.noisy) f.set(lim.noisy_fault);
+  if (s.frozen) f.set(lim.frozen_fault);
+}
+
+can::RxEvent Watchdog::on_cyl_state(can::DecodeStatus status, std::uint8_t counter,
+                                    std::uint64_t rx_time_ns,
+                                    const can::CylState& values) noexcept {
+  const can::RxEvent event = on_frame(cyl_state_, status, counter, rx_time_ns);
+  if (event == can::RxEvent::kWrongId) return event;
+  if (event != can::RxEvent::kAccepted) {
+    break_step(position_);
+    break_step(force_);
+    return event;
+  }
+  cyl_state_.non_finite = !finite(values.piston_position_m) || !finite(values.rod_force_N);
+  if (cyl_state_.non_finite) {
+    pending_.set(Fault::kMeasurementNonFinite);
+    break_step(position_);
+    break_step(force_);
+    return event;
+  }
+  check_signal(position_, position_lim_, values.piston_position_m, motion_commanded_);
+  check_signal(force_, force_lim_, values.rod_force_N, true);
+  return event;
+}
+
+can::RxEvent Watchdog::on_cyl_pressures(can::DecodeStatus status, std::uint8_t counter,
+                                        std::uint64_t rx_time_ns,
+                                        const can::CylPressures& values) noexcept {
+  const can::RxEvent event = on_frame(cyl_pressures_, status, counter, rx_time_ns);
+  if (event == can::RxEvent::kWrongId) return event;
+  if (event != can::RxEvent::kAccepted) {
+    break_step(supply_);
+    break_step(pressure_A_);
+    break_step(pressure_B_);
+    return event;
+  }
+  cyl_pressures_.non_finite = !finite(values.supply_pressure_Pa) ||
+                              !finite(values.pressure_a_Pa) || !finite(values.pressure_b_Pa);
+  if (cyl_pressures_.non_finite) {
+    pending_.set(Fault::kMeasurementNonFinite);
+    break_step(supply_);
+    break_step(pressure_A_);
+    break_step(pressure_B_);
+    return event;
+  }
+  check_signal(supply_, supply_lim_, values.supply_pressure_Pa, true);
+  check_signal(pressure_A_, pressure_A_lim_, values.pressure_a_Pa, true);
+  check_signal(pressure_B_, pressure_B_lim_, values.pressure_b_Pa, true);
+  return event;
+}
+
+can::RxEvent Watchdog::on_valve_status(can::DecodeStatus status, std::uint8_t counter,
+                                       std::uint64_t rx_time_ns,
+                                       const can::ValveStatus& values) noexcept {
+  const can::RxEvent event = on_frame(valve_status_, status, counter, rx_time_ns);
+  if (event != can::RxEvent::kAccepted) return event;
+  valve_status_.non_finite = !finite(values.spool_position);
+  if (valve_status_.non_finite) pending_.set(Fault::kMeasurementNonFinite);
+  have_valve_status_ = true;
+  valve_state_ = values.valve_state;
+  // A state the DBC does not define is not trusted any more than "fault".
+  valve_reports_fault_ = values.valve_state > can::ValveStatus::kValveStateFault ||
+                         values.valve_state == can::ValveStatus::kValveStateFault ||
+                         values.valve_fault_code != 0;
+  if (valve_reports_fault_) pending_.set(Fault::kValveFault);
+  return event;
+}
+
+void Watchdog::on_hmi_heartbeat(std::uint64_t rx_time_ns) noexcept {
+  // Keep the newest: heartbeats that overtook each other on the IPC must not age the link.
+  if (!have_heartbeat_ || rx_time_ns > last_heartbeat_ns_) last_heartbeat_ns_ = rx_time_ns;
+  have_heartbeat_ = true;
+}
+
+bool Watchdog::persists(bool condition, bool& running, std::uint64_t& since_ns,
+                        std::uint64_t now_ns, std::uint64_t limit_ns) noexcept {
+  if (!condition) {
+    running = false;
+    return false;
+  }
+  if (!running) {
+    running = true;
+    since_ns = now_ns;
+  }
+  return age_ns(since_ns, now_ns) > limit_ns;
+}
+
+const FaultSet& Watchdog::update(std::uint64_t now_ns, const CycleInputs& in) noexcept {
+  ++cycle_;
+  FaultSet f = pending_;
+  pending_.clear();
+
+  // ---- Receive supervision.
+  for (Rx* rx : {&cyl_state_, &cyl_pressures_, &valve_status_}) {
+    rx->monitor.poll_timeout(now_ns);  // keeps the monitor's timeout count for telemetry
+    if (rx->monitor.health(now_ns) == can::RxHealth::kTimedOut) f.set(rx->timeout_fault);
+    if (rx->bad_checksum.exceeded(now_ns)) f.set(rx->bad_checksum_fault);
+    if (rx->bad_counter.exceeded(now_ns)) f.set(rx->bad_counter_fault);
+    if (rx->wrong_length.exceeded(now_ns)) f.set(rx->wrong_length_fault);
+    if (rx->jitter.exceeded(now_ns)) f.set(rx->jitter_fault);
+    if (rx->non_finite) f.set(Fault::kMeasurementNonFinite);
+  }
+  const bool state_fresh = cyl_state_.monitor.health(now_ns) == can::RxHealth::kFresh;
+  const bool pressures_fresh = cyl_pressures_.monitor.health(now_ns) == can::RxHealth::kFresh;
+  const bool valve_fresh = valve_status_.monitor.health(now_ns) == can::RxHealth::kFresh;
+  sensors_ready_ = state_fresh && pressures_fresh && valve_fresh;
+  // Frames after a silence are not neighbours of the last one before it.
+  if (!state_fresh) {
+    break_step(position_);
+    break_step(force_);
+  }
+  if (!pressures_fresh) {
+    break_step(supply_);
+    break_step(pressure_A_);
+    break_step(pressure_B_);
+  }
+
+  // ---- Signals.
+  report_signal(f, position_, position_lim_);
+  report_signal(f, force_, force_lim_);
+  report_signal(f, supply_, supply_lim_);
+  report_signal(f, pressure_A_, pressure_A_lim_);
+  report_signal(f, pressure_B_, pressure_B_lim_);
+
+  // The strain gauges against the pressures, only while both are fresh and finite: a silent or
+  // broken message has its own fault, and comparing against its last value would blame the wrong
+  // sensor.
+  const bool comparable = state_fresh && pressures_fresh && force_.have_last &&
+                          pressure_A_.have_last && !cyl_state_.non_finite &&
+                          !cyl_pressures_.non_finite;
+  bool disagree = false;
+  if (comparable) {
+    const double hydraulic_N = pressure_A_.last * cfg_.area_A_m2 - pressure_B_.last * cfg_.area_B_m2;
+    const double tolerance_N =
+        cfg_.force_tolerance_N + cfg_.force_tolerance_fraction * std::abs(hydraulic_N);
+    disagree = std::abs(force_.last - hydraulic_N) > tolerance_N;
+  }
+  if (persists(disagree, implausible_running_, implausible_since_ns_, now_ns,
+               cfg_.force_implausible_persistence_ns)) {
+    f.set(Fault::kForceImplausible);
+  }
+
+  // ---- Controller output.
+  if (in.controller.output_non_finite || !finite(in.controller.v_set_m_s) ||
+      !finite(in.controller.valve_command)) {
+    f.set(Fault::kControllerOutputNonFinite);
+  }
+  if (in.controller.input_non_finite) f.set(Fault::kMeasurementNonFinite);
+
+  // ---- Valve.
+  if (valve_reports_fault_) f.set(Fault::kValveFault);
+  const bool disobeys =
+      valve_fresh && have_valve_status_ &&
+      ((in.valve_enable_sent && valve_state_ == can::ValveStatus::kValveStateNeutral) ||
+       (!in.valve_enable_sent && valve_state_ == can::ValveStatus::kValveStateActive));
+  if (persists(disobeys, not_responding_running_, not_responding_since_ns_, now_ns,
+               cfg_.valve_response_grace_ns)) {
+    f.set(Fault::kValveNotResponding);
+  }
+
+  // ---- Loop timing (counted in cycles).
+  if (in.loop_overrun) {
+    ++overruns_;
+    overrun_budget_.record(cycle_);
+  }
+  if (overrun_budget_.exceeded(cycle_)) f.set(Fault::kLoopOverrun);
+
+  // ---- Configuration.
+  if (!config_valid_ || !in.controller_params_valid) f.set(Fault::kConfigInvalid);
+
+  // ---- Operator link: a dead-man for spring-base motion.
+  hmi_fresh_ =
+      have_heartbeat_ && age_ns(last_heartbeat_ns_, now_ns) < cfg_.hmi_heartbeat_timeout_ns;
+  if (in.jog_requested && !hmi_fresh_) f.set(Fault::kHmiHeartbeatLost);
+
+  // ---- Stroke ends, while we drive the piston.
+  if (in.valve_enable_sent && position_.have_last && !cyl_state_.non_finite &&
+      (position_.last < cfg_.stroke_end_margin_m ||
+       position_.last > cfg_.stroke_m - cfg_.stroke_end_margin_m)) {
+    f.set(Fault::kStrokeEnd);
+  }
+
+  // The command in effect while the next position frames are sampled. |NaN| > x is false: a
+  // non-finite v_set commands nothing (and is a fault of its own above).
+  motion_commanded_ = in.valve_enable_sent &&
+                      std::abs(in.controller.v_set_m_s) > cfg_.position_frozen_min_speed_m_s;
+
+  for (const FaultInfo& info : kFaultTable) {
+    if (f.test(info.fault) && !active_.test(info.fault)) ++episodes_[fault_code(info.fault)];
+  }
+  active_ = f;
+  return active_;
+}
+
+}  // namespace boomdamp::safety
