@@ -4,3 +4,4 @@ target_include_directories(boomdamp_shared PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
 target_link_libraries(boomdamp_shared PUBLIC tomlplusplus::tomlplusplus)
 
 add_subdirectory(can)
+add_subdirectory(bus)

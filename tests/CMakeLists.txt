@@ -3,3 +3,5 @@ include(GoogleTest)
 
 add_subdirectory(can)
 add_subdirectory(sim)
+add_subdirectory(bus)
+add_subdirectory(safety)

@@ -1,0 +1,609 @@
+// The supervisor: every state x every event from a table, then precedence, latch/ack/recovery,
+// the settle time at its edge, the motion dead-man and the event log. Ticks are stepped by hand.
+#include "boomdamp/safety/supervisor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace boomdamp::safety {
+namespace {
+
+constexpr std::uint64_t kTickNs = 2'000'000;
+constexpr std::uint64_t kSettleNs = 10'000'000;  // 5 ticks: short, so the table stays readable
+constexpr std::uint64_t kSettleTicks = kSettleNs / kTickNs;
+
+std::vector<Event> drain(Supervisor& s) {
+  std::vector<Event> out;
+  Event e;
+  while (s.events().pop(e)) out.push_back(e);
+  return out;
+}
+
+std::vector<Refusal> refusals(const std::vector<Event>& events) {
+  std::vector<Refusal> out;
+  for (const Event& e : events) {
+    if (e.kind == EventKind::kRequestRefused) out.push_back(e.reason);
+  }
+  return out;
+}
+
+const Event* find(const std::vector<Event>& events, EventKind kind) {
+  for (const Event& e : events) {
+    if (e.kind == kind) return &e;
+  }
+  return nullptr;
+}
+
+SupervisorInputs ready() {
+  SupervisorInputs in;
+  in.sensors_ready = true;
+  return in;
+}
+
+// ---- The table: every state x every event ---------------------------------------------------
+
+enum class Setup { kStandby, kDamping, kFaultCauseActive, kFaultSettling, kFaultSettled };
+enum class Ev {
+  kNothing,
+  kDampingOn,
+  kDampingOnSensorsNotReady,
+  kDampingOff,
+  kAck,
+  kFault,         // a (further) latching condition
+  kCauseCleared,  // every condition gone
+  kMotionStop,    // hmi_heartbeat_lost
+  kWarning,       // stroke_end
+};
+
+const char* setup_name(Setup s) {
+  switch (s) {
+    case Setup::kStandby:
+      return "standby";
+    case Setup::kDamping:
+      return "damping";
+    case Setup::kFaultCauseActive:
+      return "fault_cause_active";
+    case Setup::kFaultSettling:
+      return "fault_settling";
+    case Setup::kFaultSettled:
+      return "fault_settled";
+  }
+  return "?";
+}
+
+const char* ev_name(Ev e) {
+  switch (e) {
+    case Ev::kNothing:
+      return "nothing";
+    case Ev::kDampingOn:
+      return "damping_on";
+    case Ev::kDampingOnSensorsNotReady:
+      return "damping_on_sensors_not_ready";
+    case Ev::kDampingOff:
+      return "damping_off";
+    case Ev::kAck:
+      return "ack";
+    case Ev::kFault:
+      return "fault";
+    case Ev::kCauseCleared:
+      return "cause_cleared";
+    case Ev::kMotionStop:
+      return "motion_stop";
+    case Ev::kWarning:
+      return "warning";
+  }
+  return "?";
+}
+
+// Brings a supervisor into `setup`; returns the conditions that stand in that setup.
+FaultSet arrange(Supervisor& s, Setup setup) {
+  SupervisorInputs in = ready();
+  s.step(in);
+  if (setup == Setup::kStandby) return {};
+  in.damping_on = true;
+  s.step(in);
+  if (setup == Setup::kDamping) return {};
+  in.damping_on = false;
+  in.conditions = {Fault::kCylStateTimeout};
+  s.step(in);
+  if (setup == Setup::kFaultCauseActive) return in.conditions;
+  in.conditions = {};
+  s.step(in);  // gone for 1 tick
+  if (setup == Setup::kFaultSettling) return {};
+  for (std::uint64_t i = 1; i < kSettleTicks; ++i) s.step(in);
+  return {};
+}
+
+SupervisorInputs apply(Ev ev, const FaultSet& standing) {
+  SupervisorInputs in = ready();
+  in.conditions = standing;
+  switch (ev) {
+    case Ev::kNothing:
+      break;
+    case Ev::kDampingOn:
+      in.damping_on = true;
+      break;
+    case Ev::kDampingOnSensorsNotReady:
+      in.damping_on = true;
+      in.sensors_ready = false;
+      break;
+    case Ev::kDampingOff:
+      in.damping_off = true;
+      break;
+    case Ev::kAck:
+      in.ack = true;
+      break;
+    case Ev::kFault:
+      in.conditions.set(Fault::kValveFault);
+      break;
+    case Ev::kCauseCleared:
+      in.conditions.clear();
+      break;
+    case Ev::kMotionStop:
+      in.conditions.set(Fault::kHmiHeartbeatLost);
+      break;
+    case Ev::kWarning:
+      in.conditions.set(Fault::kStrokeEnd);
+      break;
+  }
+  return in;
+}
+
+struct Row {
+  Setup setup;
+  Ev event;
+  State state;
+  ValveAction valve;
+  bool motion_allowed;
+  Refusal refusal;  // kNone: no request refused
+};
+
+constexpr State S = State::kStandby;
+constexpr State D = State::kDamping;
+constexpr State F = State::kFault;
+constexpr ValveAction H = ValveAction::kHold;
+constexpr ValveAction C = ValveAction::kControl;
+constexpr Refusal None = Refusal::kNone;
+
+const Row kTable[] = {
+    // STANDBY
+    {Setup::kStandby, Ev::kNothing, S, H, false, None},
+    {Setup::kStandby, Ev::kDampingOn, D, C, true, None},
+    {Setup::kStandby, Ev::kDampingOnSensorsNotReady, S, H, false, Refusal::kSensorsNotReady},
+    {Setup::kStandby, Ev::kDampingOff, S, H, false, None},
+    {Setup::kStandby, Ev::kAck, S, H, false, None},
+    {Setup::kStandby, Ev::kFault, F, H, false, None},
+    {Setup::kStandby, Ev::kCauseCleared, S, H, false, None},
+    {Setup::kStandby, Ev::kMotionStop, S, H, false, None},
+    {Setup::kStandby, Ev::kWarning, S, H, false, None},
+    // DAMPING
+    {Setup::kDamping, Ev::kNothing, D, C, true, None},
+    {Setup::kDamping, Ev::kDampingOn, D, C, true, None},
+    {Setup::kDamping, Ev::kDampingOnSensorsNotReady, D, C, true, None},
+    {Setup::kDamping, Ev::kDampingOff, S, H, false, None},
+    {Setup::kDamping, Ev::kAck, D, C, true, None},
+    {Setup::kDamping, Ev::kFault, F, H, false, None},
+    {Setup::kDamping, Ev::kCauseCleared, D, C, true, None},
+    {Setup::kDamping, Ev::kMotionStop, D, C, false, None},
+    {Setup::kDamping, Ev::kWarning, D, C, true, None},
+    // FAULT, cause still present
+    {Setup::kFaultCauseActive, Ev::kNothing, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kDampingOn, F, H, false, Refusal::kFaultActive},
+    {Setup::kFaultCauseActive, Ev::kDampingOnSensorsNotReady, F, H, false, Refusal::kFaultActive},
+    {Setup::kFaultCauseActive, Ev::kDampingOff, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kAck, F, H, false, Refusal::kCauseActive},
+    {Setup::kFaultCauseActive, Ev::kFault, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kCauseCleared, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kMotionStop, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kWarning, F, H, false, None},
+    // FAULT, cause gone less than the settle time
+    {Setup::kFaultSettling, Ev::kNothing, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kDampingOn, F, H, false, Refusal::kInFault},
+    {Setup::kFaultSettling, Ev::kDampingOnSensorsNotReady, F, H, false, Refusal::kInFault},
+    {Setup::kFaultSettling, Ev::kDampingOff, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kAck, F, H, false, Refusal::kCauseSettling},
+    {Setup::kFaultSettling, Ev::kFault, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kCauseCleared, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kMotionStop, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kWarning, F, H, false, None},
+    // FAULT, cause gone for the settle time
+    {Setup::kFaultSettled, Ev::kNothing, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kDampingOn, F, H, false, Refusal::kInFault},
+    {Setup::kFaultSettled, Ev::kDampingOnSensorsNotReady, F, H, false, Refusal::kInFault},
+    {Setup::kFaultSettled, Ev::kDampingOff, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kAck, S, H, false, None},
+    {Setup::kFaultSettled, Ev::kFault, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kCauseCleared, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kMotionStop, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kWarning, F, H, false, None},
+};
+
+TEST(SupervisorTable, CoversEveryStateAndEvent) {
+  // 5 setups x 9 events, each exactly once.
+  int seen[5][9] = {};
+  for (const Row& r : kTable) ++seen[static_cast<int>(r.setup)][static_cast<int>(r.event)];
+  for (int s = 0; s < 5; ++s) {
+    for (int e = 0; e < 9; ++e) EXPECT_EQ(seen[s][e], 1) << s << " x " << e;
+  }
+}
+
+TEST(SupervisorTable, EveryStateTimesEveryEvent) {
+  for (const Row& r : kTable) {
+    SCOPED_TRACE(std::string(setup_name(r.setup)) + " x " + ev_name(r.event));
+    Supervisor s(kTickNs, SupervisorConfig{.cause_settle_ns = kSettleNs});
+    const FaultSet standing = arrange(s, r.setup);
+    drain(s);
+    const SupervisorOutput& out = s.step(apply(r.event, standing));
+    EXPECT_EQ(out.state, r.state) << state_name(out.state);
+    EXPECT_EQ(out.valve, r.valve);
+    EXPECT_EQ(out.motion_allowed, r.motion_allowed);
+    const std::vector<Refusal> refused = refusals(drain(s));
+    if (r.refusal == Refusal::kNone) {
+      EXPECT_TRUE(refused.empty()) << refusal_name(refused.front());
+    } else {
+      ASSERT_EQ(refused.size(), 1U);
+      EXPECT_EQ(refused[0], r.refusal) << refusal_name(refused[0]);
+    }
+  }
+}
+
+// ---- Precedence ----------------------------------------------------------------------------
+
+TEST(SupervisorPrecedence, FaultBeatsEveryRequestInTheSameTick) {
+  Supervisor s(kTickNs);
+  s.step(ready());
+  SupervisorInputs in = ready();
+  in.conditions = {Fault::kForceNoisy};
+  in.damping_on = true;
+  in.ack = true;
+  const SupervisorOutput& out = s.step(in);
+  EXPECT_EQ(out.state, State::kFault);
+  EXPECT_EQ(out.valve, ValveAction::kHold);
+  const std::vector<Refusal> r = refusals(drain(s));
+  EXPECT_EQ(r, (std::vector<Refusal>{Refusal::kFaultActive, Refusal::kCauseActive}));
+}
+
+TEST(SupervisorPrecedence, SafeStateInTheTickTheFaultArrives) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in = ready();
+  in.damping_on = true;
+  ASSERT_EQ(s.step(in).valve, ValveAction::kControl);
+  in.damping_on = false;
+  ASSERT_EQ(s.step(in).valve, ValveAction::kControl);
+  in.conditions = {Fault::kControllerOutputNonFinite};
+  const SupervisorOutput& out = s.step(in);
+  EXPECT_EQ(out.valve, ValveAction::kHold);
+  EXPECT_EQ(out.state, State::kFault);
+  EXPECT_FALSE(out.motion_allowed);
+  EXPECT_EQ(out.ticks_in_state, 0U);
+}
+
+TEST(SupervisorPrecedence, OffBeatsOn) {
+  for (const bool damping : {false, true}) {
+    Supervisor s(kTickNs);
+    SupervisorInputs in = ready();
+    in.damping_on = damping;
+    s.step(in);
+    ASSERT_EQ(s.state(), damping ? State::kDamping : State::kStandby);
+    drain(s);
+    in.damping_on = true;
+    in.damping_off = true;
+    EXPECT_EQ(s.step(in).state, State::kStandby);
+    EXPECT_EQ(refusals(drain(s)), std::vector<Refusal>{Refusal::kOffRequested});
+  }
+}
+
+TEST(SupervisorPrecedence, AckAndOnTogetherOnlyAcknowledge) {
+  Supervisor s(kTickNs, {.cause_settle_ns = 0});
+  SupervisorInputs in = ready();
+  in.conditions = {Fault::kLoopOverrun};
+  s.step(in);
+  in.conditions = {};
+  s.step(in);
+  drain(s);
+  in.ack = true;
+  in.damping_on = true;
+  EXPECT_EQ(s.step(in).state, State::kStandby);  // one transition per tick
+  EXPECT_EQ(refusals(drain(s)), std::vector<Refusal>{Refusal::kInFault});
+  in.ack = false;
+  EXPECT_EQ(s.step(in).state, State::kDamping);  // now a deliberate start
+}
+
+TEST(SupervisorPrecedence, NonLatchingConditionsNeverFault) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in = ready();
+  in.damping_on = true;
+  s.step(in);
+  in.damping_on = false;
+  in.conditions = {Fault::kHmiHeartbeatLost, Fault::kStrokeEnd};
+  for (int i = 0; i < 10'000; ++i) ASSERT_EQ(s.step(in).state, State::kDamping) << i;
+  EXPECT_TRUE(s.output().latched.none());
+  EXPECT_EQ(s.output().first_fault, Fault::kNone);
+  EXPECT_EQ(s.output().active, in.conditions);
+}
+
+// ---- Latch, ack, recovery ------------------------------------------------------------------
+
+TEST(SupervisorLatch, FullCycleWithoutRestart) {
+  Supervisor s(kTickNs);  // default settle 500 ms = 250 ticks
+  ASSERT_EQ(s.settle_ticks(), 250U);
+  SupervisorInputs in = ready();
+  in.damping_on = true;
+  s.step(in);
+  in.damping_on = false;
+
+  for (int round = 0; round < 3; ++round) {
+    SCOPED_TRACE(round);
+    ASSERT_EQ(s.state(), State::kDamping);
+    // Two faults start together: the lowest code is named first.
+    in.conditions = {Fault::kValveFault, Fault::kCylPressuresTimeout};
+    s.step(in);
+    EXPECT_EQ(s.state(), State::kFault);
+    EXPECT_EQ(s.output().first_fault, Fault::kCylPressuresTimeout);
+    // A third fault later: latched too, but the first stays first.
+    in.conditions = {Fault::kValveFault, Fault::kLoopOverrun};
+    s.step(in);
+    EXPECT_EQ(s.output().first_fault, Fault::kCylPressuresTimeout);
+    EXPECT_EQ(s.output().latched,
+              (FaultSet{Fault::kValveFault, Fault::kCylPressuresTimeout, Fault::kLoopOverrun}));
+    // Ack while a cause is present: refused.
+    in.ack = true;
+    s.step(in);
+    in.ack = false;
+    EXPECT_EQ(s.state(), State::kFault);
+    // Causes gone: the latch holds for as long as nobody acknowledges.
+    in.conditions = {};
+    for (int i = 0; i < 5000; ++i) ASSERT_EQ(s.step(in).state, State::kFault);
+    EXPECT_EQ(s.output().latched.count(), 3);
+    EXPECT_TRUE(s.output().active.none());
+    in.ack = true;
+    EXPECT_EQ(s.step(in).state, State::kStandby);
+    in.ack = false;
+    EXPECT_TRUE(s.output().latched.none());
+    EXPECT_EQ(s.output().first_fault, Fault::kNone);
+    // And damping again, same process.
+    in.damping_on = true;
+    EXPECT_EQ(s.step(in).state, State::kDamping);
+    in.damping_on = false;
+    drain(s);
+  }
+}
+
+TEST(SupervisorLatch, SettleTimeEdge) {
+  Supervisor s(kTickNs);  // 250 ticks
+  SupervisorInputs in = ready();
+  in.conditions = {Fault::kForceFrozen};
+  s.step(in);  // the last tick with the cause
+  in.conditions = {};
+  for (std::uint64_t i = 1; i < 249; ++i) s.step(in);
+  in.ack = true;
+  drain(s);
+  s.step(in);  // 249 ticks after the cause was last seen: too early
+  EXPECT_EQ(s.state(), State::kFault);
+  EXPECT_EQ(refusals(drain(s)), std::vector<Refusal>{Refusal::kCauseSettling});
+  s.step(in);  // 250: accepted
+  EXPECT_EQ(s.state(), State::kStandby);
+  EXPECT_TRUE(refusals(drain(s)).empty());
+}
+
+TEST(SupervisorLatch, AFlickeringCauseRestartsTheSettleTime) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = ready();
+  in.conditions = {Fault::kCylStateTimeout};
+  s.step(in);
+  in.conditions = {};
+  for (std::uint64_t i = 0; i < kSettleTicks - 1; ++i) s.step(in);
+  in.conditions = {Fault::kCylStateTimeout};  // back for one tick
+  s.step(in);
+  in.conditions = {};
+  in.ack = true;
+  for (std::uint64_t i = 1; i < kSettleTicks; ++i) ASSERT_EQ(s.step(in).state, State::kFault);
+  EXPECT_EQ(s.step(in).state, State::kStandby);
+}
+
+TEST(SupervisorLatch, SettleTimeRoundsUpToWholeTicks) {
+  EXPECT_EQ(Supervisor(3'000'000, {.cause_settle_ns = 10'000'000}).settle_ticks(), 4U);
+  EXPECT_EQ(Supervisor(2'000'000, {.cause_settle_ns = 10'000'000}).settle_ticks(), 5U);
+  EXPECT_EQ(Supervisor(2'000'000, {.cause_settle_ns = 0}).settle_ticks(), 0U);
+}
+
+// ---- Spring-base motion (dead-man with re-arm) ----------------------------------------------
+
+TEST(SupervisorMotion, StopsAndRearmsOnlyAfterRelease) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in = ready();
+  in.jog_requested = true;  // held from before damping started
+  in.damping_on = true;
+  EXPECT_FALSE(s.step(in).motion_allowed);
+  in.damping_on = false;
+  EXPECT_FALSE(s.step(in).motion_allowed);  // still held: a stale jog does not move the boom
+  in.jog_requested = false;
+  EXPECT_TRUE(s.step(in).motion_allowed);  // released: armed
+  in.jog_requested = true;
+  EXPECT_TRUE(s.step(in).motion_allowed);  // pressed: moves
+  in.conditions = {Fault::kHmiHeartbeatLost};
+  EXPECT_FALSE(s.step(in).motion_allowed);  // the link drops: stop in this tick
+  EXPECT_EQ(s.state(), State::kDamping);    // damping continues
+  in.conditions = {};
+  EXPECT_FALSE(s.step(in).motion_allowed);  // link back, jog still held: stays stopped
+  in.jog_requested = false;
+  EXPECT_TRUE(s.step(in).motion_allowed);
+  in.jog_requested = true;
+  EXPECT_TRUE(s.step(in).motion_allowed);
+  in.damping_off = true;
+  EXPECT_FALSE(s.step(in).motion_allowed);  // no motion outside DAMPING
+}
+
+// ---- Events --------------------------------------------------------------------------------
+
+TEST(SupervisorEvents, WhatALogSees) {
+  Supervisor s(kTickNs, {.cause_settle_ns = 0});
+  SupervisorInputs in = ready();
+  in.damping_on = true;
+  s.step(in);  // tick 1
+  std::vector<Event> e = drain(s);
+  ASSERT_EQ(e.size(), 1U);
+  EXPECT_EQ(e[0].kind, EventKind::kStateChanged);
+  EXPECT_EQ(e[0].from, State::kStandby);
+  EXPECT_EQ(e[0].to, State::kDamping);
+  EXPECT_EQ(e[0].tick, 1U);
+
+  in.damping_on = false;
+  in.conditions = {Fault::kForceImplausible, Fault::kStrokeEnd};
+  s.step(in);  // tick 2
+  e = drain(s);
+  ASSERT_EQ(e.size(), 3U);
+  EXPECT_EQ(e[0].kind, EventKind::kFaultRaised);
+  EXPECT_EQ(e[0].fault, Fault::kForceImplausible);
+  EXPECT_EQ(e[1].kind, EventKind::kFaultRaised);
+  EXPECT_EQ(e[1].fault, Fault::kStrokeEnd);
+  EXPECT_EQ(e[2].kind, EventKind::kStateChanged);
+  EXPECT_EQ(e[2].to, State::kFault);
+  EXPECT_EQ(e[2].fault, Fault::kForceImplausible);  // the cause
+  EXPECT_EQ(e[2].tick, 2U);
+
+  s.step(in);  // nothing changed: nothing logged
+  EXPECT_TRUE(drain(s).empty());
+
+  in.conditions = {Fault::kStrokeEnd, Fault::kValveFault};  // one clears, another starts
+  s.step(in);
+  e = drain(s);
+  ASSERT_EQ(e.size(), 2U);
+  EXPECT_EQ(e[0].kind, EventKind::kFaultCleared);
+  EXPECT_EQ(e[0].fault, Fault::kForceImplausible);
+  EXPECT_EQ(e[1].kind, EventKind::kFaultRaised);
+  EXPECT_EQ(e[1].fault, Fault::kValveFault);
+
+  in.conditions = {};
+  in.ack = true;
+  s.step(in);
+  e = drain(s);
+  ASSERT_NE(find(e, EventKind::kAcknowledged), nullptr);
+  EXPECT_EQ(find(e, EventKind::kAcknowledged)->fault, Fault::kForceImplausible);
+  const Event* change = find(e, EventKind::kStateChanged);
+  ASSERT_NE(change, nullptr);
+  EXPECT_EQ(change->from, State::kFault);
+  EXPECT_EQ(change->to, State::kStandby);
+  EXPECT_EQ(e.size(), 4U);  // two cleared, acknowledged, state changed
+}
+
+TEST(SupervisorEvents, RefusalCarriesRequestAndReason) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in;  // sensors not ready
+  in.damping_on = true;
+  s.step(in);
+  const std::vector<Event> e = drain(s);
+  ASSERT_EQ(e.size(), 1U);
+  EXPECT_EQ(e[0].kind, EventKind::kRequestRefused);
+  EXPECT_EQ(e[0].request, Request::kDampingOn);
+  EXPECT_EQ(e[0].reason, Refusal::kSensorsNotReady);
+}
+
+TEST(SupervisorEvents, EveryConditionAtOnceFitsInOneTick) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in = ready();
+  for (const FaultInfo& info : kFaultTable) in.conditions.set(info.fault);
+  in.damping_on = true;
+  in.ack = true;
+  s.step(in);
+  EXPECT_EQ(s.events().size(), kFaultTable.size() + 3);  // raised x all, state, two refusals
+  EXPECT_EQ(s.events().dropped(), 0U);
+}
+
+TEST(SupervisorEvents, QueueDropsTheNewestWhenNotDrained) {
+  EventQueue q;
+  Event e;
+  for (std::size_t i = 0; i < EventQueue::kCapacity; ++i) {
+    e.tick = i;
+    ASSERT_TRUE(q.push(e));
+  }
+  e.tick = 999;
+  EXPECT_FALSE(q.push(e));
+  EXPECT_EQ(q.dropped(), 1U);
+  EXPECT_EQ(q.size(), EventQueue::kCapacity);
+  Event out;
+  for (std::size_t i = 0; i < EventQueue::kCapacity; ++i) {
+    ASSERT_TRUE(q.pop(out));
+    EXPECT_EQ(out.tick, i);  // FIFO, the oldest kept
+  }
+  EXPECT_FALSE(q.pop(out));
+  EXPECT_TRUE(q.empty());
+  // Wraps around.
+  for (std::size_t i = 0; i < 10; ++i) {
+    e.tick = 100 + i;
+    q.push(e);
+    ASSERT_TRUE(q.pop(out));
+    EXPECT_EQ(out.tick, 100 + i);
+  }
+}
+
+// ---- Configuration and names ---------------------------------------------------------------
+
+TEST(SupervisorConfig, Validate) {
+  EXPECT_EQ(validate(SupervisorConfig{}, kTickNs), nullptr);
+  EXPECT_STREQ(validate(SupervisorConfig{}, 0), "tick_period_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{}, 2'000'000'000), "tick_period_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{.cause_settle_ns = 10'000'000'001}, kTickNs),
+               "cause_settle_ns");
+  EXPECT_EQ(validate(SupervisorConfig{.cause_settle_ns = 10'000'000'000}, kTickNs), nullptr);
+}
+
+TEST(SupervisorConfig, InvalidMeansFaultForever) {
+  Supervisor s(0);  // cannot count time
+  EXPECT_FALSE(s.config_valid());
+  SupervisorInputs in = ready();
+  in.damping_on = true;
+  for (int i = 0; i < 1000; ++i) {
+    in.ack = (i % 2) == 0;
+    const SupervisorOutput& out = s.step(in);
+    ASSERT_EQ(out.state, State::kFault);
+    ASSERT_EQ(out.valve, ValveAction::kHold);
+    ASSERT_TRUE(out.active.test(Fault::kConfigInvalid));
+  }
+  EXPECT_EQ(s.output().first_fault, Fault::kConfigInvalid);
+}
+
+TEST(SupervisorNames, Stable) {
+  EXPECT_STREQ(state_name(State::kStandby), "standby");
+  EXPECT_STREQ(state_name(State::kDamping), "damping");
+  EXPECT_STREQ(state_name(State::kFault), "fault");
+  EXPECT_STREQ(state_name(static_cast<State>(9)), "unknown");
+  EXPECT_STREQ(request_name(Request::kDampingOn), "damping_on");
+  EXPECT_STREQ(request_name(Request::kDampingOff), "damping_off");
+  EXPECT_STREQ(request_name(Request::kAck), "ack");
+  EXPECT_STREQ(request_name(static_cast<Request>(9)), "unknown");
+  const std::pair<Refusal, const char*> refusals_[] = {
+      {Refusal::kNone, "none"},
+      {Refusal::kFaultActive, "fault_active"},
+      {Refusal::kInFault, "in_fault"},
+      {Refusal::kSensorsNotReady, "sensors_not_ready"},
+      {Refusal::kOffRequested, "off_requested"},
+      {Refusal::kCauseActive, "cause_active"},
+      {Refusal::kCauseSettling, "cause_settling"},
+      {static_cast<Refusal>(99), "unknown"},
+  };
+  for (const auto& [r, name] : refusals_) EXPECT_STREQ(refusal_name(r), name);
+  // DAEMON_STATE on CAN.
+  EXPECT_EQ(static_cast<int>(State::kStandby), 0);
+  EXPECT_EQ(static_cast<int>(State::kDamping), 1);
+  EXPECT_EQ(static_cast<int>(State::kFault), 2);
+}
+
+TEST(SupervisorOutput, TicksInState) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in = ready();
+  s.step(in);
+  s.step(in);
+  EXPECT_EQ(s.output().tick, 2U);
+  EXPECT_EQ(s.output().ticks_in_state, 2U);
+  in.damping_on = true;
+  EXPECT_EQ(s.step(in).ticks_in_state, 0U);
+  in.damping_on = false;
+  EXPECT_EQ(s.step(in).ticks_in_state, 1U);
+}
+
+}  // namespace
+}  // namespace boomdamp::safety
