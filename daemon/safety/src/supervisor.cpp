@@ -87,9 +87,8 @@ const char* validate(const SupervisorConfig& config, std::uint64_t tick_period_n
 Supervisor::Supervisor(std::uint64_t tick_period_ns, const SupervisorConfig& config) noexcept
     : config_valid_(validate(config, tick_period_ns) == nullptr),
       // Rounded up: the causes are gone for at least cause_settle_ns, never a tick less.
-      settle_ticks_(config_valid_
-                        ? (config.cause_settle_ns + tick_period_ns - 1) / tick_period_ns
-                        : 0) {}
+      settle_ticks_(config_valid_ ? (config.cause_settle_ns + tick_period_ns - 1) / tick_period_ns
+                                  : 0) {}
 
 void Supervisor::push(Event e) noexcept {
   e.tick = out_.tick;

@@ -26,9 +26,27 @@ constexpr std::uint64_t age_ns(std::uint64_t from, std::uint64_t to) {
   return to > from ? to - from : 0;
 }
 
+// Pressures are unsigned on the bus: 0 Pa is a valid reading and there is nothing below it.
+constexpr double kNoLowerBound = -std::numeric_limits<double>::infinity();
+
 constexpr Fault offset(Fault base, std::uint8_t k) {
   return static_cast<Fault>(fault_code(base) + k);
 }
+
+// The watchdog derives a message's or a signal's codes from its first one.
+static_assert(offset(Fault::kCylStateTimeout, 4) == Fault::kCylStatePeriodJitter);
+static_assert(offset(Fault::kCylPressuresTimeout, 4) == Fault::kCylPressuresPeriodJitter);
+static_assert(offset(Fault::kValveStatusTimeout, 4) == Fault::kValveStatusPeriodJitter);
+static_assert(offset(Fault::kCylStateTimeout, 1) == Fault::kCylStateBadChecksum &&
+              offset(Fault::kCylStateTimeout, 2) == Fault::kCylStateBadCounter &&
+              offset(Fault::kCylStateTimeout, 3) == Fault::kCylStateWrongLength);
+static_assert(offset(Fault::kPositionOutOfRange, 1) == Fault::kPositionFrozen &&
+              offset(Fault::kPositionOutOfRange, 2) == Fault::kPositionNoisy);
+static_assert(offset(Fault::kForceOutOfRange, 1) == Fault::kForceFrozen &&
+              offset(Fault::kForceOutOfRange, 2) == Fault::kForceNoisy);
+static_assert(offset(Fault::kSupplyPressureOutOfRange, 2) == Fault::kSupplyPressureNoisy);
+static_assert(offset(Fault::kPressureAOutOfRange, 2) == Fault::kPressureANoisy);
+static_assert(offset(Fault::kPressureBOutOfRange, 2) == Fault::kPressureBNoisy);
 
 // Decoded values are always finite (integers times a factor), but the same watchdog also runs in
 // the lockstep simulator and behind any other source of values, so it does not rely on the codec.
@@ -110,13 +128,20 @@ Watchdog::Rx::Rx(const can::MessageDesc& desc, const WatchdogConfig& cfg, std::u
       wrong_length(cfg.rx_errors_max, cfg.rx_error_window_ns),
       jitter(cfg.jitter_events_max, cfg.jitter_window_ns),
       period_ns(std::uint64_t{desc.period_ms} * kNsPerMs),
-      jitter_tolerance_ns(static_cast<std::uint64_t>(
-          cfg.period_tolerance_fraction * static_cast<double>(desc.period_ms) * 1e6)),
+      jitter_tolerance_ns(static_cast<std::uint64_t>(cfg.period_tolerance_fraction *
+                                                     static_cast<double>(desc.period_ms) * 1e6)),
       timeout_fault(first_code),
       bad_checksum_fault(offset(first_code, 1)),
       bad_counter_fault(offset(first_code, 2)),
       wrong_length_fault(offset(first_code, 3)),
       jitter_fault(offset(first_code, 4)) {}
+
+Watchdog::SignalLimits Watchdog::limits(double lo, double hi, double step_max,
+                                        std::uint32_t frozen_frames, Fault out_of_range) noexcept {
+  // Every signal's codes are out_of_range, frozen, noisy in a row (checked at the top).
+  const Fault frozen = offset(out_of_range, 1), noisy = offset(out_of_range, 2);
+  return {lo, hi, step_max, frozen_frames, out_of_range, frozen, noisy};
+}
 
 Watchdog::Watchdog(const WatchdogConfig& config, std::uint64_t start_ns) noexcept
     : cfg_(validate(config) == nullptr ? config : WatchdogConfig{}),
@@ -124,24 +149,17 @@ Watchdog::Watchdog(const WatchdogConfig& config, std::uint64_t start_ns) noexcep
       cyl_state_(can::kCylStateDesc, cfg_, start_ns, Fault::kCylStateTimeout),
       cyl_pressures_(can::kCylPressuresDesc, cfg_, start_ns, Fault::kCylPressuresTimeout),
       valve_status_(can::kValveStatusDesc, cfg_, start_ns, Fault::kValveStatusTimeout),
-      position_lim_{-cfg_.position_margin_m, cfg_.stroke_m + cfg_.position_margin_m,
-                    cfg_.position_step_max_m, cfg_.position_frozen_frames,
-                    Fault::kPositionOutOfRange, Fault::kPositionFrozen, Fault::kPositionNoisy},
-      force_lim_{-cfg_.force_max_abs_N, cfg_.force_max_abs_N, cfg_.force_step_max_N,
-                 cfg_.force_frozen_frames, Fault::kForceOutOfRange, Fault::kForceFrozen,
-                 Fault::kForceNoisy},
-      supply_lim_{-std::numeric_limits<double>::infinity(), cfg_.pressure_max_Pa,
-                  cfg_.pressure_step_max_Pa, cfg_.pressure_frozen_frames,
-                  Fault::kSupplyPressureOutOfRange, Fault::kSupplyPressureFrozen,
-                  Fault::kSupplyPressureNoisy},
-      pressure_A_lim_{-std::numeric_limits<double>::infinity(), cfg_.pressure_max_Pa,
-                      cfg_.pressure_step_max_Pa, cfg_.pressure_frozen_frames,
-                      Fault::kPressureAOutOfRange, Fault::kPressureAFrozen,
-                      Fault::kPressureANoisy},
-      pressure_B_lim_{-std::numeric_limits<double>::infinity(), cfg_.pressure_max_Pa,
-                      cfg_.pressure_step_max_Pa, cfg_.pressure_frozen_frames,
-                      Fault::kPressureBOutOfRange, Fault::kPressureBFrozen,
-                      Fault::kPressureBNoisy},
+      position_lim_(limits(-cfg_.position_margin_m, cfg_.stroke_m + cfg_.position_margin_m,
+                           cfg_.position_step_max_m, cfg_.position_frozen_frames,
+                           Fault::kPositionOutOfRange)),
+      force_lim_(limits(-cfg_.force_max_abs_N, cfg_.force_max_abs_N, cfg_.force_step_max_N,
+                        cfg_.force_frozen_frames, Fault::kForceOutOfRange)),
+      supply_lim_(limits(kNoLowerBound, cfg_.pressure_max_Pa, cfg_.pressure_step_max_Pa,
+                         cfg_.pressure_frozen_frames, Fault::kSupplyPressureOutOfRange)),
+      pressure_A_lim_(limits(kNoLowerBound, cfg_.pressure_max_Pa, cfg_.pressure_step_max_Pa,
+                             cfg_.pressure_frozen_frames, Fault::kPressureAOutOfRange)),
+      pressure_B_lim_(limits(kNoLowerBound, cfg_.pressure_max_Pa, cfg_.pressure_step_max_Pa,
+                             cfg_.pressure_frozen_frames, Fault::kPressureBOutOfRange)),
       overrun_budget_(cfg_.overrun_max, cfg_.overrun_window_cycles) {}
 
 const can::RxCounts& Watchdog::rx_counts(Message m) const noexcept {
@@ -262,8 +280,8 @@ can::RxEvent Watchdog::on_cyl_pressures(can::DecodeStatus status, std::uint8_t c
     break_step(pressure_B_);
     return event;
   }
-  cyl_pressures_.non_finite = !finite(values.supply_pressure_Pa) ||
-                              !finite(values.pressure_a_Pa) || !finite(values.pressure_b_Pa);
+  cyl_pressures_.non_finite = !finite(values.supply_pressure_Pa) || !finite(values.pressure_a_Pa) ||
+                              !finite(values.pressure_b_Pa);
   if (cyl_pressures_.non_finite) {
     pending_.set(Fault::kMeasurementNonFinite);
     break_step(supply_);
@@ -358,7 +376,8 @@ const FaultSet& Watchdog::update(std::uint64_t now_ns, const CycleInputs& in) no
                           !cyl_pressures_.non_finite;
   bool disagree = false;
   if (comparable) {
-    const double hydraulic_N = pressure_A_.last * cfg_.area_A_m2 - pressure_B_.last * cfg_.area_B_m2;
+    const double hydraulic_N =
+        pressure_A_.last * cfg_.area_A_m2 - pressure_B_.last * cfg_.area_B_m2;
     const double tolerance_N =
         cfg_.force_tolerance_N + cfg_.force_tolerance_fraction * std::abs(hydraulic_N);
     disagree = std::abs(force_.last - hydraulic_N) > tolerance_N;

@@ -60,11 +60,11 @@ const char* request_name(Request r) noexcept;  // "damping_on", "damping_off", "
 const char* refusal_name(Refusal r) noexcept;  // "none", "fault_active", ...
 
 enum class EventKind : std::uint8_t {
-  kStateChanged,     // from -> to; fault = the cause when entering FAULT
-  kFaultRaised,      // a condition (any class) became active
-  kFaultCleared,     // a condition's cause is gone (the latch may remain)
-  kAcknowledged,     // the operator's ack cleared the latch
-  kRequestRefused,   // request + reason
+  kStateChanged,    // from -> to; fault = the cause when entering FAULT
+  kFaultRaised,     // a condition (any class) became active
+  kFaultCleared,    // a condition's cause is gone (the latch may remain)
+  kAcknowledged,    // the operator's ack cleared the latch
+  kRequestRefused,  // request + reason
 };
 
 struct Event {
@@ -120,7 +120,7 @@ struct SupervisorInputs {
 struct SupervisorOutput {
   State state = State::kStandby;
   ValveAction valve = ValveAction::kHold;
-  bool motion_allowed = false;      // spring-base motion (jog) may follow the operator
+  bool motion_allowed = false;       // spring-base motion (jog) may follow the operator
   Fault first_fault = Fault::kNone;  // first latched since the last ack: DAEMON_FAULT_CODE
   FaultSet latched;                  // latched since the last ack, cause gone or not
   FaultSet active;                   // every active condition of this tick, all classes

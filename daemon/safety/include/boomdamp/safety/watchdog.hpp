@@ -42,8 +42,8 @@ inline constexpr std::size_t kBudgetCapacity = 64;
 // 500 Hz sensor frames, strain-gauge noise 300 N (1 sigma), pressure noise 20 kPa, a 1.5 m stroke.
 struct WatchdogConfig {
   // ---- Cylinder geometry: must match the controller's (with_controller_geometry()). ----
-  double stroke_m = 1.5;          // [0.05, 10]
-  double area_A_m2 = 0.0201;      // [1e-4, 1], piston side A_A
+  double stroke_m = 1.5;            // [0.05, 10]
+  double area_A_m2 = 0.0201;        // [1e-4, 1], piston side A_A
   double area_B_m2 = 0.0201 / 1.9;  // [1e-5, area_A_m2], rod side A_B = A_A / phi
 
   // ---- Physical ranges (X_out_of_range). ----
@@ -82,15 +82,15 @@ struct WatchdogConfig {
   // seen. If the piston truly does not move although commanded (no supply pressure, valve stuck)
   // that is a fault of its own kind and reported the same way: damping is not working.
   // validate() requires min_speed * frames * CYL_STATE period >= 10 encoder steps.
-  std::uint32_t position_frozen_frames = 100;  // [0 or 10, 100000]
+  std::uint32_t position_frozen_frames = 100;   // [0 or 10, 100000]
   double position_frozen_min_speed_m_s = 5e-3;  // [1e-4, 1]
 
   // ---- force_implausible: strain-gauge force F vs the hydraulic force F_h = p_A*A_A - p_B*A_B.
   // They differ by seal friction (~1 kN), the gauges' zero error (~0.8 kN), noise and the two
   // messages' sampling skew, so only |F - F_h| > tolerance_N + tolerance_fraction * |F_h| held
   // for longer than the persistence time counts. Evaluated only while both messages are fresh.
-  double force_tolerance_N = 10e3;                                // [0, 1e6]
-  double force_tolerance_fraction = 0.1;                          // [0, 1]
+  double force_tolerance_N = 10e3;                                  // [0, 1e6]
+  double force_tolerance_fraction = 0.1;                            // [0, 1]
   std::uint64_t force_implausible_persistence_ns = 100 * kNsPerMs;  // [0, 10 s]
 
   // ---- Receive errors (X_bad_checksum, X_bad_counter, X_wrong_length), per message and kind.
@@ -140,8 +140,8 @@ WatchdogConfig with_controller_geometry(WatchdogConfig config,
 
 // What the watchdog checks of one controller step.
 struct ControllerSample {
-  double v_set_m_s = 0;      // piston velocity set-value
-  double valve_command = 0;  // u
+  double v_set_m_s = 0;            // piston velocity set-value
+  double valve_command = 0;        // u
   bool output_non_finite = false;  // the controller replaced a NaN/inf output (and held)
   bool input_non_finite = false;   // the controller was given a NaN/inf measurement
 
@@ -152,8 +152,8 @@ struct ControllerSample {
 struct CycleInputs {
   bool loop_overrun = false;  // the deadline before this cycle was missed
   ControllerSample controller;
-  bool valve_enable_sent = false;  // VALVE_ENABLE of the VALVE_CMD sent in the previous cycle
-  bool jog_requested = false;      // the operator's spring-base rate is not zero
+  bool valve_enable_sent = false;       // VALVE_ENABLE of the VALVE_CMD sent in the previous cycle
+  bool jog_requested = false;           // the operator's spring-base rate is not zero
   bool controller_params_valid = true;  // control::validate(params) was empty at the last swap
 };
 
@@ -172,8 +172,7 @@ class Watchdog {
   can::RxEvent on_cyl_state(can::DecodeStatus status, std::uint8_t counter,
                             std::uint64_t rx_time_ns, const can::CylState& values) noexcept;
   can::RxEvent on_cyl_pressures(can::DecodeStatus status, std::uint8_t counter,
-                                std::uint64_t rx_time_ns,
-                                const can::CylPressures& values) noexcept;
+                                std::uint64_t rx_time_ns, const can::CylPressures& values) noexcept;
   can::RxEvent on_valve_status(can::DecodeStatus status, std::uint8_t counter,
                                std::uint64_t rx_time_ns, const can::ValveStatus& values) noexcept;
   void on_hmi_heartbeat(std::uint64_t rx_time_ns) noexcept;
@@ -233,6 +232,8 @@ class Watchdog {
     bool out_of_range = false, frozen = false, noisy = false;
   };
 
+  static SignalLimits limits(double lo, double hi, double step_max, std::uint32_t frozen_frames,
+                             Fault out_of_range) noexcept;
   can::RxEvent on_frame(Rx& rx, can::DecodeStatus status, std::uint8_t counter,
                         std::uint64_t rx_time_ns) noexcept;
   // The frame is not accepted, or arrived after a timeout: the previous value is no longer the
@@ -241,8 +242,8 @@ class Watchdog {
   void check_signal(Signal& s, const SignalLimits& lim, double value, bool count_repeat) noexcept;
   void report_signal(FaultSet& f, const Signal& s, const SignalLimits& lim) const noexcept;
   // Persistence timer: true once `condition` has held at every update for longer than `limit_ns`.
-  static bool persists(bool condition, bool& running, std::uint64_t& since_ns,
-                       std::uint64_t now_ns, std::uint64_t limit_ns) noexcept;
+  static bool persists(bool condition, bool& running, std::uint64_t& since_ns, std::uint64_t now_ns,
+                       std::uint64_t limit_ns) noexcept;
 
   WatchdogConfig cfg_;
   bool config_valid_;
