@@ -3,5 +3,6 @@ include(GoogleTest)
 
 add_subdirectory(can)
 add_subdirectory(sim)
+add_subdirectory(control)
 add_subdirectory(bus)
 add_subdirectory(safety)

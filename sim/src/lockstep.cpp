@@ -98,6 +98,8 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
   bool switch_at_rest = false;
   double switch_window_end = sc.duration_s;
   bool was_active = false;
+  control::Output prev_out;
+  double y0_engaged = 0, spring_engaged = 0, energy_at_end = 0;
   if (opt.damping) {
     switch_time = 0;
     switch_at_rest = ex.kind == ExcitationKind::kNone || ex.start_s > 10;
@@ -137,8 +139,22 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
     if (out.events & (control::kEventNonFiniteOutput | control::kEventNonFiniteInput)) {
       ++res.nonfinite_events;
     }
-    if (out.active && !was_active) ++res.damping_episodes;
+    if (out.active && !was_active) {
+      ++res.damping_episodes;
+      y0_engaged = out.spring_base_m;
+      spring_engaged = out.spring_force_N;
+    }
+    if (out.active != was_active) {
+      res.switch_step_v_set_m_s =
+          std::max(res.switch_step_v_set_m_s, std::abs(out.v_set_m_s - prev_out.v_set_m_s));
+      res.switch_step_u = std::max(res.switch_step_u, std::abs(out.valve_command - prev_out.valve_command));
+    }
+    if (out.active) {
+      res.spring_base_travel_m = out.spring_base_m - y0_engaged;
+      res.spring_force_change_N = out.spring_force_N - spring_engaged;
+    }
     was_active = out.active;
+    prev_out = out;
 
     ts.push_back(t);
     fs.push_back(popt.bench ? *bench_force : tr.rod_force_N);
@@ -165,9 +181,10 @@ RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunO
     }
     const bool free_decay = !popt.bench && t >= ex.end_s && cmd.jog_rate_m_s == 0;
     if (free_decay) {
-      if (!energy_started) energy_min = storage, energy_started = true;
+      if (!energy_started) energy_min = energy_at_end = storage, energy_started = true;
       res.energy_increase_J = std::max(res.energy_increase_J, storage - energy_min);
       energy_min = std::min(energy_min, storage);
+      res.energy_dissipated_J = std::max(res.energy_dissipated_J, energy_at_end - energy_min);
     } else {
       energy_started = false;
     }

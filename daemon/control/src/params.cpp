@@ -182,6 +182,7 @@ double invert_strict(const ValveCurve& c, double o) {
 }  // namespace
 
 double invert_valve_curve(const ValveCurve& c, double opening, double blend) {
+  if (!std::isfinite(opening)) return std::nan("");  // never turn a NaN into a valid command
   if (blend > 0 && std::abs(opening) < blend) {
     const double up = invert_strict(c, blend), down = invert_strict(c, -blend);
     const double a = (opening + blend) / (2 * blend);

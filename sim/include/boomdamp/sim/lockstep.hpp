@@ -33,7 +33,12 @@ struct RunResult {
   double tip_jump_m = 0;            // largest tip displacement caused by engaging/disengaging
   double velocity_rms_error_m_s = 0;       // piston velocity vs v_set while damping
   double velocity_setpoint_peak_m_s = 0;   // peak |v_set| while damping
-  double energy_increase_J = 0;     // largest rise of boom + oil energy after the excitation ends
+  double energy_increase_J = 0;     // largest rise of the storage after the excitation ends
+  double energy_dissipated_J = 0;   // storage at the excitation's end minus its lowest value after
+  double switch_step_v_set_m_s = 0; // largest |change of v_set| across a damping on/off instant
+  double switch_step_u = 0;         // largest |change of u| across a damping on/off instant
+  double spring_base_travel_m = 0;  // y0 at the end minus y0 when damping engaged (jogging)
+  double spring_force_change_N = 0; // c*(y0 - y) at the end minus at engagement
   double final_tip_z_m = 0;
   double final_piston_position_m = 0;
   double loop_rate_hz = 0;

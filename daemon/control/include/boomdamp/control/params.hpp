@@ -32,7 +32,7 @@ struct ControllerParams {
   double d_min_Ns_per_m, d_max_Ns_per_m;
   double max_piston_speed_m_s;      // |v_set| limit
   double end_zone_m;                // speed towards a stroke end falls to 0 over this distance
-  double parameter_slew_s;          // c and d changes blend in over this time
+  double parameter_slew_s;          // time constant with which c and d changes blend in
   // Spring-base motion (the operator moves the boom through the spring).
   double jog_rate_max_m_s;
   double jog_accel_m_s2;

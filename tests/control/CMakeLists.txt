@@ -1,0 +1,10 @@
+add_executable(control_tests controller_test.cpp params_test.cpp)
+target_link_libraries(control_tests PRIVATE boomdamp_control GTest::gtest_main)
+target_compile_definitions(control_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
+gtest_discover_tests(control_tests PROPERTIES LABELS control)
+
+# Closed loop in lockstep: the paper's experiments and the acceptance figures.
+add_executable(closed_loop_tests closed_loop_test.cpp)
+target_link_libraries(closed_loop_tests PRIVATE boomdamp_sim GTest::gtest_main)
+target_compile_definitions(closed_loop_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
+gtest_discover_tests(closed_loop_tests PROPERTIES LABELS "control;closed_loop")

@@ -1,0 +1,160 @@
+// The closed loop in lockstep: the damping controller as the daemon runs it, the plant, the
+// sensors through the CAN encoding. The paper's experiments, and the figures we hold ourselves to.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "boomdamp/control/config.hpp"
+#include "boomdamp/sim/linear.hpp"
+#include "boomdamp/sim/lockstep.hpp"
+
+namespace boomdamp::sim {
+namespace {
+
+const std::string kAssets = BOOMDAMP_ASSETS;
+const std::string kConfig = kAssets + "/config/boomdampd.toml";
+
+PlantConfig plant() { return load_plant(kAssets + "/plants/default.toml"); }
+Scenario scenario(const std::string& name) {
+  return load_scenario(kAssets + "/scenarios/" + name + ".toml");
+}
+
+RunResult run(const PlantConfig& p, const std::string& name, bool damping,
+              std::optional<double> c = {}, std::optional<double> d = {}) {
+  RunOptions o;
+  o.damping = damping;
+  o.config_path = kConfig;
+  o.c_N_per_m = c;
+  o.d_Ns_per_m = d;
+  return run_lockstep(p, scenario(name), o);
+}
+
+// The paper: uncontrolled ~60 s, controlled 5 s and a third of the force. We aim for <= 3 s, 5x.
+TEST(ClosedLoop, TipShakeBeatsThePaper) {
+  const RunResult off = run(plant(), "tip-shake", false);
+  const RunResult on = run(plant(), "tip-shake", true);
+  EXPECT_GE(off.decay.settle_time_s, 40);
+  EXPECT_LE(off.decay.settle_time_s, 80);
+  ASSERT_TRUE(on.decay.settled);
+  EXPECT_LE(on.decay.settle_time_s, 3.0);
+  EXPECT_GE(off.decay.force_amplitude_N / on.decay.force_amplitude_N, 5.0);
+  EXPECT_EQ(on.nonfinite_events, 0);
+  EXPECT_LE(on.max_valve_command, 1.0);
+}
+
+// Measured against the limit: the same knock, the same metric, once with the ideal passive
+// element of eq. 7 at the tune optimum and once with the real loop at the configured c, d.
+TEST(ClosedLoop, DecayRateReachesEightyPercentOfThePassiveOptimum) {
+  const PlantConfig p = plant();
+  const TuneResult best = tune_spring_damper(p);
+  RunOptions ideal;
+  ideal.ideal = true;
+  ideal.config_path = kConfig;
+  ideal.c_N_per_m = best.c_N_per_m;
+  ideal.d_Ns_per_m = best.d_Ns_per_m;
+  const RunResult limit = run_lockstep(p, scenario("tip-impulse"), ideal);
+  const RunResult real = run(p, "tip-impulse", true);
+  ASSERT_GT(limit.decay.decay_rate_1_s, 0.5);
+  EXPECT_GE(real.decay.decay_rate_1_s, 0.8 * limit.decay.decay_rate_1_s)
+      << "real " << real.decay.decay_rate_1_s << " 1/s vs ideal " << limit.decay.decay_rate_1_s;
+  EXPECT_LE(real.decay.settle_time_s, 3.0);
+}
+
+void expect_tracking(const std::string& name, double limit_fraction, const PlantConfig& p) {
+  const RunResult r = run(p, name, false);  // the scenario engages damping itself
+  ASSERT_GT(r.velocity_setpoint_peak_m_s, 0.02) << name;
+  EXPECT_LE(r.velocity_rms_error_m_s, limit_fraction * r.velocity_setpoint_peak_m_s)
+      << name << ": rms " << r.velocity_rms_error_m_s << " m/s, peak "
+      << r.velocity_setpoint_peak_m_s;
+}
+
+TEST(ClosedLoop, BenchVelocityTracking) {
+  expect_tracking("bench-sine", 0.05, plant());
+  expect_tracking("bench-arbitrary", 0.05, plant());
+}
+
+TEST(ClosedLoop, EngageAndDisengageAtRestDoNotMoveTheTip) {
+  const RunResult r = run(plant(), "engage-at-rest", false);
+  EXPECT_EQ(r.damping_episodes, 1);
+  EXPECT_LT(r.tip_jump_m, 0.01);
+}
+
+TEST(ClosedLoop, EngagingWhileOscillatingIsBumpless) {
+  const PlantConfig p = plant();
+  const RunResult r = run(p, "engage-while-oscillating", false);
+  EXPECT_EQ(r.damping_episodes, 1);
+  // v_set starts from 0 (the spring takes the present force). u may move from 0 to the valve's
+  // hydraulic zero; the spool follows at most omega_n * dt of a step in one cycle.
+  const double omega = 2 * std::numbers::pi * p.cylinder->spool_natural_frequency_hz;
+  EXPECT_LT(r.switch_step_v_set_m_s, 1e-3);
+  EXPECT_LT(r.switch_step_u, omega * 0.002);
+  EXPECT_LE(r.decay.settle_time_s, 19.0);  // it was ringing; damping ends it after 14 s
+}
+
+TEST(ClosedLoop, BoomMoveFollowsTheSpringBase) {
+  const RunResult r = run(plant(), "boom-move", false);
+  ASSERT_NEAR(r.spring_base_travel_m, 0.10, 1e-6);
+  // The joint moves by the spring base's travel less the spring's extra deflection under the
+  // (pose-dependent) static force.
+  const double c = control::load_daemon_config(kConfig).controller.c_N_per_m;
+  const double expected = r.spring_base_travel_m - r.spring_force_change_N / c;
+  EXPECT_NEAR(r.final_piston_position_m - 0.75, expected, 0.002);
+  EXPECT_GE(r.relinearisations, 1);  // 5 deg at C: the structure was re-linearised on the way
+  EXPECT_LT(r.max_piston_speed_m_s, 0.03);  // 2 cm/s commanded: no ringing, no jerk
+}
+
+// Passivity over the limits: every (c, d) the daemon accepts damps and never adds energy.
+TEST(ClosedLoop, PassiveAndStableOverTheConfigLimits) {
+  const PlantConfig p = plant();
+  const control::ControllerParams lim = control::load_daemon_config(kConfig).controller;
+  Scenario knock = scenario("tip-impulse");
+  knock.duration_s = 12;
+  for (double c : {lim.c_min_N_per_m, std::sqrt(lim.c_min_N_per_m * lim.c_max_N_per_m),
+                   lim.c_max_N_per_m}) {
+    for (double d : {lim.d_min_Ns_per_m, std::sqrt(lim.d_min_Ns_per_m * lim.d_max_Ns_per_m),
+                     lim.d_max_Ns_per_m}) {
+      RunOptions o;
+      o.damping = true;
+      o.config_path = kConfig;
+      o.c_N_per_m = c;
+      o.d_Ns_per_m = d;
+      const RunResult r = run_lockstep(p, knock, o);
+      EXPECT_GT(r.decay.decay_rate_1_s, 0.2) << "c=" << c << " d=" << d;
+      EXPECT_LT(r.decay.force_amplitude_N, 80e3) << "c=" << c << " d=" << d;
+      // Within numerical noise: sensor noise makes the valve dither by a few tenths of a joule
+      // against hundreds dissipated.
+      EXPECT_LE(r.energy_increase_J, 0.005 * r.energy_dissipated_J) << "c=" << c << " d=" << d;
+      EXPECT_EQ(r.nonfinite_events, 0);
+    }
+  }
+}
+
+// The controller knows the valve only from its data sheet and a bench curve: the plant's B_V
+// 20 % off and its hydraulic zero moved. The acceptance still holds, with figures at most 10 %
+// worse than the limits above.
+class ModelMismatch : public ::testing::TestWithParam<std::pair<double, double>> {};
+
+TEST_P(ModelMismatch, AcceptanceHoldsWithinTenPercent) {
+  PlantConfig p = plant();
+  p.cylinder->valve_flow_coefficient *= GetParam().first;
+  p.cylinder->valve_curve.offset = GetParam().second;
+  const RunResult off = run(plant(), "tip-shake", false);
+  const RunResult on = run(p, "tip-shake", true);
+  ASSERT_TRUE(on.decay.settled);
+  EXPECT_LE(on.decay.settle_time_s, 1.1 * 3.0);
+  EXPECT_GE(off.decay.force_amplitude_N / on.decay.force_amplitude_N, 0.9 * 5.0);
+  expect_tracking("bench-sine", 1.1 * 0.05, p);
+  expect_tracking("bench-arbitrary", 1.1 * 0.05, p);
+  EXPECT_LT(run(p, "engage-at-rest", false).tip_jump_m, 1.1 * 0.01);
+  const RunResult knock = run(p, "tip-impulse", true);
+  EXPECT_LE(knock.energy_increase_J, 0.005 * knock.energy_dissipated_J);
+}
+
+INSTANTIATE_TEST_SUITE_P(ValveOff, ModelMismatch,
+                         ::testing::Values(std::pair{0.8, 0.025}, std::pair{1.2, 0.025},
+                                           std::pair{0.8, -0.01}));
+
+}  // namespace
+}  // namespace boomdamp::sim

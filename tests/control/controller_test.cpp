@@ -1,0 +1,267 @@
+// The control core piece by piece: eq. 10, bumpless engage, parameter changes, spring-base jog,
+// velocity estimate, the inverse valve curve, eqs. 14-17, anti-windup, non-finite handling.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "boomdamp/control/controller.hpp"
+
+namespace boomdamp::control {
+namespace {
+
+constexpr double kDt = 0.002;
+
+Measurements at_rest(double force_N = 170e3, double y_m = 0.75) {
+  return {force_N, y_m, 30e6, 10e6, 3e6};
+}
+
+ControllerParams plain() {
+  ControllerParams p = default_params();
+  p.parameter_slew_s = 0;  // tests of the law see c and d at once
+  p.lead_time_s = 0;
+  p.integral_gain_1_per_s = 0;
+  p.force_filter_hz = 250;
+  return p;
+}
+
+TEST(SpringDamper, EngageIsBumpless) {
+  DampingController ctl(plain());
+  const Output off = ctl.step(at_rest(), {false, 0}, kDt);
+  EXPECT_FALSE(off.valve_enable);
+  EXPECT_EQ(off.valve_command, 0.0);
+  const Output on = ctl.step(at_rest(), {true, 0}, kDt);
+  EXPECT_TRUE(on.active);
+  EXPECT_NEAR(on.v_set_m_s, 0.0, 1e-12);
+  EXPECT_NEAR(on.spring_force_N, 170e3, 1e-6);
+  EXPECT_NEAR(on.spring_base_m, 0.75 + 170e3 / plain().c_N_per_m, 1e-12);
+}
+
+TEST(SpringDamper, Eq10) {
+  ControllerParams p = plain();
+  p.force_filter_hz = 250;
+  DampingController ctl(p);
+  ctl.step(at_rest(), {true, 0}, kDt);
+  // A force 10 kN above the spring's: the piston yields (retracts) at 10 kN / d.
+  Output o{};
+  for (int i = 0; i < 200; ++i) o = ctl.step(at_rest(180e3), {true, 0}, kDt);
+  const double spring = p.c_N_per_m * (o.spring_base_m - 0.75);
+  EXPECT_NEAR(o.v_set_m_s, -(180e3 - spring) / p.d_Ns_per_m, 1e-9);
+  EXPECT_LT(o.v_set_m_s, 0);
+  // The piston moved to where the spring carries the force: v_set returns to 0.
+  const double y_eq = o.spring_base_m - 180e3 / p.c_N_per_m;
+  o = ctl.step(at_rest(180e3, y_eq), {true, 0}, kDt);
+  EXPECT_NEAR(o.v_set_m_s, 0.0, 1e-6);
+}
+
+TEST(SpringDamper, ChangingCKeepsTheSpringForce) {
+  ControllerParams p = plain();
+  p.parameter_slew_s = 0.5;
+  DampingController ctl(p);
+  ctl.step(at_rest(), {true, 0}, kDt);
+  p.c_N_per_m *= 3;
+  p.d_Ns_per_m *= 2;
+  ctl.set_params(p);
+  double worst_v = 0;
+  Output o{};
+  for (int i = 0; i < 2000; ++i) {  // 4 s: eight time constants of the blend
+    o = ctl.step(at_rest(), {true, 0}, kDt);
+    worst_v = std::max(worst_v, std::abs(o.v_set_m_s));
+  }
+  EXPECT_LT(worst_v, 1e-9);  // the boom at rest is not jolted
+  EXPECT_NEAR(o.c_N_per_m, p.c_N_per_m, 0.01 * p.c_N_per_m);
+  EXPECT_NEAR(o.d_Ns_per_m, p.d_Ns_per_m, 0.01 * p.d_Ns_per_m);
+  EXPECT_NEAR(o.spring_force_N, 170e3, 1e-3);
+}
+
+TEST(SpringDamper, DChangeIsSlewed) {
+  ControllerParams p = plain();
+  p.parameter_slew_s = 0.5;
+  DampingController ctl(p);
+  ctl.step(at_rest(), {true, 0}, kDt);
+  const double d0 = p.d_Ns_per_m;
+  p.d_Ns_per_m = 2 * d0;
+  ctl.set_params(p);
+  const Output o = ctl.step(at_rest(), {true, 0}, kDt);
+  EXPECT_LT(o.d_Ns_per_m - d0, 0.01 * d0);  // one cycle moves it by dt/slew only
+  EXPECT_GT(o.d_Ns_per_m, d0);
+}
+
+TEST(SpringDamper, JogIsRateAndAccelerationLimited) {
+  ControllerParams p = plain();
+  DampingController ctl(p);
+  ctl.step(at_rest(), {true, 0}, kDt);
+  double y0_prev = ctl.step(at_rest(), {true, 0}, kDt).spring_base_m;
+  double rate_prev = 0, max_rate = 0, max_accel = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Output o = ctl.step(at_rest(), {true, 1.0}, kDt);  // operator asks far too much
+    const double rate = (o.spring_base_m - y0_prev) / kDt;
+    max_rate = std::max(max_rate, rate);
+    max_accel = std::max(max_accel, std::abs(rate - rate_prev) / kDt);
+    y0_prev = o.spring_base_m, rate_prev = rate;
+  }
+  EXPECT_NEAR(max_rate, p.jog_rate_max_m_s, 1e-9);
+  EXPECT_LE(max_accel, p.jog_accel_m_s2 * 1.0001);
+}
+
+TEST(SpringDamper, JogStopsAtTheStrokeRange) {
+  ControllerParams p = plain();
+  DampingController ctl(p);
+  ctl.step(at_rest(), {true, 0}, kDt);
+  Output o{};
+  uint32_t events = 0;
+  for (int i = 0; i < 60 * 500; ++i) {
+    o = ctl.step(at_rest(), {true, 0.05}, kDt);
+    events |= o.events;
+  }
+  EXPECT_TRUE(events & kEventJogLimited);
+  // The spring's rest position stays out of the end zone.
+  EXPECT_LE(o.spring_base_m - 170e3 / p.c_N_per_m, p.stroke_m - p.end_zone_m + 1e-9);
+}
+
+TEST(SpringDamper, SpeedAndEndZoneLimits) {
+  ControllerParams p = plain();
+  DampingController ctl(p);
+  ctl.step(at_rest(), {true, 0}, kDt);
+  Output o = ctl.step(at_rest(170e3 - 1e6), {true, 0}, kDt);  // a huge pull: extend fast
+  EXPECT_NEAR(o.v_set_m_s, p.max_piston_speed_m_s, 1e-12);
+  EXPECT_TRUE(o.events & kEventSpeedLimited);
+  // Near the extended end the allowed speed falls linearly to zero.
+  DampingController near_end(p);
+  const double y = p.stroke_m - 0.25 * p.end_zone_m;
+  near_end.step(at_rest(170e3, y), {true, 0}, kDt);
+  o = near_end.step(at_rest(170e3 - 1e6, y), {true, 0}, kDt);
+  EXPECT_NEAR(o.v_set_m_s, 0.25 * p.max_piston_speed_m_s, 1e-9);
+  EXPECT_TRUE(o.events & kEventEndZone);
+  o = near_end.step(at_rest(170e3 + 1e6, y), {true, 0}, kDt);  // away from the end: full speed
+  EXPECT_NEAR(o.v_set_m_s, -p.max_piston_speed_m_s, 1e-9);
+}
+
+TEST(SpringDamper, DisengageHolds) {
+  DampingController ctl(plain());
+  ctl.step(at_rest(), {true, 0}, kDt);
+  ctl.step(at_rest(175e3), {true, 0}, kDt);
+  const Output o = ctl.step(at_rest(175e3), {false, 0}, kDt);
+  EXPECT_FALSE(o.valve_enable);
+  EXPECT_EQ(o.valve_command, 0.0);
+  EXPECT_FALSE(ctl.active());
+}
+
+TEST(VelocityEstimator, FollowsARampAndRejectsQuantisation) {
+  VelocityEstimator est;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-0.5, 0.5);
+  double worst = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const double t = i * kDt;
+    const double y = 0.75 + 0.05 * std::sin(2 * std::numbers::pi * 0.5 * t);
+    const double quantised = std::round(y / 1e-5 + jitter(rng)) * 1e-5;  // 10 um encoder
+    const double v = est.update(quantised, kDt, 25);
+    const double truth = 0.05 * 2 * std::numbers::pi * 0.5 * std::cos(2 * std::numbers::pi * 0.5 * t);
+    if (t > 0.5) worst = std::max(worst, std::abs(v - truth));
+  }
+  // Raw differences of a 10 um encoder at 2 ms jitter by 5 mm/s. The estimate lags by
+  // 2/(2 pi 25 Hz) = 13 ms, 4 % of this 0.5 Hz sine's 157 mm/s; noise adds little on top.
+  EXPECT_LT(worst, 0.05 * 0.157);
+  // A constant speed is estimated within 1 % once the filter has settled (what is left is the
+  // ripple of the sampled staircase inside the filter).
+  VelocityEstimator ramp;
+  double v = 0;
+  for (int i = 0; i < 500; ++i) v = ramp.update(0.5 + 0.02 * i * kDt, kDt, 25);
+  EXPECT_NEAR(v, 0.02, 0.01 * 0.02);
+}
+
+TEST(VelocityController, OpeningFollowsEqs14To17) {
+  ControllerParams p = plain();
+  const Measurements m = at_rest();
+  const double v = 0.05;
+  EXPECT_NEAR(opening_for_velocity(p, v, m),
+              p.piston_area_m2 * v / (p.valve_flow_coefficient * std::sqrt(30e6 - 10e6)), 1e-12);
+  EXPECT_NEAR(opening_for_velocity(p, -v, m),
+              -p.piston_area_m2 * v / (p.valve_flow_coefficient * std::sqrt(10e6 - p.tank_pressure_Pa)),
+              1e-12);
+  p.pressure_side_B = 1;
+  const double AB = p.piston_area_m2 / p.area_ratio;
+  EXPECT_NEAR(opening_for_velocity(p, v, m),
+              AB * v / (p.valve_flow_coefficient * std::sqrt(3e6 - p.tank_pressure_Pa)), 1e-12);
+  EXPECT_NEAR(opening_for_velocity(p, -v, m),
+              -AB * v / (p.valve_flow_coefficient * std::sqrt(30e6 - 3e6)), 1e-12);
+  // A stalled drop does not blow up: the floor applies.
+  const Measurements stall{0, 0.75, 30e6, 30e6, 0};
+  EXPECT_TRUE(std::isfinite(opening_for_velocity(p, v, stall)));
+}
+
+TEST(ValveCurve, InverseUndoesTheMeasuredCurve) {
+  const ControllerParams p = default_params();
+  for (double o = -0.9; o <= 0.98; o += 0.01) {
+    if (std::abs(o) < 0.011) continue;
+    const double u = invert_valve_curve(p.valve_curve, o, 0.01);
+    EXPECT_NEAR(valve_curve_opening(p.valve_curve, u), o, 1e-9) << o;
+  }
+  // The dead band is jumped: a tiny positive opening needs the band's upper edge.
+  EXPECT_NEAR(invert_valve_curve(p.valve_curve, 1e-6, 0), 0.05, 1e-4);
+  EXPECT_NEAR(invert_valve_curve(p.valve_curve, -1e-6, 0), -0.03, 1e-4);
+}
+
+TEST(ValveCurve, BlendKeepsTheCommandContinuous) {
+  const ControllerParams p = default_params();
+  double prev = invert_valve_curve(p.valve_curve, -0.05, 0.02);
+  for (double o = -0.05; o <= 0.05; o += 1e-4) {
+    const double u = invert_valve_curve(p.valve_curve, o, 0.02);
+    EXPECT_LT(std::abs(u - prev), 0.01) << o;
+    EXPECT_GE(u, prev - 1e-12);  // monotone
+    prev = u;
+  }
+}
+
+TEST(VelocityController, IntegralIsBoundedWhenSaturated) {
+  ControllerParams p = plain();
+  p.integral_gain_1_per_s = 20;
+  DampingController ctl(p);
+  // Low supply pressure: the valve cannot reach the asked speed.
+  const Measurements weak{170e3, 0.75, 12e6, 10e6, 3e6};
+  ctl.step(weak, {true, 0}, kDt);
+  // The piston is stuck (y constant) while the law asks to extend at full speed.
+  Output o{};
+  uint32_t events = 0;
+  Measurements pull = weak;
+  pull.rod_force_N = 170e3 - 1e6;
+  for (int i = 0; i < 5000; ++i) {
+    o = ctl.step(pull, {true, 0}, kDt);
+    events |= o.events;
+  }
+  EXPECT_TRUE(events & kEventValveSaturated);
+  EXPECT_LE(o.valve_command, 1.0);
+  // Released: the command comes back at once instead of unwinding seconds of error.
+  Measurements released = weak;
+  released.rod_force_N = o.spring_force_N;
+  o = ctl.step(released, {true, 0}, kDt);
+  EXPECT_LT(std::abs(o.valve_command), 0.9);
+}
+
+TEST(SafeOutputs, NonFiniteInputHolds) {
+  DampingController ctl(plain());
+  ctl.step(at_rest(), {true, 0}, kDt);
+  Measurements m = at_rest();
+  m.pressure_A_Pa = std::nan("");
+  const Output o = ctl.step(m, {true, 0}, kDt);
+  EXPECT_FALSE(o.valve_enable);
+  EXPECT_EQ(o.valve_command, 0.0);
+  EXPECT_TRUE(o.events & kEventNonFiniteInput);
+  EXPECT_FALSE(ctl.active());
+}
+
+TEST(SafeOutputs, NonFiniteOutputBecomesZero) {
+  ControllerParams p = plain();
+  p.min_pressure_drop_Pa = 0;  // let the inverse divide by zero: 0/0 at v = 0
+  DampingController ctl(p);
+  const Measurements stall{170e3, 0.75, 10e6, 10e6, 3e6};
+  const Output o = ctl.step(stall, {true, 0}, kDt);
+  EXPECT_TRUE(o.events & kEventNonFiniteOutput);
+  EXPECT_EQ(o.valve_command, 0.0);
+  EXPECT_FALSE(o.valve_enable);
+}
+
+}  // namespace
+}  // namespace boomdamp::control
