@@ -9,7 +9,7 @@ add_library(boomdamp_sim STATIC
   src/linear.cpp
   src/lockstep.cpp)
 target_include_directories(boomdamp_sim PUBLIC include)
-target_link_libraries(boomdamp_sim PUBLIC boomdamp_shared boomdamp_can boomdamp_control Eigen3::Eigen)
+target_link_libraries(boomdamp_sim PUBLIC boomdamp_shared boomdamp_can boomdamp_control boomdamp_config Eigen3::Eigen)
 # Eigen's dense kernels dominate the simulator's cost; keep them optimised in every build type.
 target_compile_options(boomdamp_sim PRIVATE -O2)
 

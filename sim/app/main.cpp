@@ -6,7 +6,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "boomdamp/control/config.hpp"
+#include "boomdamp/daemon/config.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
 #include "boomdamp/toml_reader.hpp"
@@ -138,8 +138,8 @@ int main(int argc, char** argv) {
     } else if (tune->parsed()) {
       const sim::TuneResult t = sim::tune_spring_damper(plant);
       const sim::ModalResult blocked = sim::analyse_blocked(plant);
-      const boomdamp::control::DaemonConfig dc = boomdamp::control::load_daemon_config(
-          config_path.empty() ? boomdamp::control::default_config_path() : config_path);
+      const boomdamp::daemon::DaemonConfig dc = boomdamp::daemon::load_daemon_config(
+          config_path.empty() ? boomdamp::daemon::default_config_path() : config_path);
       sim::RealisationModel loop;
       loop.loop_rate_hz = dc.loop.rate_hz;
       loop.force_filter_hz = dc.controller.force_filter_hz;

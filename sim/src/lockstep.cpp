@@ -6,7 +6,7 @@
 #include <stdexcept>
 
 #include "boomdamp/can/codec.hpp"
-#include "boomdamp/control/config.hpp"
+#include "boomdamp/daemon/config.hpp"
 #include "boomdamp/control/controller.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/plant.hpp"
@@ -46,8 +46,8 @@ PlantInputs valve_over_can(const control::Output& out, uint8_t counter) {
 
 RunResult run_lockstep(const PlantConfig& config, const Scenario& sc, const RunOptions& opt) {
   if (!config.cylinder) throw std::invalid_argument(config.file + ": a run needs a [cylinder]");
-  const control::DaemonConfig dcfg = control::load_daemon_config(
-      opt.config_path.empty() ? control::default_config_path() : opt.config_path);
+  const daemon::DaemonConfig dcfg = daemon::load_daemon_config(
+      opt.config_path.empty() ? daemon::default_config_path() : opt.config_path);
   control::ControllerParams params = dcfg.controller;
   if (opt.c_N_per_m) params.c_N_per_m = *opt.c_N_per_m;
   if (opt.d_Ns_per_m) params.d_Ns_per_m = *opt.d_Ns_per_m;

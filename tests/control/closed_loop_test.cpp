@@ -6,7 +6,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "boomdamp/control/config.hpp"
+#include "boomdamp/daemon/config.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
 
@@ -98,7 +98,7 @@ TEST(ClosedLoop, BoomMoveFollowsTheSpringBase) {
   ASSERT_NEAR(r.spring_base_travel_m, 0.10, 1e-6);
   // The joint moves by the spring base's travel less the spring's extra deflection under the
   // (pose-dependent) static force.
-  const double c = control::load_daemon_config(kConfig).controller.c_N_per_m;
+  const double c = daemon::load_daemon_config(kConfig).controller.c_N_per_m;
   const double expected = r.spring_base_travel_m - r.spring_force_change_N / c;
   EXPECT_NEAR(r.final_piston_position_m - 0.75, expected, 0.002);
   EXPECT_GE(r.relinearisations, 1);  // 5 deg at C: the structure was re-linearised on the way
@@ -108,7 +108,7 @@ TEST(ClosedLoop, BoomMoveFollowsTheSpringBase) {
 // Passivity over the limits: every (c, d) the daemon accepts damps and never adds energy.
 TEST(ClosedLoop, PassiveAndStableOverTheConfigLimits) {
   const PlantConfig p = plant();
-  const control::ControllerParams lim = control::load_daemon_config(kConfig).controller;
+  const control::ControllerParams lim = daemon::load_daemon_config(kConfig).controller;
   Scenario knock = scenario("tip-impulse");
   knock.duration_s = 12;
   for (double c : {lim.c_min_N_per_m, std::sqrt(lim.c_min_N_per_m * lim.c_max_N_per_m),

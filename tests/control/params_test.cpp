@@ -6,11 +6,14 @@
 #include <set>
 #include <sstream>
 
-#include "boomdamp/control/config.hpp"
+#include "boomdamp/daemon/config.hpp"
 #include "boomdamp/toml_reader.hpp"
 
 namespace boomdamp::control {
 namespace {
+
+using daemon::DaemonConfig;
+using daemon::load_daemon_config;
 
 const std::string kConfig = std::string(BOOMDAMP_ASSETS) + "/config/boomdampd.toml";
 
