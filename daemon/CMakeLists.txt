@@ -13,3 +13,18 @@ target_include_directories(boomdamp_config PUBLIC config/include)
 target_link_libraries(boomdamp_config PUBLIC boomdamp_control boomdamp_safety)
 target_compile_definitions(boomdamp_config PRIVATE
   BOOMDAMP_DEFAULT_CONFIG="${BOOMDAMP_ASSETS_DIR}/config/boomdampd.toml")
+
+add_library(boomdamp_loop STATIC
+  loop/src/timing.cpp
+  loop/src/daemon_loop.cpp
+  loop/src/realtime.cpp)
+target_include_directories(boomdamp_loop PUBLIC loop/include)
+target_link_libraries(boomdamp_loop PUBLIC boomdamp_config boomdamp_bus boomdamp_can Threads::Threads)
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+
+add_executable(boomdampd app/main.cpp)
+target_link_libraries(boomdampd PRIVATE boomdamp_loop CLI11::CLI11 nlohmann_json::nlohmann_json
+                      PkgConfig::SYSTEMD)
+target_compile_definitions(boomdampd PRIVATE BOOMDAMP_VERSION="${PROJECT_VERSION}")

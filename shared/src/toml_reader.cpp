@@ -13,6 +13,7 @@ toml::table TableReader::parse_file(const std::string& path) {
     return toml::parse_file(path);
   } catch (const toml::parse_error& e) {
     std::ostringstream msg;
+    if (e.source().begin.line == 0) throw ConfigError(path + ": cannot open the file for reading");
     msg << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": "
         << e.description();
     throw ConfigError(msg.str());

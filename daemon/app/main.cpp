@@ -1,0 +1,305 @@
+// boomdampd: the real-time damping daemon. Owns the C-joint sensors and valve on the CAN bus, runs
+// the spring-damper control at absolute deadlines, supervises everything it reads and writes, and
+// never lets a fault move the boom.
+//
+// Threads: the RT thread (DaemonLoop::cycle at the loop rate) and one writer thread that drains
+// the RT thread's rings (events, telemetry, frames) to files and feeds systemd's watchdog.
+// Until the IPC protocol lands, an operator's requests arrive as signals:
+//   SIGUSR1  acknowledge faults, then damping on      SIGUSR2  damping off
+//   SIGTERM / SIGINT  stop: valve to hold, files closed, exit 0
+#include <signal.h>
+#include <systemd/sd-daemon.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "boomdamp/bus/bus.hpp"
+#include "boomdamp/bus/candump.hpp"
+#include "boomdamp/can/bus_load.hpp"
+#include "boomdamp/daemon/config.hpp"
+#include "boomdamp/loop/daemon_loop.hpp"
+#include "boomdamp/loop/realtime.hpp"
+#include "boomdamp/toml_reader.hpp"
+
+#ifndef BOOMDAMP_VERSION
+#define BOOMDAMP_VERSION "dev"
+#endif
+
+namespace {
+
+using boomdamp::loop::DaemonLoop;
+namespace safety = boomdamp::safety;
+
+std::atomic<bool> g_stop{false};
+std::atomic<bool> g_usr1{false};
+std::atomic<bool> g_usr2{false};
+
+extern "C" void on_signal(int sig) {
+  if (sig == SIGUSR1) g_usr1.store(true);
+  else if (sig == SIGUSR2) g_usr2.store(true);
+  else g_stop.store(true);
+}
+
+void install_signals() {
+  struct sigaction sa{};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  for (int s : {SIGTERM, SIGINT, SIGUSR1, SIGUSR2}) sigaction(s, &sa, nullptr);
+}
+
+const char* event_kind_name(safety::EventKind k) {
+  switch (k) {
+    case safety::EventKind::kStateChanged: return "state_changed";
+    case safety::EventKind::kFaultRaised: return "fault_raised";
+    case safety::EventKind::kFaultCleared: return "fault_cleared";
+    case safety::EventKind::kAcknowledged: return "acknowledged";
+    case safety::EventKind::kRequestRefused: return "request_refused";
+  }
+  return "unknown";
+}
+
+nlohmann::json event_json(const boomdamp::loop::LoggedEvent& le, std::uint64_t t0_ns) {
+  const safety::Event& e = le.event;
+  nlohmann::json j{{"t_s", (le.t_ns - t0_ns) * 1e-9}, {"kind", event_kind_name(e.kind)}};
+  switch (e.kind) {
+    case safety::EventKind::kStateChanged:
+      j["from"] = safety::state_name(e.from);
+      j["to"] = safety::state_name(e.to);
+      if (e.fault != safety::Fault::kNone) j["fault"] = safety::fault_name(e.fault);
+      break;
+    case safety::EventKind::kFaultRaised:
+    case safety::EventKind::kFaultCleared:
+      j["fault"] = safety::fault_name(e.fault);
+      j["code"] = safety::fault_code(e.fault);
+      break;
+    case safety::EventKind::kAcknowledged:
+      break;
+    case safety::EventKind::kRequestRefused:
+      j["request"] = safety::request_name(e.request);
+      j["reason"] = safety::refusal_name(e.reason);
+      break;
+  }
+  return j;
+}
+
+void print_bus_load(double rate_hz) {
+  std::printf("bus load at a %.0f Hz loop, worst-case bit stuffing:\n", rate_hz);
+  for (std::uint32_t br : {1'000'000u, 500'000u, 250'000u}) {
+    const auto l = boomdamp::can::bus_load({br, rate_hz});
+    std::printf("  %4u kbit/s  %6.1f %%  (%.0f bit/s)\n", br / 1000, 100 * l.fraction, l.bits_per_s);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"boomdampd: real-time active vibration damping of a concrete-pump boom"};
+  std::string config_path = boomdamp::daemon::default_config_path();
+  std::string bus_url, record_path, telemetry_path, events_path, status_path;
+  double duration_s = 0;
+  bool engage = false, bus_load = false, version = false, no_rt = false;
+  app.add_option("--config", config_path, "Config file (TOML)")->capture_default_str();
+  app.add_option("--bus", bus_url, "Bus URL, overrides [bus] url (socketcan:can0, udp:G:P, replay:F)");
+  app.add_flag("--engage", engage, "Request damping as soon as every sensor is fresh");
+  app.add_option("--record", record_path, "Record every frame read and written, candump -L format");
+  app.add_option("--telemetry", telemetry_path, "Write telemetry CSV at [telemetry] rate_hz");
+  app.add_option("--events", events_path, "Write supervisor events as JSON lines");
+  app.add_option("--status-json", status_path, "Write counters and loop timing here on exit");
+  app.add_option("--duration", duration_s, "Stop after this many seconds (0 = run until SIGTERM)");
+  app.add_flag("--bus-load", bus_load, "Print the bus load at the configured loop rate and exit");
+  app.add_flag("--no-rt", no_rt, "Do not ask for SCHED_FIFO / mlockall (tests on shared machines)");
+  app.add_flag("--version", version, "Print the version and exit");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "boomdampd: %s (see --help)\n", e.what());
+    return 2;
+  }
+  if (version) {
+    std::printf("boomdampd %s\n", BOOMDAMP_VERSION);
+    return 0;
+  }
+
+  boomdamp::daemon::DaemonConfig cfg;
+  try {
+    cfg = boomdamp::daemon::load_daemon_config(config_path);
+  } catch (const boomdamp::ConfigError& e) {
+    std::fprintf(stderr, "boomdampd: %s\n", e.what());
+    return 2;
+  }
+  if (!bus_url.empty()) cfg.bus.url = bus_url;
+  if (bus_load) {
+    print_bus_load(cfg.loop.rate_hz);
+    return 0;
+  }
+  const auto load = boomdamp::can::bus_load({1'000'000u, cfg.loop.rate_hz});
+  if (load.fraction > 0.30) {
+    std::fprintf(stderr, "boomdampd: loop.rate_hz %.0f loads a 1 Mbit/s bus to %.0f %% (> 30 %%)\n",
+                 cfg.loop.rate_hz, 100 * load.fraction);
+    return 2;
+  }
+
+  auto open_out = [](const std::string& path) -> std::FILE* {
+    if (path.empty()) return nullptr;
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (f == nullptr) {
+      std::fprintf(stderr, "boomdampd: cannot write %s: %s\n", path.c_str(), std::strerror(errno));
+      std::exit(1);
+    }
+    return f;
+  };
+  std::FILE* record = open_out(record_path);
+  std::FILE* telemetry = open_out(telemetry_path);
+  std::FILE* events = open_out(events_path);
+
+  std::unique_ptr<boomdamp::bus::Bus> bus;
+  try {
+    bus = boomdamp::bus::open_bus(cfg.bus.url);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "boomdampd: %s\n", e.what());
+    return 1;
+  }
+  install_signals();
+
+  const std::uint64_t t0 = boomdamp::bus::monotonic_now_ns();
+  auto loop = std::make_unique<DaemonLoop>(cfg, *bus, t0);
+  loop->set_frame_logging(record != nullptr);
+  boomdamp::loop::LoopTiming timing;
+  std::atomic<std::uint64_t> stall_ns{0};
+  boomdamp::loop::RealtimeReport rt;
+  std::atomic<bool> rt_started{false};
+
+  std::thread rt_thread([&] {
+    if (!no_rt) rt = boomdamp::loop::setup_realtime(cfg.loop);
+    rt_started.store(true);
+    boomdamp::loop::run_loop(*loop, cfg.loop.rate_hz, g_stop, timing, stall_ns);
+  });
+  while (!rt_started.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  for (const std::string& w : rt.warnings) std::fprintf(stderr, "boomdampd: warning: %s\n", w.c_str());
+  std::fprintf(stderr, "boomdampd %s: %s, %.0f Hz loop, bus %s%s%s\n", BOOMDAMP_VERSION,
+               cfg.file.c_str(), cfg.loop.rate_hz, cfg.bus.url.c_str(),
+               rt.fifo ? ", SCHED_FIFO" : "", rt.locked ? ", memory locked" : "");
+
+  if (telemetry) {
+    std::fprintf(telemetry,
+                 "t_s,state,first_fault,rod_force_N,piston_position_m,piston_velocity_m_s,"
+                 "v_set_m_s,valve_command,valve_enable,spring_base_m,p0_Pa,p_A_Pa,p_B_Pa,"
+                 "c_N_per_m,d_Ns_per_m,wake_latency_us\n");
+  }
+  boomdamp::bus::CandumpWriter candump(record != nullptr ? record : stdout);
+  const std::string iface(bus->name());
+
+  // Writer thread work, here on the main thread: drain rings, feed systemd, handle requests.
+  bool ready_sent = false, engaged_once = false;
+  std::uint64_t last_cycles = 0;
+  auto next_engage = std::chrono::steady_clock::now();
+  const auto started = std::chrono::steady_clock::now();
+  auto drain = [&] {
+    boomdamp::loop::LoggedEvent le;
+    while (loop->events().pop(le)) {
+      const std::string line = event_json(le, t0).dump();
+      if (events) std::fprintf(events, "%s\n", line.c_str());
+      std::fprintf(stderr, "boomdampd: %s\n", line.c_str());
+    }
+    boomdamp::loop::TelemetrySample s;
+    while (loop->telemetry().pop(s)) {
+      if (!telemetry) continue;
+      std::fprintf(telemetry, "%.4f,%u,%u,%.1f,%.6f,%.5f,%.5f,%.5f,%d,%.6f,%.0f,%.0f,%.0f,%.0f,%.0f,%.1f\n",
+                   (s.t_ns - t0) * 1e-9, s.state, s.first_fault, s.rod_force_N, s.piston_position_m,
+                   s.piston_velocity_m_s, s.v_set_m_s, s.valve_command, s.valve_enable ? 1 : 0,
+                   s.spring_base_m, s.supply_pressure_Pa, s.pressure_A_Pa, s.pressure_B_Pa,
+                   s.c_N_per_m, s.d_Ns_per_m, s.wake_latency_ns * 1e-3);
+    }
+    boomdamp::loop::LoggedFrame lf;
+    while (loop->frames().pop(lf)) candump.write(iface, {lf.frame, lf.t_ns});
+    for (std::FILE* f : {events, telemetry, record}) {
+      if (f) std::fflush(f);
+    }
+  };
+  while (!g_stop.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const auto& st = loop->status();
+    const std::uint64_t cycles = st.cycles.load();
+    // Healthy: the loop advanced since the last look. systemd restarts us otherwise.
+    const bool healthy = cycles > last_cycles;
+    last_cycles = cycles;
+    if (healthy && !ready_sent) {
+      sd_notify(0, "READY=1");
+      ready_sent = true;
+    }
+    if (healthy) sd_notify(0, "WATCHDOG=1");
+    if (g_usr1.exchange(false)) {
+      loop->requests().ack.store(true);
+      loop->requests().damping_on.store(true);
+    }
+    if (g_usr2.exchange(false)) loop->requests().damping_off.store(true);
+    if (engage && !engaged_once && std::chrono::steady_clock::now() >= next_engage) {
+      if (st.state.load() == static_cast<std::uint8_t>(safety::State::kDamping)) {
+        engaged_once = true;
+      } else if (st.sensors_ready.load()) {
+        loop->requests().damping_on.store(true);
+        next_engage = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
+      }
+    }
+    drain();
+    if (duration_s > 0 &&
+        std::chrono::steady_clock::now() - started > std::chrono::duration<double>(duration_s)) {
+      g_stop.store(true);
+    }
+  }
+  rt_thread.join();
+  loop->send_hold();
+  sd_notify(0, "STOPPING=1");
+  drain();
+
+  if (!status_path.empty()) {
+    using nlohmann::json;
+    const auto& wd = loop->watchdog();
+    json faults = json::object();
+    for (const auto& info : safety::kFaultTable) {
+      if (const auto n = wd.episodes(info.fault)) faults[info.name] = n;
+    }
+    auto us = [](std::uint64_t ns) { return ns * 1e-3; };
+    const json j{
+        {"version", BOOMDAMP_VERSION},
+        {"cycles", timing.cycles},
+        {"overruns", timing.overruns},
+        {"loop_rate_hz", cfg.loop.rate_hz},
+        {"sched_fifo", rt.fifo},
+        {"memory_locked", rt.locked},
+        {"wake_latency_us",
+         {{"p50", us(timing.wake.percentile_ns(0.5))},
+          {"p99", us(timing.wake.percentile_ns(0.99))},
+          {"p999", us(timing.wake.percentile_ns(0.999))},
+          {"max", us(timing.wake.max_ns())},
+          {"mean", timing.wake.mean_ns() * 1e-3}}},
+        {"cycle_time_us",
+         {{"p50", us(timing.cycle.percentile_ns(0.5))},
+          {"p99", us(timing.cycle.percentile_ns(0.99))},
+          {"max", us(timing.cycle.max_ns())}}},
+        {"state", safety::state_name(static_cast<safety::State>(loop->status().state.load()))},
+        {"first_fault", safety::fault_name(static_cast<safety::Fault>(loop->status().first_fault.load()))},
+        {"fault_episodes", faults},
+        {"tx_frames", loop->status().tx_frames.load()},
+        {"tx_errors", loop->status().tx_errors.load()},
+        {"rx_frames", loop->status().rx_frames.load()},
+        {"telemetry_dropped", loop->telemetry().dropped()},
+        {"events_dropped", loop->events().dropped()},
+        {"frames_dropped", loop->frames().dropped()},
+        {"bus_load_1mbit", load.fraction},
+    };
+    std::ofstream(status_path) << j.dump(2) << "\n";
+  }
+  for (std::FILE* f : {events, telemetry, record}) {
+    if (f) std::fclose(f);
+  }
+  return 0;
+}

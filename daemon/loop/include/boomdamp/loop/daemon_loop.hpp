@@ -1,0 +1,111 @@
+// One cycle of boomdampd: read bus -> check -> control -> check output -> supervise -> write bus.
+// Everything the cycle touches is allocated at construction; the cycle itself never allocates,
+// locks or blocks (the bus is non-blocking). Operator requests come in through atomics; telemetry,
+// events and frames go out through SPSC rings that drop (and count) rather than wait.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+
+#include "boomdamp/bus/bus.hpp"
+#include "boomdamp/control/controller.hpp"
+#include "boomdamp/daemon/config.hpp"
+#include "boomdamp/loop/timing.hpp"
+#include "boomdamp/rt/spsc_ring.hpp"
+#include "boomdamp/safety/supervisor.hpp"
+#include "boomdamp/safety/watchdog.hpp"
+
+namespace boomdamp::loop {
+
+// Written by non-RT threads (signals, IPC), read once per cycle by the RT thread.
+struct Requests {
+  std::atomic<bool> damping_on{false};
+  std::atomic<bool> damping_off{false};
+  std::atomic<bool> ack{false};
+  std::atomic<double> jog_rate_m_s{0.0};
+  std::atomic<std::uint64_t> heartbeat_ns{0};  // last operator-panel heartbeat, CLOCK_MONOTONIC
+  std::atomic<bool> heartbeat_seen{false};
+  // A new parameter set for the next cycle boundary (written whole before `params_pending`).
+  control::ControllerParams params{};
+  std::atomic<bool> params_pending{false};
+};
+
+struct TelemetrySample {
+  std::uint64_t t_ns = 0;
+  double rod_force_N = 0, piston_position_m = 0, piston_velocity_m_s = 0;
+  double v_set_m_s = 0, valve_command = 0, spring_base_m = 0;
+  double supply_pressure_Pa = 0, pressure_A_Pa = 0, pressure_B_Pa = 0;
+  double c_N_per_m = 0, d_Ns_per_m = 0;
+  std::uint64_t wake_latency_ns = 0;
+  std::uint8_t state = 0, first_fault = 0;
+  bool valve_enable = false;
+};
+
+struct LoggedEvent {
+  std::uint64_t t_ns = 0;
+  safety::Event event;
+};
+
+struct LoggedFrame {
+  std::uint64_t t_ns = 0;
+  can::Frame frame{};
+  bool tx = false;
+};
+
+// Snapshot for the non-RT side (health for sd_notify, status). Written by the RT thread only.
+struct LoopStatus {
+  std::atomic<std::uint64_t> cycles{0};
+  std::atomic<std::uint64_t> overruns{0};
+  std::atomic<std::uint8_t> state{0};
+  std::atomic<std::uint8_t> first_fault{0};
+  std::atomic<bool> sensors_ready{false};
+  std::atomic<std::uint64_t> last_cycle_ns{0};
+  std::atomic<std::uint64_t> tx_frames{0}, tx_errors{0}, rx_frames{0};
+};
+
+class DaemonLoop {
+ public:
+  DaemonLoop(const daemon::DaemonConfig& config, bus::Bus& bus, std::uint64_t start_ns);
+
+  // One cycle at wake time now_ns; `overrun` = the previous deadline was missed.
+  void cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool overrun) noexcept;
+  // The last command: enable 0 (hold). Called once when the daemon stops cleanly.
+  void send_hold() noexcept;
+
+  Requests& requests() { return requests_; }
+  const LoopStatus& status() const { return status_; }
+  rt::SpscRing<TelemetrySample, 4096>& telemetry() { return telemetry_; }
+  rt::SpscRing<LoggedEvent, 1024>& events() { return events_; }
+  rt::SpscRing<LoggedFrame, 16384>& frames() { return frames_; }
+  void set_frame_logging(bool on) { log_frames_ = on; }
+  const safety::Watchdog& watchdog() const { return watchdog_; }
+  const safety::Supervisor& supervisor() const { return supervisor_; }
+  double period_s() const { return period_s_; }
+
+ private:
+  void receive(std::uint64_t now_ns) noexcept;
+  void transmit(const can::Frame& f, std::uint64_t now_ns) noexcept;
+
+  bus::Bus& bus_;
+  double period_s_;
+  std::uint64_t telemetry_every_;
+  control::ControllerParams params_;
+  bool params_valid_ = true;
+  control::DampingController controller_;
+  safety::Watchdog watchdog_;
+  safety::Supervisor supervisor_;
+  Requests requests_;
+  LoopStatus status_;
+  rt::SpscRing<TelemetrySample, 4096> telemetry_;
+  rt::SpscRing<LoggedEvent, 1024> events_;
+  rt::SpscRing<LoggedFrame, 16384> frames_;
+  bool log_frames_ = false;
+
+  control::Measurements meas_{};
+  bool enable_sent_ = false;
+  std::uint8_t cmd_counter_ = 0, hb_counter_ = 0;
+  std::uint64_t cycle_index_ = 0;
+  std::uint64_t heartbeat_every_;
+};
+
+}  // namespace boomdamp::loop

@@ -1,0 +1,178 @@
+#include "boomdamp/loop/daemon_loop.hpp"
+
+#include <cmath>
+
+#include "boomdamp/can/codec.hpp"
+#include "boomdamp/can/message_table.hpp"
+
+namespace boomdamp::loop {
+
+DaemonLoop::DaemonLoop(const daemon::DaemonConfig& config, bus::Bus& bus, std::uint64_t start_ns)
+    : bus_(bus),
+      period_s_(1.0 / config.loop.rate_hz),
+      telemetry_every_(static_cast<std::uint64_t>(
+          std::max(1.0, std::round(config.loop.rate_hz / config.telemetry.rate_hz)))),
+      params_(config.controller),
+      controller_(config.controller),
+      watchdog_(config.watchdog, start_ns),
+      supervisor_(static_cast<std::uint64_t>(1e9 / config.loop.rate_hz), config.supervisor),
+      heartbeat_every_(static_cast<std::uint64_t>(
+          std::max(1.0, std::round(config.loop.rate_hz * can::kDaemonHeartbeatDesc.period_ms /
+                                   1000.0)))) {
+  params_valid_ = control::validate(params_).empty();
+  const std::uint32_t ids[] = {can::kCylStateDesc.id, can::kCylPressuresDesc.id,
+                               can::kValveStatusDesc.id};
+  bus_.set_filters(ids);
+}
+
+void DaemonLoop::transmit(const can::Frame& f, std::uint64_t now_ns) noexcept {
+  const bus::BusStatus s = bus_.send(f);
+  if (s == bus::BusStatus::kOk) {
+    status_.tx_frames.fetch_add(1, std::memory_order_relaxed);
+  } else {
+    status_.tx_errors.fetch_add(1, std::memory_order_relaxed);
+  }
+  if (log_frames_) frames_.push({now_ns, f, true});
+}
+
+void DaemonLoop::receive(std::uint64_t now_ns) noexcept {
+  bus::TimedFrame tf;
+  // Bounded: a flooded bus cannot keep the cycle from finishing.
+  for (int budget = 64; budget > 0 && bus_.receive(tf) == bus::BusStatus::kOk; --budget) {
+    status_.rx_frames.fetch_add(1, std::memory_order_relaxed);
+    if (log_frames_) frames_.push({tf.rx_time_ns, tf.frame, false});
+    const std::uint64_t rx = tf.rx_time_ns != 0 ? tf.rx_time_ns : now_ns;
+    std::uint8_t counter = 0;
+    switch (tf.frame.id) {
+      case can::kCylStateDesc.id: {
+        can::CylState v{};
+        const can::DecodeStatus st = can::decode(tf.frame, v, &counter);
+        if (watchdog_.on_cyl_state(st, counter, rx, v) == can::RxEvent::kAccepted) {
+          meas_.rod_force_N = v.rod_force_N;
+          meas_.piston_position_m = v.piston_position_m;
+        }
+        break;
+      }
+      case can::kCylPressuresDesc.id: {
+        can::CylPressures v{};
+        const can::DecodeStatus st = can::decode(tf.frame, v, &counter);
+        if (watchdog_.on_cyl_pressures(st, counter, rx, v) == can::RxEvent::kAccepted) {
+          meas_.supply_pressure_Pa = v.supply_pressure_Pa;
+          meas_.pressure_A_Pa = v.pressure_a_Pa;
+          meas_.pressure_B_Pa = v.pressure_b_Pa;
+        }
+        break;
+      }
+      case can::kValveStatusDesc.id: {
+        can::ValveStatus v{};
+        const can::DecodeStatus st = can::decode(tf.frame, v, &counter);
+        watchdog_.on_valve_status(st, counter, rx, v);
+        break;
+      }
+      default:
+        break;  // not ours (kernel filters keep these away on socketcan)
+    }
+  }
+}
+
+void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool overrun) noexcept {
+  ++cycle_index_;
+  // Parameters swap in at the cycle boundary only.
+  if (requests_.params_pending.load(std::memory_order_acquire)) {
+    params_ = requests_.params;
+    params_valid_ = control::validate(params_).empty();
+    if (params_valid_) controller_.set_params(params_);
+    requests_.params_pending.store(false, std::memory_order_release);
+  }
+  if (requests_.heartbeat_seen.exchange(false, std::memory_order_acq_rel)) {
+    watchdog_.on_hmi_heartbeat(requests_.heartbeat_ns.load(std::memory_order_relaxed));
+  }
+
+  receive(now_ns);
+
+  // Control: the law runs only while the supervisor is in DAMPING (as of the last cycle).
+  const double jog = requests_.jog_rate_m_s.load(std::memory_order_relaxed);
+  const bool motion = supervisor_.output().motion_allowed;
+  control::Commands cmd;
+  cmd.damping_on = supervisor_.state() == safety::State::kDamping;
+  cmd.jog_rate_m_s = motion ? jog : 0.0;
+  const control::Output out = controller_.step(meas_, cmd, period_s_);
+
+  safety::CycleInputs ci;
+  ci.loop_overrun = overrun;
+  ci.controller = safety::ControllerSample::from(out);
+  ci.valve_enable_sent = enable_sent_;
+  ci.jog_requested = jog != 0.0;
+  ci.controller_params_valid = params_valid_;
+  const safety::FaultSet& faults = watchdog_.update(now_ns, ci);
+
+  safety::SupervisorInputs si;
+  si.conditions = faults;
+  si.sensors_ready = watchdog_.sensors_ready();
+  si.damping_on = requests_.damping_on.exchange(false, std::memory_order_acq_rel);
+  si.damping_off = requests_.damping_off.exchange(false, std::memory_order_acq_rel);
+  si.ack = requests_.ack.exchange(false, std::memory_order_acq_rel);
+  si.jog_requested = jog != 0.0;
+  const safety::SupervisorOutput& so = supervisor_.step(si);
+
+  // Output check: only the supervisor's kControl with a finite, in-range command drives the valve.
+  can::ValveCmd vc{};
+  const bool drive = so.valve == safety::ValveAction::kControl && out.valve_enable &&
+                     std::isfinite(out.valve_command) && std::abs(out.valve_command) <= 1.0;
+  if (drive) {
+    vc.valve_enable = 1;
+    vc.valve_command = out.valve_command;
+  } else if (controller_.active()) {
+    controller_.disengage();
+  }
+  transmit(can::encode(vc, cmd_counter_++), now_ns);
+  enable_sent_ = vc.valve_enable != 0;
+
+  if (cycle_index_ % heartbeat_every_ == 0) {
+    can::DaemonHeartbeat hb{};
+    hb.daemon_state = static_cast<std::uint8_t>(so.state);
+    hb.daemon_fault_code = safety::fault_code(so.first_fault);
+    hb.loop_overruns = static_cast<std::uint16_t>(
+        std::min<std::uint64_t>(status_.overruns.load(std::memory_order_relaxed), 65535));
+    transmit(can::encode(hb, hb_counter_++), now_ns);
+  }
+
+  safety::Event e;
+  while (supervisor_.events().pop(e)) events_.push({now_ns, e});
+
+  if (cycle_index_ % telemetry_every_ == 0) {
+    TelemetrySample s;
+    s.t_ns = now_ns;
+    s.rod_force_N = meas_.rod_force_N;
+    s.piston_position_m = meas_.piston_position_m;
+    s.piston_velocity_m_s = out.v_est_m_s;
+    s.v_set_m_s = out.v_set_m_s;
+    s.valve_command = vc.valve_command;
+    s.valve_enable = vc.valve_enable != 0;
+    s.spring_base_m = out.spring_base_m;
+    s.supply_pressure_Pa = meas_.supply_pressure_Pa;
+    s.pressure_A_Pa = meas_.pressure_A_Pa;
+    s.pressure_B_Pa = meas_.pressure_B_Pa;
+    s.c_N_per_m = out.active ? out.c_N_per_m : params_.c_N_per_m;
+    s.d_Ns_per_m = out.active ? out.d_Ns_per_m : params_.d_Ns_per_m;
+    s.wake_latency_ns = wake_latency_ns;
+    s.state = static_cast<std::uint8_t>(so.state);
+    s.first_fault = safety::fault_code(so.first_fault);
+    telemetry_.push(s);
+  }
+
+  status_.cycles.store(cycle_index_, std::memory_order_relaxed);
+  if (overrun) status_.overruns.fetch_add(1, std::memory_order_relaxed);
+  status_.state.store(static_cast<std::uint8_t>(so.state), std::memory_order_relaxed);
+  status_.first_fault.store(safety::fault_code(so.first_fault), std::memory_order_relaxed);
+  status_.sensors_ready.store(si.sensors_ready, std::memory_order_relaxed);
+  status_.last_cycle_ns.store(now_ns, std::memory_order_release);
+}
+
+void DaemonLoop::send_hold() noexcept {
+  can::ValveCmd vc{};
+  transmit(can::encode(vc, cmd_counter_++), bus::monotonic_now_ns());
+  controller_.disengage();
+}
+
+}  // namespace boomdamp::loop
