@@ -41,7 +41,7 @@ void DaemonLoop::receive(std::uint64_t now_ns) noexcept {
   for (int budget = 64; budget > 0 && bus_.receive(tf) == bus::BusStatus::kOk; --budget) {
     status_.rx_frames.fetch_add(1, std::memory_order_relaxed);
     if (log_frames_) frames_.push({tf.rx_time_ns, tf.frame, false});
-    const std::uint64_t rx = tf.rx_time_ns != 0 ? tf.rx_time_ns : now_ns;
+    const std::uint64_t rx = (tf.rx_time_ns != 0 && !stamp_with_cycle_time_) ? tf.rx_time_ns : now_ns;
     std::uint8_t counter = 0;
     switch (tf.frame.id) {
       case can::kCylStateDesc.id: {

@@ -78,6 +78,9 @@ class DaemonLoop {
   rt::SpscRing<LoggedEvent, 1024>& events() { return events_; }
   rt::SpscRing<LoggedFrame, 16384>& frames() { return frames_; }
   void set_frame_logging(bool on) { log_frames_ = on; }
+  // Lockstep use (tests, simulated time): stamp received frames with the cycle's time instead of
+  // the bus's receive time, which runs on the real clock.
+  void set_stamp_with_cycle_time(bool on) { stamp_with_cycle_time_ = on; }
   const safety::Watchdog& watchdog() const { return watchdog_; }
   const safety::Supervisor& supervisor() const { return supervisor_; }
   double period_s() const { return period_s_; }
@@ -100,6 +103,7 @@ class DaemonLoop {
   rt::SpscRing<LoggedEvent, 1024> events_;
   rt::SpscRing<LoggedFrame, 16384> frames_;
   bool log_frames_ = false;
+  bool stamp_with_cycle_time_ = false;
 
   control::Measurements meas_{};
   bool enable_sent_ = false;

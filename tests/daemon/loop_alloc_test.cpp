@@ -1,0 +1,61 @@
+// The RT cycle never allocates: operator new is counted in this binary, and a thousand cycles of
+// normal operation, a fault, its acknowledgement and re-engagement must not call it once.
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+
+#include "loop_rig.hpp"
+
+static std::atomic<long> g_allocations{0};
+static std::atomic<bool> g_counting{false};
+
+void* operator new(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+int main() {
+  boomdamp::test::LoopRig r("alloc");
+  r.ticks(50);  // warm-up: first frames, first telemetry
+  g_counting.store(true);
+  r.loop().requests().damping_on.store(true);
+  r.ticks(500);
+  const bool damped = r.loop().status().state.load() == 1 && r.last_enable;
+  r.sensors_on = false;  // fault
+  r.ticks(20);
+  r.sensors_on = true;
+  r.ticks(300);
+  r.loop().requests().ack.store(true);
+  r.ticks(2);
+  r.loop().requests().damping_on.store(true);
+  r.ticks(200);
+  g_counting.store(false);
+  const long n = g_allocations.load();
+  if (!damped || r.loop().status().state.load() != 1) {
+    std::printf("FAIL: the rig did not reach DAMPING, so the control path was not exercised\n");
+    return 1;
+  }
+  std::printf("allocations in %d cycles of the loop: %ld\n", 1072, n);
+  if (n != 0) {
+    std::printf("FAIL: the RT cycle allocated\n");
+    return 1;
+  }
+  // Guard against a counter that cannot count.
+  g_counting.store(true);
+  int* volatile probe = new int(1);
+  delete probe;
+  g_counting.store(false);
+  if (g_allocations.load() != 1) {
+    std::printf("FAIL: allocation counter broken\n");
+    return 1;
+  }
+  std::printf("1 passed, 0 failed\n");
+  return 0;
+}
