@@ -2,16 +2,24 @@
 // the spring-damper control at absolute deadlines, supervises everything it reads and writes, and
 // never lets a fault move the boom.
 //
-// Threads: the RT thread (DaemonLoop::cycle at the loop rate) and one writer thread that drains
-// the RT thread's rings (events, telemetry, frames) to files and feeds systemd's watchdog.
-// Until the IPC protocol lands, an operator's requests arrive as signals:
+// Threads:
+//   RT     DaemonLoop::cycle at the loop rate (SCHED_FIFO when permitted).
+//   hub    (the main thread) drains the RT thread's rings every 5 ms: events, telemetry and frames
+//          to the files, to the session store's rings and to the IPC thread's ring; computes the
+//          live KPIs; feeds systemd's watchdog; turns signals into requests.
+//   IPC    the HMI / boomdampctl socket (daemon/ipc/include/boomdamp/server/server.hpp).
+//   store  the SQLite writer (daemon/store/include/boomdamp/store/store.hpp).
+// Nothing the hub, IPC or store threads do can make the RT thread wait: they meet it only through
+// atomics and SPSC rings that drop (and count) when full.
+// Operator requests arrive over the IPC socket, and as signals:
 //   SIGUSR1  acknowledge faults, then damping on      SIGUSR2  damping off
-//   SIGTERM / SIGINT  stop: valve to hold, files closed, exit 0
+//   SIGTERM / SIGINT  stop: valve to hold, files closed, session ended 'clean', exit 0
 #include <signal.h>
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -25,6 +33,9 @@
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/loop/daemon_loop.hpp"
 #include "boomdamp/loop/realtime.hpp"
+#include "boomdamp/server/kpi.hpp"
+#include "boomdamp/server/server.hpp"
+#include "boomdamp/store/store.hpp"
 #include "boomdamp/toml_reader.hpp"
 
 #ifndef BOOMDAMP_VERSION
@@ -53,40 +64,32 @@ void install_signals() {
   for (int s : {SIGTERM, SIGINT, SIGUSR1, SIGUSR2}) sigaction(s, &sa, nullptr);
 }
 
-const char* event_kind_name(safety::EventKind k) {
-  switch (k) {
-    case safety::EventKind::kStateChanged: return "state_changed";
-    case safety::EventKind::kFaultRaised: return "fault_raised";
-    case safety::EventKind::kFaultCleared: return "fault_cleared";
-    case safety::EventKind::kAcknowledged: return "acknowledged";
-    case safety::EventKind::kRequestRefused: return "request_refused";
-  }
-  return "unknown";
+double unix_now_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
 }
 
-nlohmann::json event_json(const boomdamp::loop::LoggedEvent& le, std::uint64_t t0_ns) {
-  const safety::Event& e = le.event;
-  nlohmann::json j{{"t_s", (le.t_ns - t0_ns) * 1e-9}, {"kind", event_kind_name(e.kind)}};
-  switch (e.kind) {
-    case safety::EventKind::kStateChanged:
-      j["from"] = safety::state_name(e.from);
-      j["to"] = safety::state_name(e.to);
-      if (e.fault != safety::Fault::kNone) j["fault"] = safety::fault_name(e.fault);
-      break;
-    case safety::EventKind::kFaultRaised:
-    case safety::EventKind::kFaultCleared:
-      j["fault"] = safety::fault_name(e.fault);
-      j["code"] = safety::fault_code(e.fault);
-      break;
-    case safety::EventKind::kAcknowledged:
-      break;
-    case safety::EventKind::kRequestRefused:
-      j["request"] = safety::request_name(e.request);
-      j["reason"] = safety::refusal_name(e.reason);
-      break;
+// Wake-up latency percentiles over the last `n` telemetry samples (one second), for the HMI.
+class WakeWindow {
+ public:
+  explicit WakeWindow(std::size_t n) : samples_(std::max<std::size_t>(n, 1), 0) {}
+  void add(std::uint64_t ns) {
+    samples_[next_++ % samples_.size()] = ns;
+    count_ = std::min(count_ + 1, samples_.size());
   }
-  return j;
-}
+  std::uint64_t percentile(double q) {
+    if (count_ == 0) return 0;
+    scratch_.assign(samples_.begin(), samples_.begin() + static_cast<std::ptrdiff_t>(count_));
+    const auto k = static_cast<std::ptrdiff_t>(q * static_cast<double>(count_ - 1) + 0.5);
+    std::nth_element(scratch_.begin(), scratch_.begin() + k, scratch_.end());
+    return scratch_[static_cast<std::size_t>(k)];
+  }
+
+ private:
+  std::vector<std::uint64_t> samples_, scratch_;
+  std::size_t next_ = 0, count_ = 0;
+};
 
 void print_bus_load(double rate_hz) {
   std::printf("bus load at a %.0f Hz loop, worst-case bit stuffing:\n", rate_hz);
@@ -102,8 +105,9 @@ int main(int argc, char** argv) {
   CLI::App app{"boomdampd: real-time active vibration damping of a concrete-pump boom"};
   std::string config_path = boomdamp::daemon::default_config_path();
   std::string bus_url, record_path, telemetry_path, events_path, status_path;
+  std::string socket_path, store_path;
   double duration_s = 0;
-  bool engage = false, bus_load = false, version = false, no_rt = false;
+  bool engage = false, bus_load = false, version = false, no_rt = false, no_store = false;
   app.add_option("--config", config_path, "Config file (TOML)")->capture_default_str();
   app.add_option("--bus", bus_url, "Bus URL, overrides [bus] url (socketcan:can0, udp:G:P, replay:F)");
   app.add_flag("--engage", engage, "Request damping as soon as every sensor is fresh");
@@ -115,6 +119,9 @@ int main(int argc, char** argv) {
   app.add_flag("--bus-load", bus_load, "Print the bus load at the configured loop rate and exit");
   app.add_flag("--no-rt", no_rt, "Do not ask for SCHED_FIFO / mlockall (tests on shared machines)");
   app.add_flag("--version", version, "Print the version and exit");
+  app.add_option("--socket", socket_path, "IPC socket, overrides [ipc] socket_path");
+  app.add_option("--store", store_path, "Session database, overrides [store] path");
+  app.add_flag("--no-store", no_store, "Do not record sessions (overrides [store] enabled)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -136,6 +143,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (!bus_url.empty()) cfg.bus.url = bus_url;
+  if (!socket_path.empty()) cfg.ipc.socket_path = socket_path;
+  if (!store_path.empty()) cfg.store.path = store_path;
+  if (no_store) cfg.store.enabled = false;
   if (bus_load) {
     print_bus_load(cfg.loop.rate_hz);
     return 0;
@@ -170,8 +180,22 @@ int main(int argc, char** argv) {
   install_signals();
 
   const std::uint64_t t0 = boomdamp::bus::monotonic_now_ns();
+  const double t0_unix_s = unix_now_s();
   auto loop = std::make_unique<DaemonLoop>(cfg, *bus, t0);
   loop->set_frame_logging(record != nullptr);
+
+  boomdamp::store::SessionStore store(
+      cfg.store, {BOOMDAMP_VERSION, cfg.file, cfg.file_hash, cfg.store.machine_id, t0, t0_unix_s});
+  boomdamp::server::IpcServer ipc(cfg, *loop, store, t0, BOOMDAMP_VERSION);
+  try {
+    ipc.listen();
+  } catch (const std::exception& e) {
+    // Most likely a second daemon: two on one bus would both drive the valve. Do not start.
+    std::fprintf(stderr, "boomdampd: %s\n", e.what());
+    return 1;
+  }
+  for (const std::string& w : ipc.warnings()) std::fprintf(stderr, "boomdampd: warning: %s\n", w.c_str());
+  store.start();
   boomdamp::loop::LoopTiming timing;
   std::atomic<std::uint64_t> stall_ns{0};
   boomdamp::loop::RealtimeReport rt;
@@ -184,9 +208,11 @@ int main(int argc, char** argv) {
   });
   while (!rt_started.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   for (const std::string& w : rt.warnings) std::fprintf(stderr, "boomdampd: warning: %s\n", w.c_str());
-  std::fprintf(stderr, "boomdampd %s: %s, %.0f Hz loop, bus %s%s%s\n", BOOMDAMP_VERSION,
-               cfg.file.c_str(), cfg.loop.rate_hz, cfg.bus.url.c_str(),
-               rt.fifo ? ", SCHED_FIFO" : "", rt.locked ? ", memory locked" : "");
+  ipc.start();
+  std::fprintf(stderr, "boomdampd %s: %s, %.0f Hz loop, bus %s%s%s, socket %s, store %s\n",
+               BOOMDAMP_VERSION, cfg.file.c_str(), cfg.loop.rate_hz, cfg.bus.url.c_str(),
+               rt.fifo ? ", SCHED_FIFO" : "", rt.locked ? ", memory locked" : "",
+               cfg.ipc.socket_path.c_str(), cfg.store.enabled ? cfg.store.path.c_str() : "off");
 
   if (telemetry) {
     std::fprintf(telemetry,
@@ -202,15 +228,37 @@ int main(int argc, char** argv) {
   std::uint64_t last_cycles = 0;
   auto next_engage = std::chrono::steady_clock::now();
   const auto started = std::chrono::steady_clock::now();
+  boomdamp::server::KpiEstimator kpi;
+  boomdamp::server::EpisodeTracker episodes;
+  WakeWindow wake_window(static_cast<std::size_t>(cfg.telemetry.rate_hz));
+  safety::FaultSet active_faults;
+  // Store decimation: telemetry.rate_hz samples in, store.telemetry_rate_hz rows out.
+  const double store_period_s = cfg.store.telemetry_rate_hz > 0 ? 1.0 / cfg.store.telemetry_rate_hz : 0;
+  double next_store_t_s = 0;
   auto drain = [&] {
+    // Read before draining: every event of cycles <= `cycles` is in the ring by now (the RT thread
+    // pushes a cycle's events before it publishes last_cycle_ns with release).
+    loop->status().last_cycle_ns.load(std::memory_order_acquire);
+    const std::uint64_t cycles = loop->status().cycles.load(std::memory_order_relaxed);
     boomdamp::loop::LoggedEvent le;
     while (loop->events().pop(le)) {
-      const std::string line = event_json(le, t0).dump();
+      const boomdamp::store::EventRow row = boomdamp::store::event_row(le);
+      const std::string line = boomdamp::store::event_json(row, t0).dump();
       if (events) std::fprintf(events, "%s\n", line.c_str());
       std::fprintf(stderr, "boomdampd: %s\n", line.c_str());
+      if (le.event.kind == safety::EventKind::kFaultRaised) active_faults.set(le.event.fault);
+      if (le.event.kind == safety::EventKind::kFaultCleared) active_faults.reset(le.event.fault);
+      store.push_hub_event(row);
+      boomdamp::server::HubItem item;
+      item.kind = boomdamp::server::HubItem::Kind::kEvent;
+      item.event = row;
+      ipc.push(item);
     }
     boomdamp::loop::TelemetrySample s;
+    std::vector<boomdamp::loop::TelemetrySample> batch;
     while (loop->telemetry().pop(s)) {
+      batch.push_back(s);
+      wake_window.add(s.wake_latency_ns);
       if (!telemetry) continue;
       std::fprintf(telemetry, "%.4f,%u,%u,%.1f,%.6f,%.5f,%.5f,%.5f,%d,%.6f,%.0f,%.0f,%.0f,%.0f,%.0f,%.1f\n",
                    (s.t_ns - t0) * 1e-9, s.state, s.first_fault, s.rod_force_N, s.piston_position_m,
@@ -218,14 +266,45 @@ int main(int argc, char** argv) {
                    s.spring_base_m, s.supply_pressure_Pa, s.pressure_A_Pa, s.pressure_B_Pa,
                    s.c_N_per_m, s.d_Ns_per_m, s.wake_latency_ns * 1e-3);
     }
+    if (!batch.empty()) {
+      const std::uint64_t p50 = wake_window.percentile(0.5), p99 = wake_window.percentile(0.99);
+      for (const auto& ts : batch) {
+        const double t_s = (ts.t_ns - t0) * 1e-9;
+        const boomdamp::server::Kpi& k = kpi.update(t_s, ts.rod_force_N);
+        const bool damping = ts.state == static_cast<std::uint8_t>(safety::State::kDamping);
+        if (auto row = episodes.update(ts.t_ns, damping, k)) store.push_kpi(*row);
+        if (store_period_s > 0 && t_s + 0.25 * store_period_s >= next_store_t_s) {
+          next_store_t_s = std::max(next_store_t_s + store_period_s, t_s + 0.5 * store_period_s);
+          store.push_telemetry(boomdamp::store::telemetry_row(ts));
+        }
+        boomdamp::server::HubItem item;
+        item.kind = boomdamp::server::HubItem::Kind::kTelemetry;
+        item.sample = ts;
+        item.kpi = k;
+        item.faults = active_faults.words();
+        item.wake_p50_ns = p50;
+        item.wake_p99_ns = p99;
+        ipc.push(item);
+      }
+    }
     boomdamp::loop::LoggedFrame lf;
     while (loop->frames().pop(lf)) candump.write(iface, {lf.frame, lf.t_ns});
     for (std::FILE* f : {events, telemetry, record}) {
       if (f) std::fflush(f);
     }
+    boomdamp::server::HubItem mark;
+    mark.kind = boomdamp::server::HubItem::Kind::kWatermark;
+    mark.cycles = cycles;
+    mark.store_events = store.hub_events_pushed();
+    ipc.push(mark);
+    ipc.notify();
   };
+  int tick = 0;
   while (!g_stop.load()) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    // 5 ms: replies to damping commands wait for the events of the cycles after the request.
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    drain();
+    if (++tick % 4 != 0) continue;
     const auto& st = loop->status();
     const std::uint64_t cycles = st.cycles.load();
     // Healthy: the loop advanced since the last look. systemd restarts us otherwise.
@@ -242,14 +321,14 @@ int main(int argc, char** argv) {
     }
     if (g_usr2.exchange(false)) loop->requests().damping_off.store(true);
     if (engage && !engaged_once && std::chrono::steady_clock::now() >= next_engage) {
-      if (st.state.load() == static_cast<std::uint8_t>(safety::State::kDamping)) {
+      // Once engaged (or faulted on the way) the operator decides: --engage asks only at start.
+      if (st.state.load() != static_cast<std::uint8_t>(safety::State::kStandby)) {
         engaged_once = true;
       } else if (st.sensors_ready.load()) {
         loop->requests().damping_on.store(true);
         next_engage = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
       }
     }
-    drain();
     if (duration_s > 0 &&
         std::chrono::steady_clock::now() - started > std::chrono::duration<double>(duration_s)) {
       g_stop.store(true);
@@ -259,6 +338,14 @@ int main(int argc, char** argv) {
   loop->send_hold();
   sd_notify(0, "STOPPING=1");
   drain();
+  if (auto row = episodes.finish(boomdamp::bus::monotonic_now_ns())) store.push_kpi(*row);
+  ipc.stop();
+  store.stop();
+  const boomdamp::store::StoreHealth store_health = store.health();
+  const boomdamp::server::ServerStats ipc_stats = ipc.stats();
+  if (!store_health.ok) {
+    std::fprintf(stderr, "boomdampd: session store failing at exit: %s\n", store_health.error.c_str());
+  }
 
   if (!status_path.empty()) {
     using nlohmann::json;
@@ -295,6 +382,28 @@ int main(int argc, char** argv) {
         {"events_dropped", loop->events().dropped()},
         {"frames_dropped", loop->frames().dropped()},
         {"bus_load_1mbit", load.fraction},
+        {"store",
+         {{"enabled", store_health.enabled},
+          {"ok", store_health.ok},
+          {"error", store_health.error},
+          {"path", store_health.path},
+          {"session_id", store_health.session_id},
+          {"rows_written", store_health.rows_written},
+          {"dropped", store_health.dropped},
+          {"commits", store_health.commits},
+          {"last_commit_ms", store_health.last_commit_ms},
+          {"queue_high_water", store_health.queue_high_water}}},
+        {"ipc",
+         {{"socket", cfg.ipc.socket_path},
+          {"clients_accepted", ipc_stats.clients_accepted},
+          {"clients_refused", ipc_stats.clients_refused},
+          {"clients_dropped", ipc_stats.clients_dropped},
+          {"telemetry_sent", ipc_stats.telemetry_sent},
+          {"telemetry_skipped", ipc_stats.telemetry_skipped},
+          {"commands", ipc_stats.commands},
+          {"commands_refused", ipc_stats.commands_refused},
+          {"protocol_errors", ipc_stats.protocol_errors},
+          {"hub_dropped", ipc.hub_dropped()}}},
     };
     std::ofstream(status_path) << j.dump(2) << "\n";
   }

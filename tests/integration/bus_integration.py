@@ -1,0 +1,253 @@
+#!/usr/bin/env python3
+"""boomdampd on a CAN bus with the simulator as the machine (real processes, UDP bus on loopback).
+Usage: bus_integration.py BIN_DIR ASSETS_DIR TEST [--update-refs]
+TEST: decay | kill9 | faults | replay"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rig import Rig, settle, write_test_config  # noqa: E402
+
+
+def lockstep_reference(bin_dir, assets, shake_s):
+    """The same shake in lockstep, damping on from the start: the figure to compare with."""
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
+        f.write(f'name = "it-shake"\nduration_s = {shake_s + 14}\n[excitation]\nkind = "tip_shake"\n'
+                f'amplitude_N = 210\nfrequency_hz = 0\nstart_s = 2\nend_s = {2 + shake_s}\n')
+    out = subprocess.check_output([f"{bin_dir}/boomdamp-sim", "run", "--plant",
+                                   f"{assets}/plants/default.toml", "--scenario", f.name,
+                                   "--damping", "on", "--json"])
+    os.unlink(f.name)
+    return json.loads(out)
+
+
+def test_decay(bin_dir, assets, _):
+    """Tip shake with damping on decays within 1.5x of the lockstep figure."""
+    shake_s = 8
+    ref = lockstep_reference(bin_dir, assets, shake_s)
+    rig = Rig(bin_dir, assets, daemon_args=["--engage"])
+    try:
+        rig.wait_state("damping", 10)
+        time.sleep(1.0)
+        t0 = rig.sim_status()["sim_time_s"]
+        rig.ctl(f"shake 210 0 {shake_s}")
+        time.sleep(shake_s + 8)
+        rows = rig.truth()
+    finally:
+        rig.close()
+    t = [r["t_s"] for r in rows]
+    f = [r["rod_force_N"] for r in rows]
+    live = settle(t, f, t0, t0 + shake_s)
+    print("lockstep: settle %.2f s, amplitude %.0f N" % (ref["settle_time_s"], ref["force_amplitude_N"]))
+    print("live:     settle %.2f s, amplitude %.0f N" % (live["settle_time_s"], live["force_amplitude_N"]))
+    assert live["settle_time_s"] <= 1.5 * ref["settle_time_s"] + 0.1, live
+    assert live["force_amplitude_N"] <= 1.5 * ref["force_amplitude_N"], live
+    assert abs(live["static_force_N"] - 170.5e3) < 5e3, live
+
+
+def test_kill9(bin_dir, assets, _):
+    """kill -9 of the daemon while damping: the valve goes neutral within its 50 ms timeout."""
+    rig = Rig(bin_dir, assets, daemon_args=["--engage"])
+    try:
+        rig.wait_state("damping", 10)
+        rig.ctl("shake 150 0 4")
+        time.sleep(2.0)
+        assert rig.sim_status()["valve"]["state"] == "active", rig.event_list()[-6:]
+        tip_before = rig.sim_status()["truth"]["tip_z_m"]
+        os.kill(rig.daemon.pid, signal.SIGKILL)
+        rig.daemon.wait(5)
+        rig.daemon = None
+        time.sleep(0.5)
+        st = rig.sim_status()
+        v = st["valve"]
+        assert v["state"] == "neutral", v
+        gap_ms = (v["timeout_neutral_mono_ns"] - v["last_valid_cmd_mono_ns"]) / 1e6
+        print("valve neutral %.1f ms after the last command frame (timeout %d ms)" % (gap_ms, v["timeout_ms"]))
+        # The valve's own timeout: 50 ms after the last valid frame, one 2 ms sim tick of slack.
+        assert 45 <= gap_ms <= 50 + 2 * 2 + 2, gap_ms
+        time.sleep(2.0)
+        tip_after = rig.sim_status()["truth"]["tip_z_m"]
+        print("tip moved %.4f m in the 2.5 s after the kill" % abs(tip_after - tip_before))
+        assert abs(tip_after - tip_before) < 0.1  # the boom holds (it was ringing from the shake)
+    finally:
+        rig.close()
+
+
+# (fault spec for the simulator, the daemon's fault name, how long to wait for it)
+FAULTS = [
+    ("drop:cyl_state", "cyl_state_timeout"),
+    ("drop:cyl_pressures", "cyl_pressures_timeout"),
+    ("freeze:force", "force_frozen"),
+    ("freeze:pressure_a", "pressure_a_frozen"),
+    ("range:position=2.5", "position_out_of_range"),
+    ("value:force=9e9", "force_out_of_range"),
+    ("raw:pressure_b=0xFFFF", "pressure_b_out_of_range"),
+    ("noise:force=50000", "force_noisy"),
+    ("value:force=60000", "force_implausible"),
+    ("bad_counter:cyl_state", "cyl_state_bad_counter"),
+    ("bad_checksum:cyl_pressures", "cyl_pressures_bad_checksum"),
+    ("wrong_length:cyl_state", "cyl_state_wrong_length"),
+    ("jitter:cyl_state=4", "cyl_state_period_jitter"),
+    ("valve_fault", "valve_fault"),
+    ("valve_silent", "valve_status_timeout"),
+    ("bus_silence", "cyl_state_timeout"),
+]
+
+
+def press_until(rig, state, timeout_s=8):
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        rig.signal(signal.SIGUSR1)
+        try:
+            rig.wait_state(state, 0.7)
+            return
+        except AssertionError:
+            continue
+    rig.wait_state(state, 0.1)
+
+
+def test_faults(bin_dir, assets, _):
+    """Each injected fault: FAULT with its name, valve to hold; cleared + acknowledged: damping again."""
+    rig = Rig(bin_dir, assets, daemon_args=["--engage"])
+    report = []
+    try:
+        rig.wait_state("damping", 10)
+        for spec, name in FAULTS:
+            n_before = len(rig.event_list())
+            t_inject = time.time()
+            rig.ctl(spec)
+            rig.wait(lambda: any(e["kind"] == "state_changed" and e["to"] == "fault"
+                                 for e in rig.event_list()[n_before:]), 5, f"FAULT after {spec}")
+            t_fault = time.time() - t_inject
+            # A condition with a persistence time (force_implausible: 100 ms) may come after a
+            # faster one the same fault also trips (a 110 kN step is force_noisy at once).
+            time.sleep(0.3)
+            raised = [e["fault"] for e in rig.event_list()[n_before:] if e["kind"] == "fault_raised"]
+            assert name in raised, f"{spec}: expected {name}, got {raised}"
+            v = rig.sim_status()["valve"]
+            assert v["command_enable"] == 0 or v["state"] != "active", f"{spec}: valve still driven: {v}"
+            rig.ctl("clear")
+            time.sleep(0.8)  # the cause must have been gone for 500 ms before an ack counts
+            # SIGUSR1 = acknowledge + damping on. The supervisor refuses damping_on in the tick
+            # that leaves FAULT (an ack is not an engage), so the operator presses twice; and
+            # presses again if the ack came too early (on this shared VM the simulator itself
+            # stalls past a 10 ms sensor timeout now and then).
+            press_until(rig, "standby")
+            press_until(rig, "damping")
+            report.append((spec, name, t_fault))
+    finally:
+        rig.close()
+    for spec, name, t in report:
+        print("%-28s -> %-28s FAULT after %.0f ms" % (spec, name, t * 1e3))
+
+
+def parse_commands(log_text):
+    """VALVE_CMD frames (id 080) of a candump -L log: [(t_s, enable, u)]."""
+    out = []
+    for line in log_text.splitlines():
+        parts = line.split()
+        if len(parts) != 3 or not parts[2].startswith("080#"):
+            continue
+        data = bytes.fromhex(parts[2][4:])
+        enable = (data[1] >> 4) & 1
+        raw = int.from_bytes(data[2:4], "little", signed=True)
+        out.append((float(parts[0].strip("()")), enable, raw / 32768.0))
+    return out
+
+
+def vset_series(telemetry_csv):
+    """(t since engage, v_set) of the daemon's telemetry while it was damping."""
+    rows = telemetry_csv.splitlines()
+    head = rows[0].split(",")
+    it, ist, iv = head.index("t_s"), head.index("state"), head.index("v_set_m_s")
+    out, t0 = [], None
+    for r in rows[1:]:
+        p = r.split(",")
+        if len(p) != len(head) or p[ist] != "1":
+            continue
+        t = float(p[it])
+        t0 = t if t0 is None else t0
+        out.append((t - t0, float(p[iv])))
+    return out
+
+
+def test_replay(bin_dir, assets, argv):
+    """A recorded candump log replayed through the daemon gives the live run's decisions.
+    The golden (assets/goldens/replay/) is a live session: its sensor frames (session.log), the
+    live daemon's state changes and its v_set while damping (reference.json). --update-refs
+    records anew.
+
+    The comparison is on v_set, eq. 10's output: it depends on the measured force and position
+    only, so it must come out the same. The valve command u also carries the integral of the
+    velocity error; replayed open loop, the recorded piston no longer answers the replayed
+    commands, so that integral may wander off - comparing u would test the replay, not the
+    daemon."""
+    gold_dir = os.path.join(assets, "goldens", "replay")
+    log_path = os.path.join(gold_dir, "session.log")
+    ref_path = os.path.join(gold_dir, "reference.json")
+    if "--update-refs" in argv:
+        rig = Rig(bin_dir, assets, daemon_args=["--engage"])
+        try:
+            rig.wait_state("damping", 10)
+            rig.ctl("shake 210 0 3")
+            time.sleep(4)
+        finally:
+            rig.close()
+        os.makedirs(gold_dir, exist_ok=True)
+        # The sensor and valve-status frames; the daemon's own commands come out of the replay.
+        lines = [l for l in rig.read("record.log").splitlines()
+                 if l.split()[-1][:4] in ("100#", "101#", "180#")]
+        with open(log_path, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        ref = {"states": [e["to"] for e in rig.event_list() if e["kind"] == "state_changed"],
+               "v_set": [[round(t, 3), round(v, 6)] for t, v in vset_series(rig.read("telemetry.csv"))]}
+        with open(ref_path, "w") as f:
+            json.dump(ref, f)
+        print(f"wrote {log_path} ({len(lines)} frames) and {ref_path}")
+    ref = json.load(open(ref_path))
+    with tempfile.TemporaryDirectory() as d:
+        tel = os.path.join(d, "telemetry.csv")
+        events = os.path.join(d, "events.jsonl")
+        times = [float(l.split()[0].strip("()")) for l in open(log_path) if l.strip()]
+        duration = times[-1] - times[0] + 0.5
+        config = write_test_config(assets, d)
+        subprocess.run([f"{bin_dir}/boomdampd", "--no-rt", "--engage", "--config", config,
+                        "--bus", f"replay:{log_path}", "--telemetry", tel, "--events", events,
+                        "--duration", str(duration)],
+                       check=True, stderr=subprocess.DEVNULL, timeout=duration + 30)
+        states = [json.loads(l)["to"] for l in open(events) if '"state_changed"' in l]
+        replay = vset_series(open(tel).read())
+    # Same state changes, in order (the replay may add a sensor timeout where the recording ends).
+    assert states[:len(ref["states"])] == ref["states"], (states, ref["states"])
+    assert states[len(ref["states"]):] in ([], ["fault"]), states
+    # v_set on the live run's time base: nearest replay sample within 10 ms.
+    live = ref["v_set"]
+    j, err2, sig2, n = 0, 0.0, 0.0, 0
+    for t, v in live:
+        while j + 1 < len(replay) and abs(replay[j + 1][0] - t) <= abs(replay[j][0] - t):
+            j += 1
+        if j < len(replay) and abs(replay[j][0] - t) <= 0.01:
+            err2 += (replay[j][1] - v) ** 2
+            sig2 += v * v
+            n += 1
+    assert n >= 0.9 * len(live), f"only {n} of {len(live)} samples aligned"
+    rel = (err2 / max(sig2, 1e-30)) ** 0.5
+    print(f"replay vs live: {n} samples of v_set, rms difference {100 * rel:.1f} % of the live rms"
+          f" ({(sig2 / n) ** 0.5 * 1e3:.2f} mm/s)")
+    assert rel <= 0.25, rel  # sampling phase: 100 Hz telemetry of a 1-3 Hz signal, +-5 ms
+
+
+def main():
+    bin_dir, assets, name = sys.argv[1:4]
+    {"decay": test_decay, "kill9": test_kill9, "faults": test_faults,
+     "replay": test_replay}[name](bin_dir, assets, sys.argv[4:])
+    print(f"integration.{name}: 1 passed, 0 failed")
+
+
+if __name__ == "__main__":
+    main()
