@@ -31,4 +31,52 @@ enable_testing()
 add_subdirectory(shared)
 add_subdirectory(sim)
 add_subdirectory(daemon)
+add_subdirectory(hmi)
 add_subdirectory(tests)
+
+# ---- Install and package (issue 5) ----
+# `cmake --install build` (default prefix /usr) and `cpack -G DEB` put the programs in /usr/bin,
+# the config in /etc/boomdamp, the unit in /usr/lib/systemd/system, the session store's directory
+# /var/lib/boomdamp (user and groups from assets/debian/postinst). The very binaries of the build
+# tree are installed: they default to /etc/boomdamp/boomdampd.toml once they do not run from the
+# build tree's bin/ (daemon/config, default_config_path()).
+include(GNUInstallDirs)
+if(CMAKE_INSTALL_PREFIX_INITIALIZED_TO_DEFAULT)
+  set(CMAKE_INSTALL_PREFIX /usr CACHE PATH "Install prefix" FORCE)
+endif()
+install(TARGETS boomdampd boomdampctl boomdamp-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The HMI is written in parallel: installed when its target exists, whatever the order of
+# add_subdirectory() calls above (evaluated at the end of this file).
+function(boomdamp_install_hmi)
+  if(TARGET boomdamp-hmi)
+    install(TARGETS boomdamp-hmi RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  endif()
+endfunction()
+cmake_language(DEFER CALL boomdamp_install_hmi)
+install(FILES assets/config/boomdampd.toml DESTINATION /etc/boomdamp)
+install(FILES assets/systemd/boomdampd.service DESTINATION lib/systemd/system)
+install(DIRECTORY DESTINATION /var/lib/boomdamp
+        DIRECTORY_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE)
+install(DIRECTORY assets/plants assets/scenarios assets/can DESTINATION ${CMAKE_INSTALL_DATADIR}/boomdamp)
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME boomdamp)
+set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
+set(CPACK_PACKAGE_VENDOR "boomdamp")
+set(CPACK_PACKAGE_CONTACT "boomdamp maintainers <boomdamp@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "Active vibration damping for truck-mounted concrete-pump booms (daemon, HMI, simulator)")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_STRIP_FILES ON)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+# groupadd/useradd for postinst; setpriv (util-linux) is only for the tests.
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "passwd")
+set(CPACK_DEBIAN_COMPRESSION_TYPE gzip)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+    ${CMAKE_SOURCE_DIR}/assets/debian/postinst ${CMAKE_SOURCE_DIR}/assets/debian/prerm
+    ${CMAKE_SOURCE_DIR}/assets/debian/postrm ${CMAKE_SOURCE_DIR}/assets/debian/conffiles)
+include(CPack)

@@ -10,9 +10,12 @@ add_subdirectory(safety)
 
 add_library(boomdamp_config STATIC config/src/config.cpp)
 target_include_directories(boomdamp_config PUBLIC config/include)
-target_link_libraries(boomdamp_config PUBLIC boomdamp_control boomdamp_safety)
+target_link_libraries(boomdamp_config PUBLIC boomdamp_control boomdamp_safety boomdamp_ipc)
+# Binaries in the build tree's bin/ default to the repository's config, every other copy of them
+# (cmake --install, the .deb) to /etc/boomdamp/boomdampd.toml: see default_config_path().
 target_compile_definitions(boomdamp_config PRIVATE
-  BOOMDAMP_DEFAULT_CONFIG="${BOOMDAMP_ASSETS_DIR}/config/boomdampd.toml")
+  BOOMDAMP_DEFAULT_CONFIG="${BOOMDAMP_ASSETS_DIR}/config/boomdampd.toml"
+  BOOMDAMP_BUILD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 
 add_library(boomdamp_loop STATIC
   loop/src/timing.cpp
@@ -28,3 +31,27 @@ add_executable(boomdampd app/main.cpp)
 target_link_libraries(boomdampd PRIVATE boomdamp_loop CLI11::CLI11 nlohmann_json::nlohmann_json
                       PkgConfig::SYSTEMD)
 target_compile_definitions(boomdampd PRIVATE BOOMDAMP_VERSION="${PROJECT_VERSION}")
+
+# ---- Session store (SQLite), IPC server, boomdampctl (issue 5) ----
+find_package(SQLite3 REQUIRED)
+
+add_library(boomdamp_store STATIC
+  store/src/records.cpp
+  store/src/sqlite.cpp
+  store/src/store.cpp
+  store/src/reader.cpp)
+target_include_directories(boomdamp_store PUBLIC store/include)
+target_link_libraries(boomdamp_store PUBLIC boomdamp_loop boomdamp_ipc SQLite::SQLite3 Threads::Threads)
+
+add_library(boomdamp_server STATIC
+  ipc/src/kpi.cpp
+  ipc/src/roles.cpp
+  ipc/src/server.cpp)
+target_include_directories(boomdamp_server PUBLIC ipc/include)
+target_link_libraries(boomdamp_server PUBLIC boomdamp_store boomdamp_ipc boomdamp_loop)
+target_link_libraries(boomdampd PRIVATE boomdamp_server)
+
+# build/bin/boomdampctl: one source file, the daemon through its socket.
+add_executable(boomdampctl ctl/boomdampctl.cpp)
+target_link_libraries(boomdampctl PRIVATE boomdamp_ipc CLI11::CLI11)
+target_compile_definitions(boomdampctl PRIVATE BOOMDAMP_VERSION="${PROJECT_VERSION}")

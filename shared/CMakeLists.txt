@@ -5,3 +5,4 @@ target_link_libraries(boomdamp_shared PUBLIC tomlplusplus::tomlplusplus)
 
 add_subdirectory(can)
 add_subdirectory(bus)
+add_subdirectory(ipc)

@@ -15,3 +15,15 @@ target_compile_options(boomdamp_sim PRIVATE -O2)
 
 add_executable(boomdamp-sim app/main.cpp)
 target_link_libraries(boomdamp-sim PRIVATE boomdamp_sim CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# `boomdamp-sim serve`: the plant in real time as a CAN node with fault injection (sim/serve/).
+add_library(boomdamp_sim_serve STATIC
+  serve/fault_injection.cpp
+  serve/plant_node.cpp
+  serve/control.cpp
+  serve/status.cpp
+  serve/serve.cpp)
+target_include_directories(boomdamp_sim_serve PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(boomdamp_sim_serve PUBLIC
+  boomdamp_sim boomdamp_bus CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(boomdamp-sim PRIVATE boomdamp_sim_serve)

@@ -194,7 +194,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "boomdampd: %s\n", e.what());
     return 1;
   }
-  for (const std::string& w : ipc.warnings()) std::fprintf(stderr, "boomdampd: warning: %s\n", w.c_str());
+  for (const std::string& w : ipc.warnings()) {
+    std::fprintf(stderr, "boomdampd: warning: %s\n", w.c_str());
+  }
   store.start();
   boomdamp::loop::LoopTiming timing;
   std::atomic<std::uint64_t> stall_ns{0};
@@ -233,7 +235,8 @@ int main(int argc, char** argv) {
   WakeWindow wake_window(static_cast<std::size_t>(cfg.telemetry.rate_hz));
   safety::FaultSet active_faults;
   // Store decimation: telemetry.rate_hz samples in, store.telemetry_rate_hz rows out.
-  const double store_period_s = cfg.store.telemetry_rate_hz > 0 ? 1.0 / cfg.store.telemetry_rate_hz : 0;
+  const double store_period_s =
+      cfg.store.telemetry_rate_hz > 0 ? 1.0 / cfg.store.telemetry_rate_hz : 0;
   double next_store_t_s = 0;
   auto drain = [&] {
     // Read before draining: every event of cycles <= `cycles` is in the ring by now (the RT thread
@@ -260,7 +263,8 @@ int main(int argc, char** argv) {
       batch.push_back(s);
       wake_window.add(s.wake_latency_ns);
       if (!telemetry) continue;
-      std::fprintf(telemetry, "%.4f,%u,%u,%.1f,%.6f,%.5f,%.5f,%.5f,%d,%.6f,%.0f,%.0f,%.0f,%.0f,%.0f,%.1f\n",
+      std::fprintf(telemetry,
+                   "%.4f,%u,%u,%.1f,%.6f,%.5f,%.5f,%.5f,%d,%.6f,%.0f,%.0f,%.0f,%.0f,%.0f,%.1f\n",
                    (s.t_ns - t0) * 1e-9, s.state, s.first_fault, s.rod_force_N, s.piston_position_m,
                    s.piston_velocity_m_s, s.v_set_m_s, s.valve_command, s.valve_enable ? 1 : 0,
                    s.spring_base_m, s.supply_pressure_Pa, s.pressure_A_Pa, s.pressure_B_Pa,
@@ -344,7 +348,8 @@ int main(int argc, char** argv) {
   const boomdamp::store::StoreHealth store_health = store.health();
   const boomdamp::server::ServerStats ipc_stats = ipc.stats();
   if (!store_health.ok) {
-    std::fprintf(stderr, "boomdampd: session store failing at exit: %s\n", store_health.error.c_str());
+    std::fprintf(stderr, "boomdampd: session store failing at exit: %s\n",
+                 store_health.error.c_str());
   }
 
   if (!status_path.empty()) {

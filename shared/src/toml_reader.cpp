@@ -123,6 +123,37 @@ std::vector<double> TableReader::get_double_array(std::string_view key) {
   return out;
 }
 
+std::vector<std::string> TableReader::get_string_array(std::string_view key,
+                                                       std::vector<std::string> fallback) {
+  const toml::node* node = find(key);
+  if (node == nullptr) return fallback;
+  const toml::array* arr = node->as_array();
+  if (arr == nullptr) fail(key, "must be an array of strings");
+  std::vector<std::string> out;
+  for (const toml::node& el : *arr) {
+    auto v = el.value_exact<std::string>();
+    if (!v) fail(key, "must be an array of strings");
+    out.push_back(*v);
+  }
+  return out;
+}
+
+std::vector<int64_t> TableReader::get_int_array(std::string_view key, std::vector<int64_t> fallback,
+                                                int64_t min, int64_t max) {
+  const toml::node* node = find(key);
+  if (node == nullptr) return fallback;
+  const toml::array* arr = node->as_array();
+  if (arr == nullptr) fail(key, "must be an array of integers");
+  std::vector<int64_t> out;
+  for (const toml::node& el : *arr) {
+    auto v = el.value_exact<int64_t>();
+    if (!v) fail(key, "must be an array of integers");
+    check_range(key, static_cast<double>(*v), static_cast<double>(min), static_cast<double>(max));
+    out.push_back(*v);
+  }
+  return out;
+}
+
 TableReader TableReader::require_table(std::string_view key) {
   auto t = get_table(key);
   if (!t) fail(key, "missing required table");

@@ -1,6 +1,7 @@
 // boomdamp-sim: the plant simulator's command line.
 //   modes  linear analysis at the file's pose (C blocked, or with an ideal spring-damper)
 //   run    a scenario in lockstep (uncontrolled or with the daemon's control code)
+//   serve  the plant in real time as a CAN node on a bus, with fault injection
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
@@ -10,6 +11,7 @@
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
 #include "boomdamp/toml_reader.hpp"
+#include "serve/serve.hpp"
 
 using boomdamp::ConfigError;
 using nlohmann::json;
@@ -111,6 +113,9 @@ int main(int argc, char** argv) {
   tune->add_option("--config", config_path, "boomdampd config (loop rate, filters) for the realised loop");
   tune->add_flag("--json", as_json, "Print JSON");
 
+  boomdamp::sim::serve::ServeOptions serve_opts;
+  CLI::App* serve = boomdamp::sim::serve::add_serve_subcommand(app, serve_opts);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -121,6 +126,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "boomdamp-sim: %s (see --help)\n", e.what());
     return 2;
   }
+  // serve loads its own files and reports its own errors (sim/serve/serve.hpp).
+  if (serve->parsed()) return boomdamp::sim::serve::serve_main(serve_opts);
 
   try {
     const sim::PlantConfig plant = sim::load_plant(plant_path);

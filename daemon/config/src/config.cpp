@@ -1,18 +1,146 @@
 #include "boomdamp/daemon/config.hpp"
 
-#include <map>
+#include <arpa/inet.h>
+#include <unistd.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/toml_reader.hpp"
 
+// The repository's config, for binaries run from the build tree (see default_config_path()).
 #ifndef BOOMDAMP_DEFAULT_CONFIG
 #define BOOMDAMP_DEFAULT_CONFIG "/etc/boomdamp/boomdampd.toml"
+#endif
+// The build tree's bin/ directory; empty: every binary counts as installed.
+#ifndef BOOMDAMP_BUILD_BIN_DIR
+#define BOOMDAMP_BUILD_BIN_DIR ""
 #endif
 
 namespace boomdamp::daemon {
 
-std::string default_config_path() { return BOOMDAMP_DEFAULT_CONFIG; }
+namespace {
+constexpr const char* kInstalledConfig = "/etc/boomdamp/boomdampd.toml";
+}
+
+std::string default_config_path() {
+  const std::string build_bin = BOOMDAMP_BUILD_BIN_DIR;
+  if (build_bin.empty()) return kInstalledConfig;
+  std::error_code ec;
+  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return kInstalledConfig;
+  const auto bin = std::filesystem::weakly_canonical(build_bin, ec);
+  if (!ec && exe.parent_path() == bin) return BOOMDAMP_DEFAULT_CONFIG;
+  return kInstalledConfig;
+}
+
+std::string default_store_path() {
+  auto env = [](const char* n) -> std::string {
+    const char* v = std::getenv(n);
+    return v == nullptr ? std::string() : std::string(v);
+  };
+  if (const std::string sd = env("STATE_DIRECTORY"); !sd.empty()) {
+    return sd.substr(0, sd.find(':')) + "/sessions.db";
+  }
+  if (const std::string x = env("XDG_STATE_HOME"); !x.empty()) return x + "/boomdamp/sessions.db";
+  if (const std::string home = env("HOME"); !home.empty() && ::geteuid() != 0) {
+    return home + "/.local/state/boomdamp/sessions.db";
+  }
+  return "/var/lib/boomdamp/sessions.db";
+}
+
+std::uint64_t fnv1a64(std::string_view bytes) noexcept {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (const char c : bytes) {
+    h ^= static_cast<unsigned char>(c);
+    h *= 0x100000001b3ULL;
+  }
+  return h;
+}
 
 namespace {
+
+// "127.0.0.1:7420", "[::1]:7420". Returns the host part; fails through `t` on anything else.
+std::string check_tcp_listen(TableReader& t, const std::string& v, bool allow_remote) {
+  const auto colon = v.rfind(':');
+  if (colon == std::string::npos || colon == 0) t.fail("tcp_listen", "must be HOST:PORT");
+  std::string host = v.substr(0, colon);
+  const std::string port = v.substr(colon + 1);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']') {
+    host = host.substr(1, host.size() - 2);
+  }
+  char* end = nullptr;
+  const long p = std::strtol(port.c_str(), &end, 10);
+  if (port.empty() || *end != '\0' || p < 1 || p > 65535) {
+    t.fail("tcp_listen", "port must be 1..65535, got '" + port + "'");
+  }
+  in_addr a4{};
+  in6_addr a6{};
+  bool loopback = false;
+  if (::inet_pton(AF_INET, host.c_str(), &a4) == 1) {
+    loopback = (ntohl(a4.s_addr) >> 24) == 127;
+  } else if (::inet_pton(AF_INET6, host.c_str(), &a6) == 1) {
+    loopback = IN6_IS_ADDR_LOOPBACK(&a6);
+  } else {
+    t.fail("tcp_listen", "host must be a numeric IPv4 or [IPv6] address, got '" + host + "'");
+  }
+  if (!loopback && !allow_remote) {
+    t.fail("tcp_listen", "'" + host +
+                             "' is not a loopback address; set tcp_allow_remote = true to "
+                             "listen beyond this machine");
+  }
+  return host;
+}
+
+void read_ipc(TableReader& t, IpcConfig& c) {
+  c.socket_path = t.get_string("socket_path", c.socket_path);
+  if (!c.socket_path.empty() && c.socket_path.front() != '/') {
+    t.fail("socket_path", "must be an absolute path (the abstract namespace is not used)");
+  }
+  if (c.socket_path.size() >= 108) t.fail("socket_path", "longer than a Unix socket path may be");
+  c.socket_group = t.get_string("socket_group", c.socket_group);
+  c.operator_groups = t.get_string_array("operator_groups", c.operator_groups);
+  c.technician_groups = t.get_string_array("technician_groups", c.technician_groups);
+  c.operator_uids = t.get_int_array("operator_uids", c.operator_uids, 0, 4294967294LL);
+  c.technician_uids = t.get_int_array("technician_uids", c.technician_uids, 0, 4294967294LL);
+  c.max_clients = static_cast<int>(t.get_int("max_clients", c.max_clients, 1, 256));
+  c.client_queue_bytes = static_cast<std::size_t>(t.get_int(
+      "client_queue_bytes", static_cast<std::int64_t>(c.client_queue_bytes), 16 * 1024, 64 << 20));
+  c.client_stuck_timeout_ms = static_cast<std::uint32_t>(
+      t.get_int("client_stuck_timeout_ms", c.client_stuck_timeout_ms, 100, 60000));
+  c.tcp_allow_remote = t.get_bool("tcp_allow_remote", c.tcp_allow_remote);
+  c.tcp_listen = t.get_string("tcp_listen", c.tcp_listen);
+  c.tcp_token = t.get_string("tcp_token", c.tcp_token);
+  c.tcp_role = t.get_string("tcp_role", c.tcp_role);
+  if (!ipc::role_from_name(c.tcp_role)) {
+    t.fail("tcp_role", "must be \"operator\" or \"technician\"");
+  }
+  if (!c.tcp_listen.empty()) {
+    check_tcp_listen(t, c.tcp_listen, c.tcp_allow_remote);
+    if (c.tcp_token.size() < 16) {
+      t.fail("tcp_token", "a TCP listener needs a token of at least 16 characters");
+    }
+  }
+}
+
+void read_store(TableReader& t, StoreConfig& c) {
+  c.enabled = t.get_bool("enabled", c.enabled);
+  c.path = t.get_string("path", c.path);
+  if (!c.path.empty() && c.path.front() != '/') t.fail("path", "must be an absolute path");
+  c.machine_id = t.get_string("machine_id", c.machine_id);
+  c.telemetry_rate_hz = t.get_double("telemetry_rate_hz", c.telemetry_rate_hz, 0, 1000);
+  c.batch_interval_ms =
+      static_cast<std::uint32_t>(t.get_int("batch_interval_ms", c.batch_interval_ms, 10, 5000));
+  c.busy_timeout_ms =
+      static_cast<std::uint32_t>(t.get_int("busy_timeout_ms", c.busy_timeout_ms, 0, 5000));
+  c.max_backlog_rows = static_cast<std::size_t>(t.get_int(
+      "max_backlog_rows", static_cast<std::int64_t>(c.max_backlog_rows), 1000, 10'000'000));
+}
 
 using safety::kNsPerMs;
 using safety::WatchdogConfig;
@@ -104,6 +232,30 @@ DaemonConfig load_daemon_config(const std::string& path) {
   }
   if (cfg.telemetry.rate_hz > cfg.loop.rate_hz) {
     throw ConfigError(path + ": key 'telemetry.rate_hz': must not exceed loop.rate_hz");
+  }
+  if (auto ipc_t = r.get_table("ipc")) {
+    read_ipc(*ipc_t, cfg.ipc);
+    ipc_t->finish();
+  }
+  if (cfg.ipc.socket_path.empty()) cfg.ipc.socket_path = ipc::default_socket_path();
+  if (auto st = r.get_table("store")) {
+    read_store(*st, cfg.store);
+    st->finish();
+  }
+  if (cfg.store.path.empty()) cfg.store.path = default_store_path();
+  if (cfg.store.telemetry_rate_hz > cfg.telemetry.rate_hz) {
+    throw ConfigError(path +
+                      ": key 'store.telemetry_rate_hz': must not exceed telemetry.rate_hz (" +
+                      ipc::format_number(cfg.telemetry.rate_hz) + ")");
+  }
+  {
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    char hex[32];
+    std::snprintf(hex, sizeof hex, "%016llx",
+                  static_cast<unsigned long long>(fnv1a64(bytes.str())));
+    cfg.file_hash = std::string("fnv1a64:") + hex;
   }
 
   // Controller parameter sections from the one table in daemon/control/src/params.cpp.

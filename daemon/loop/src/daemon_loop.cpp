@@ -48,6 +48,7 @@ void DaemonLoop::receive(std::uint64_t now_ns) noexcept {
         can::CylState v{};
         const can::DecodeStatus st = can::decode(tf.frame, v, &counter);
         if (watchdog_.on_cyl_state(st, counter, rx, v) == can::RxEvent::kAccepted) {
+          newest_sensor_rx_ns_ = tf.rx_time_ns;
           meas_.rod_force_N = v.rod_force_N;
           meas_.piston_position_m = v.piston_position_m;
         }
@@ -88,6 +89,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     watchdog_.on_hmi_heartbeat(requests_.heartbeat_ns.load(std::memory_order_relaxed));
   }
 
+  newest_sensor_rx_ns_ = 0;
   receive(now_ns);
 
   // Control: the law runs only while the supervisor is in DAMPING (as of the last cycle).
@@ -127,6 +129,10 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   }
   transmit(can::encode(vc, cmd_counter_++), now_ns);
   enable_sent_ = vc.valve_enable != 0;
+  if (newest_sensor_rx_ns_ != 0 && !stamp_with_cycle_time_) {
+    const std::uint64_t sent = bus::monotonic_now_ns();
+    if (sent > newest_sensor_rx_ns_) e2e_.add(sent - newest_sensor_rx_ns_);
+  }
 
   if (cycle_index_ % heartbeat_every_ == 0) {
     can::DaemonHeartbeat hb{};

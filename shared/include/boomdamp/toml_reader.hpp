@@ -41,6 +41,11 @@ class TableReader {
   std::string require_string(std::string_view key);
   std::string get_string(std::string_view key, std::string fallback);
   std::vector<double> get_double_array(std::string_view key);
+  // Absent key: `fallback`. Present: must be an array of that type (an empty array is allowed).
+  std::vector<std::string> get_string_array(std::string_view key,
+                                            std::vector<std::string> fallback);
+  std::vector<int64_t> get_int_array(std::string_view key, std::vector<int64_t> fallback,
+                                     int64_t min, int64_t max);
 
   TableReader require_table(std::string_view key);
   std::optional<TableReader> get_table(std::string_view key);

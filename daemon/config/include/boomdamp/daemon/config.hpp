@@ -4,8 +4,10 @@
 // machine would.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "boomdamp/control/params.hpp"
 #include "boomdamp/safety/supervisor.hpp"
@@ -28,6 +30,47 @@ struct TelemetryConfig {
   double rate_hz = 100;  // samples handed from the RT thread to the writers
 };
 
+// [ipc]: the HMI / boomdampctl socket (shared/ipc/include/boomdamp/ipc/protocol.hpp).
+struct IpcConfig {
+  // Empty in the file: ipc::default_socket_path() ($RUNTIME_DIRECTORY, $XDG_RUNTIME_DIR/boomdamp,
+  // /run/boomdamp). Always resolved after loading.
+  std::string socket_path;
+  // Group of the socket and its directory (0660 / 0750). Empty: the first group of
+  // operator_groups that exists on this machine (else the daemon's own group).
+  std::string socket_group;
+  // Roles from the peer's credentials. Technician wins over operator. A group that does not exist
+  // on this machine is ignored (with a warning at start), so one config serves every machine.
+  std::vector<std::string> operator_groups{"boomdamp"};
+  std::vector<std::string> technician_groups{"boomdamp-tech"};
+  std::vector<std::int64_t> operator_uids{};
+  std::vector<std::int64_t> technician_uids{0};  // root is a technician
+  int max_clients = 16;
+  // Per-client send queue. Full: telemetry for that client is skipped (and counted); still full
+  // after client_stuck_timeout_ms: the client is dropped. Replies are never skipped.
+  std::size_t client_queue_bytes = 256 * 1024;
+  std::uint32_t client_stuck_timeout_ms = 2000;
+  // Optional TCP listener, "HOST:PORT" ("" = off). Loopback only unless tcp_allow_remote. Needs
+  // tcp_token (>= 16 characters) in the hello; the role of every TCP client is tcp_role.
+  std::string tcp_listen;
+  bool tcp_allow_remote = false;
+  std::string tcp_token;
+  std::string tcp_role = "operator";  // "operator" | "technician"
+};
+
+// [store]: the SQLite session store (daemon/store/include/boomdamp/store/store.hpp).
+struct StoreConfig {
+  bool enabled = true;
+  // Empty in the file: default_store_path(). Always resolved after loading.
+  std::string path;
+  std::string machine_id;                 // plant / machine identifier written into every session
+  double telemetry_rate_hz = 100;         // telemetry rows per second, <= telemetry.rate_hz
+  std::uint32_t batch_interval_ms = 100;  // one transaction per interval
+  std::uint32_t busy_timeout_ms = 200;    // SQLite busy_timeout; longer blocks the writer thread
+  // Rows kept in memory while the database fails (locked, full, read-only); beyond this the
+  // oldest are dropped and counted.
+  std::size_t max_backlog_rows = 60000;
+};
+
 struct DaemonConfig {
   std::string file;
   LoopConfig loop;
@@ -36,12 +79,24 @@ struct DaemonConfig {
   control::ControllerParams controller;
   safety::WatchdogConfig watchdog;
   safety::SupervisorConfig supervisor;
+  IpcConfig ipc;
+  StoreConfig store;
+  // FNV-1a 64 of the config file's bytes, "fnv1a64:%016x": which config a session ran with.
+  std::string file_hash;
 };
 
 // Throws boomdamp::ConfigError.
 DaemonConfig load_daemon_config(const std::string& path);
-// The default config: the repository's assets/config/boomdampd.toml in a build tree,
-// /etc/boomdamp/boomdampd.toml once installed.
+// The default config: the repository's assets/config/boomdampd.toml for binaries running from
+// the build tree's bin/ directory, /etc/boomdamp/boomdampd.toml for every other location (an
+// installed binary). Decided at run time from /proc/self/exe, so that `cmake --install` and the
+// .deb ship the very binaries that were tested.
 std::string default_config_path();
+// $STATE_DIRECTORY/sessions.db (systemd StateDirectory=), else
+// $XDG_STATE_HOME/boomdamp/sessions.db, else ~/.local/state/boomdamp/sessions.db for a user
+// other than root, else /var/lib/boomdamp/sessions.db.
+std::string default_store_path();
+// FNV-1a, 64 bit: cheap, stable, enough to tell two config files apart (not a security hash).
+std::uint64_t fnv1a64(std::string_view bytes) noexcept;
 
 }  // namespace boomdamp::daemon

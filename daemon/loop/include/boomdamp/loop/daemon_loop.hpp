@@ -82,6 +82,9 @@ class DaemonLoop {
   // the bus's receive time, which runs on the real clock.
   void set_stamp_with_cycle_time(bool on) { stamp_with_cycle_time_ = on; }
   const safety::Watchdog& watchdog() const { return watchdog_; }
+  // Sensor frame received (its bus timestamp) -> the valve command of that cycle handed to the
+  // bus: the daemon's end-to-end latency. Read by the non-RT side only after the loop stopped.
+  const LatencyHistogram& end_to_end() const { return e2e_; }
   const safety::Supervisor& supervisor() const { return supervisor_; }
   double period_s() const { return period_s_; }
 
@@ -106,6 +109,8 @@ class DaemonLoop {
   bool stamp_with_cycle_time_ = false;
 
   control::Measurements meas_{};
+  LatencyHistogram e2e_;
+  std::uint64_t newest_sensor_rx_ns_ = 0;  // bus stamp of this cycle's newest CYL_STATE
   bool enable_sent_ = false;
   std::uint8_t cmd_counter_ = 0, hb_counter_ = 0;
   std::uint64_t cycle_index_ = 0;

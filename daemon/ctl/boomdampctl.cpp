@@ -1,0 +1,442 @@
+// boomdampctl: boomdampd from the command line, over the IPC protocol
+// (shared/ipc/include/boomdamp/ipc/protocol.hpp).
+//
+//   boomdampctl [--socket PATH | --tcp HOST:PORT --token T] COMMAND
+//     status [--json]                 state, faults, parameters, store
+//     watch [--rate HZ] [--count N] [--for S]   telemetry and events until Ctrl-C
+//     damping on|off
+//     set c=N d=N                     either or both (c_N_per_m / d_Ns_per_m)
+//     set-param NAME=VALUE            any parameter of the table, e.g. limits.c_max_N_per_m=7e6
+//     jog RATE --for SECONDS          spring-base rate in m/s, heartbeats every 50 ms, then 0
+//     ack
+//     sessions [--limit N]
+//     session N [--csv FILE] [--json]
+//
+// Exit codes: 0 done, 1 refused by the daemon (its reason is printed), 2 bad usage,
+// 3 cannot connect or protocol error.
+#include <signal.h>
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "boomdamp/ipc/client.hpp"
+#include "boomdamp/ipc/protocol.hpp"
+
+#ifndef BOOMDAMP_VERSION
+#define BOOMDAMP_VERSION "dev"
+#endif
+
+namespace {
+
+using nlohmann::json;
+namespace ipc = boomdamp::ipc;
+
+constexpr int kExitRefused = 1, kExitUsage = 2, kExitConnect = 3;
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_signal(int) { g_stop.store(true); }
+
+// A refusal: print the daemon's reason, exit 1.
+int refused(const json& reply) {
+  std::fprintf(stderr, "boomdampctl: refused (%s): %s\n",
+               reply.value("code", std::string("?")).c_str(),
+               reply.value("error", std::string("?")).c_str());
+  return kExitRefused;
+}
+
+std::string num(const json& v) {
+  if (v.is_number()) return ipc::format_number(v.get<double>());
+  if (v.is_null()) return "-";
+  if (v.is_string()) return v.get<std::string>();
+  return v.dump();
+}
+
+std::string wall_text(const json& unix_s) {
+  if (!unix_s.is_number()) return "-";
+  const auto t = static_cast<std::time_t>(unix_s.get<double>());
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+bool parse_double(const std::string& s, double& out) {
+  char* end = nullptr;
+  out = std::strtod(s.c_str(), &end);
+  return !s.empty() && end != nullptr && *end == '\0' && std::isfinite(out);
+}
+
+std::string event_text(const json& e) {
+  std::string s = e.value("kind", std::string("?"));
+  for (const char* k : {"from", "to", "fault", "request", "reason", "cmd", "name", "detail"}) {
+    if (e.contains(k) && !e[k].is_null()) s += std::string(" ") + k + "=" + num(e[k]);
+  }
+  if (e.contains("old")) s += " old=" + num(e["old"]) + " new=" + num(e["new"]);
+  if (e.contains("who")) {
+    const json& w = e["who"];
+    s += " who=" + w.value("role", std::string("?")) + "(uid " + num(w["uid"]) + ")";
+  }
+  return s;
+}
+
+void print_status(const json& st) {
+  std::printf("state        %s\n", st.value("state", "?").c_str());
+  const std::string first = st.value("first_fault", "none");
+  if (first != "none") {
+    std::printf("first fault  %s: %s\n", first.c_str(), st.value("fault_action", "").c_str());
+  }
+  std::string faults;
+  for (const auto& f : st["faults"]) faults += (faults.empty() ? "" : ", ") + f.get<std::string>();
+  std::printf("faults       %s\n", faults.empty() ? "none" : faults.c_str());
+  std::printf("sensors      %s\n", st.value("sensors_ready", false) ? "ready" : "not ready");
+  const json& p = st["params"];
+  std::printf("c, d         %s N/m, %s N*s/m\n", num(p["spring_damper.c_N_per_m"]).c_str(),
+              num(p["spring_damper.d_Ns_per_m"]).c_str());
+  std::printf("limits       c [%s, %s] N/m, d [%s, %s] N*s/m\n",
+              num(p["limits.c_min_N_per_m"]).c_str(), num(p["limits.c_max_N_per_m"]).c_str(),
+              num(p["limits.d_min_Ns_per_m"]).c_str(), num(p["limits.d_max_Ns_per_m"]).c_str());
+  std::printf("loop         %s cycles, %s overruns, up %.1f s\n", num(st["cycles"]).c_str(),
+              num(st["overruns"]).c_str(), st.value("uptime_s", 0.0));
+  const json& s = st["store"];
+  if (!s.value("enabled", false)) {
+    std::printf("store        off\n");
+  } else {
+    std::printf(
+        "store        %s, session %s, %s rows, %s dropped (%s)\n",
+        s.value("ok", false) ? "ok" : ("FAILING: " + s.value("error", std::string())).c_str(),
+        num(s["session_id"]).c_str(), num(s["rows_written"]).c_str(), num(s["dropped"]).c_str(),
+        s.value("path", "").c_str());
+  }
+  std::printf("clients      %s (you: %s)\n", num(st["clients"]).c_str(),
+              st.value("role", "?").c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"boomdampctl: control and inspect boomdampd"};
+  app.require_subcommand(1);
+  std::string socket_path, tcp, token;
+  app.add_option("--socket", socket_path,
+                 "boomdampd's Unix socket (default: $BOOMDAMP_SOCKET, "
+                 "$XDG_RUNTIME_DIR/boomdamp/boomdampd.sock, /run/boomdamp/boomdampd.sock)");
+  app.add_option("--tcp", tcp, "Connect over TCP instead (HOST:PORT, needs --token)");
+  app.add_option("--token", token, "Token for the TCP listener ([ipc] tcp_token)");
+
+  bool status_json = false;
+  auto* status = app.add_subcommand("status", "State, faults, parameters, store");
+  status->add_flag("--json", status_json, "The daemon's status object as JSON");
+
+  double watch_rate = 10, watch_for = 0;
+  int watch_count = 0;
+  auto* watch = app.add_subcommand("watch", "Print telemetry and events until Ctrl-C");
+  watch->add_option("--rate", watch_rate, "Telemetry lines per second")->capture_default_str();
+  watch->add_option("--count", watch_count, "Stop after this many telemetry lines");
+  watch->add_option("--for", watch_for, "Stop after this many seconds");
+
+  std::string on_off;
+  auto* damping = app.add_subcommand("damping", "Damping on or off");
+  damping->add_option("state", on_off, "on | off")->required()->check(CLI::IsMember({"on", "off"}));
+
+  std::vector<std::string> set_args;
+  auto* set =
+      app.add_subcommand("set", "Set the virtual spring c and/or damper d: set c=9e5 d=1.2e6");
+  set->add_option("assignments", set_args, "c=N_per_m d=Ns_per_m")->required();
+
+  std::string set_param_arg;
+  auto* set_param =
+      app.add_subcommand("set-param", "Set any parameter: set-param limits.c_max_N_per_m=7e6");
+  set_param->add_option("assignment", set_param_arg, "NAME=VALUE")->required();
+
+  double jog_rate = 0, jog_for = 0;
+  auto* jog = app.add_subcommand("jog", "Move the spring base at RATE m/s for --for seconds");
+  jog->add_option("rate", jog_rate, "m/s")->required();
+  jog->add_option("--for", jog_for, "Seconds")->required()->check(CLI::Range(0.0, 600.0));
+
+  auto* ack = app.add_subcommand("ack", "Acknowledge faults");
+
+  int sessions_limit = 50;
+  auto* sessions = app.add_subcommand("sessions", "List recorded sessions, newest first");
+  sessions->add_option("--limit", sessions_limit, "How many")
+      ->check(CLI::Range(1, ipc::kMaxSessionsListed));
+
+  std::int64_t session_id = 0;
+  std::string csv_path;
+  bool session_json = false;
+  auto* session = app.add_subcommand("session", "One session: events, KPIs, telemetry");
+  session->add_option("id", session_id, "Session id (see sessions)")->required();
+  session->add_option("--csv", csv_path, "Write the session's telemetry to this CSV file");
+  session->add_flag("--json", session_json, "Everything as one JSON object");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "boomdampctl: %s (see --help)\n", e.what());
+    return kExitUsage;
+  }
+
+  // Validate the arguments before connecting: bad usage is 2, whatever the daemon's state.
+  json set_body = json::object();
+  if (set->parsed()) {
+    for (const std::string& a : set_args) {
+      const auto eq = a.find('=');
+      double v = 0;
+      const std::string k = eq == std::string::npos ? a : a.substr(0, eq);
+      if (eq == std::string::npos || !parse_double(a.substr(eq + 1), v)) {
+        std::fprintf(stderr, "boomdampctl: set: '%s' is not KEY=NUMBER\n", a.c_str());
+        return kExitUsage;
+      }
+      if (k == "c" || k == "c_N_per_m") {
+        set_body["c_N_per_m"] = v;
+      } else if (k == "d" || k == "d_Ns_per_m") {
+        set_body["d_Ns_per_m"] = v;
+      } else {
+        std::fprintf(stderr, "boomdampctl: set: unknown key '%s' (c or d)\n", k.c_str());
+        return kExitUsage;
+      }
+    }
+  }
+  json set_param_body;
+  if (set_param->parsed()) {
+    const auto eq = set_param_arg.find('=');
+    double v = 0;
+    if (eq == std::string::npos || eq == 0 || !parse_double(set_param_arg.substr(eq + 1), v)) {
+      std::fprintf(stderr, "boomdampctl: set-param: '%s' is not NAME=NUMBER\n",
+                   set_param_arg.c_str());
+      return kExitUsage;
+    }
+    set_param_body = {{"name", set_param_arg.substr(0, eq)}, {"value", v}};
+  }
+  if (!std::isfinite(jog_rate)) return kExitUsage;
+  if (!tcp.empty() && token.empty()) {
+    std::fprintf(stderr, "boomdampctl: --tcp needs --token\n");
+    return kExitUsage;
+  }
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  for (int s : {SIGINT, SIGTERM}) sigaction(s, &sa, nullptr);
+
+  try {
+    ipc::Connection conn =
+        tcp.empty() ? ipc::Connection::connect_unix(socket_path.empty() ? ipc::client_socket_path()
+                                                                        : socket_path)
+                    : ipc::Connection::connect_tcp(tcp);
+    const json welcome = conn.hello("boomdampctl", BOOMDAMP_VERSION, token);
+
+    if (status->parsed()) {
+      const json r = conn.command(ipc::cmd::kStatus);
+      if (!r.value("ok", false)) return refused(r);
+      if (status_json) {
+        std::printf("%s\n", r["status"].dump(2).c_str());
+      } else {
+        print_status(r["status"]);
+      }
+      return 0;
+    }
+
+    if (damping->parsed() || ack->parsed()) {
+      const json r = damping->parsed() ? conn.command(ipc::cmd::kDamping, {{"on", on_off == "on"}})
+                                       : conn.command(ipc::cmd::kAck);
+      if (!r.value("ok", false)) return refused(r);
+      std::printf(
+          "state %s%s\n", r.value("state", "?").c_str(),
+          r.value("persisted", true) ? "" : " (not yet stored: the session store is failing)");
+      return 0;
+    }
+
+    if (set->parsed() || set_param->parsed()) {
+      const json r = set->parsed() ? conn.command(ipc::cmd::kSet, set_body)
+                                   : conn.command(ipc::cmd::kSetParam, set_param_body);
+      if (!r.value("ok", false)) return refused(r);
+      if (set->parsed()) {
+        std::printf("c %s N/m, d %s N*s/m\n", num(r["c_N_per_m"]).c_str(),
+                    num(r["d_Ns_per_m"]).c_str());
+      } else {
+        std::printf("%s: %s -> %s\n", r.value("name", "?").c_str(), num(r["old"]).c_str(),
+                    num(r["value"]).c_str());
+      }
+      return 0;
+    }
+
+    if (jog->parsed()) {
+      json r = conn.command(ipc::cmd::kJog, {{"rate_m_s", jog_rate}});
+      if (!r.value("ok", false)) return refused(r);
+      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(jog_for);
+      auto next = std::chrono::steady_clock::now();
+      int status_code = 0;
+      while (!g_stop.load() && std::chrono::steady_clock::now() < until) {
+        next += std::chrono::milliseconds(50);
+        std::this_thread::sleep_until(next);
+        conn.send_command(ipc::cmd::kHeartbeat);
+        // Replies are read as they come, without waiting for each one.
+        if (!conn.read_available()) throw ipc::ProtocolError("boomdampd closed the connection");
+        while (auto m = conn.pop_message()) {
+          if (m->value("type", "") == ipc::msg::kReply && !m->value("ok", true))
+            status_code = refused(*m);
+        }
+        if (status_code != 0) break;
+      }
+      r = conn.command(ipc::cmd::kJog, {{"rate_m_s", 0.0}});
+      if (!r.value("ok", false)) return refused(r);
+      std::printf("jogged at %s m/s for %.2f s\n", ipc::format_number(jog_rate).c_str(), jog_for);
+      return status_code;
+    }
+
+    if (watch->parsed()) {
+      json r = conn.command(ipc::cmd::kSubscribe, {{"rate_hz", watch_rate}});
+      if (!r.value("ok", false)) return refused(r);
+      const auto until =
+          std::chrono::steady_clock::now() + std::chrono::duration<double>(watch_for);
+      int lines = 0;
+      while (!g_stop.load()) {
+        if (watch_for > 0 && std::chrono::steady_clock::now() >= until) break;
+        const auto m = conn.wait_message(100);
+        if (!m) continue;
+        const std::string type = m->value("type", "");
+        if (type == ipc::msg::kTelemetry) {
+          const json& k = (*m)["kpi"];
+          std::printf(
+              "%9.3f %-8s F %9.0f N  y %.4f m  v_set %+.4f m/s  u %+.3f  amp %6.0f N  zeta %s%s\n",
+              m->value("t_s", 0.0), m->value("state", "?").c_str(), m->value("rod_force_N", 0.0),
+              m->value("piston_position_m", 0.0), m->value("v_set_m_s", 0.0),
+              m->value("valve_command", 0.0), k.value("amplitude_N", 0.0),
+              num(k["damping_ratio"]).c_str(),
+              (*m)["store"].value("ok", true) ? "" : "  STORE FAILING");
+          std::fflush(stdout);
+          if (watch_count > 0 && ++lines >= watch_count) break;
+        } else if (type == ipc::msg::kEvent) {
+          std::printf("%9.3f event %s\n", m->value("t_s", 0.0), event_text(*m).c_str());
+          std::fflush(stdout);
+        }
+      }
+      return 0;
+    }
+
+    if (sessions->parsed()) {
+      const json r = conn.command(ipc::cmd::kSessions, {{"limit", sessions_limit}});
+      if (!r.value("ok", false)) return refused(r);
+      std::printf("%6s  %-20s  %-20s  %-7s  %-8s  %s\n", "id", "started", "ended", "end", "version",
+                  "machine");
+      for (const json& s : r["sessions"]) {
+        std::printf("%6s  %-20s  %-20s  %-7s  %-8s  %s\n", num(s["id"]).c_str(),
+                    wall_text(s["started_unix_s"]).c_str(), wall_text(s["ended_unix_s"]).c_str(),
+                    s["end_reason"].is_null() ? "open" : s["end_reason"].get<std::string>().c_str(),
+                    num(s["daemon_version"]).c_str(), num(s["machine_id"]).c_str());
+      }
+      return 0;
+    }
+
+    if (session->parsed()) {
+      const bool want_telemetry = !csv_path.empty();
+      json args{{"id", session_id}, {"telemetry", want_telemetry}};
+      const json r = conn.command(ipc::cmd::kSession, args, 10000);
+      if (!r.value("ok", false)) return refused(r);
+      std::ofstream csv;
+      if (want_telemetry) {
+        csv.open(csv_path);
+        if (!csv) {
+          std::fprintf(stderr, "boomdampctl: cannot write %s\n", csv_path.c_str());
+          return kExitUsage;
+        }
+      }
+      json events = json::array(), kpis = json::array();
+      bool csv_header = false;
+      std::int64_t telemetry_rows = 0;
+      for (;;) {
+        const auto m = conn.wait_message(10000);
+        if (!m) throw ipc::ProtocolError("the session's data stopped coming");
+        const std::string type = m->value("type", "");
+        if (m->value("id", std::int64_t{-1}) != r["id"].get<std::int64_t>()) continue;
+        if (type == ipc::msg::kSessionEnd) break;
+        if (type != ipc::msg::kSessionData) continue;
+        const json& cols = (*m)["columns"];
+        const std::string table = m->value("table", "");
+        for (const json& row : (*m)["rows"]) {
+          if (table == "telemetry") {
+            if (!csv_header) {
+              for (std::size_t i = 0; i < cols.size(); ++i)
+                csv << (i ? "," : "") << cols[i].get<std::string>();
+              csv << "\n";
+              csv_header = true;
+            }
+            for (std::size_t i = 0; i < row.size(); ++i) {
+              csv << (i ? "," : "");
+              if (row[i].is_string()) {
+                csv << row[i].get<std::string>();
+              } else if (!row[i].is_null()) {
+                csv << row[i].dump();
+              }
+            }
+            csv << "\n";
+            ++telemetry_rows;
+            continue;
+          }
+          json obj = json::object();
+          for (std::size_t i = 0; i < cols.size() && i < row.size(); ++i)
+            obj[cols[i].get<std::string>()] = row[i];
+          (table == "events" ? events : kpis).push_back(std::move(obj));
+        }
+      }
+      if (session_json) {
+        std::printf("%s\n", json{{"session", r["session"]},
+                                 {"counts", r["counts"]},
+                                 {"events", events},
+                                 {"kpis", kpis}}
+                                .dump(2)
+                                .c_str());
+        return 0;
+      }
+      const json& s = r["session"];
+      std::printf("session %s  %s .. %s  %s  daemon %s  config %s  machine %s\n",
+                  num(s["id"]).c_str(), wall_text(s["started_unix_s"]).c_str(),
+                  wall_text(s["ended_unix_s"]).c_str(),
+                  s["end_reason"].is_null() ? "open" : s["end_reason"].get<std::string>().c_str(),
+                  num(s["daemon_version"]).c_str(), num(s["config_hash"]).c_str(),
+                  num(s["machine_id"]).c_str());
+      for (const json& e : events) {
+        std::string text = e.value("kind", "?");
+        for (const char* k :
+             {"state_from", "state_to", "fault", "request", "name", "reason", "detail"}) {
+          if (!e[k].is_null()) text += std::string(" ") + k + "=" + num(e[k]);
+        }
+        if (!e["old_value"].is_null() || !e["new_value"].is_null()) {
+          text += " old=" + num(e["old_value"]) + " new=" + num(e["new_value"]);
+        }
+        if (!e["who_role"].is_null())
+          text += " who=" + num(e["who_role"]) + "(uid " + num(e["who_uid"]) + ")";
+        std::printf("  %9.3f %s\n", e.value("t_s", 0.0), text.c_str());
+      }
+      for (const json& k : kpis) {
+        std::printf("  damping %.2f..%.2f s: amplitude max %s N, end %s N, decay %s s, zeta %s\n",
+                    k.value("start_t_s", 0.0), k.value("end_t_s", 0.0),
+                    num(k["amplitude_max_N"]).c_str(), num(k["amplitude_end_N"]).c_str(),
+                    num(k["decay_time_s"]).c_str(), num(k["damping_ratio"]).c_str());
+      }
+      if (want_telemetry)
+        std::printf("  %lld telemetry rows -> %s\n", static_cast<long long>(telemetry_rows),
+                    csv_path.c_str());
+      return 0;
+    }
+    (void)welcome;
+  } catch (const ipc::ProtocolError& e) {
+    std::fprintf(stderr, "boomdampctl: %s\n", e.what());
+    return kExitConnect;
+  } catch (const nlohmann::json::exception& e) {
+    std::fprintf(stderr, "boomdampctl: unexpected message from boomdampd: %s\n", e.what());
+    return kExitConnect;
+  }
+  return kExitUsage;
+}

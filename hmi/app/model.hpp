@@ -1,0 +1,309 @@
+// The HMI's application state: everything the screens show, filled by the IPC client (or by a
+// scene fixture), and the operator's intents turned into commands for the daemon. No ImGui and no
+// clock in here: every call that depends on time gets `now_s` (the HMI's monotonic clock), so
+// tests and snapshots advance time by hand.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "session_data.hpp"
+#include "time_series.hpp"
+#include "tune.hpp"
+
+namespace boomdamp::hmi {
+
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+const char* DampingStateName(DampingState s);  // "STANDBY", "DAMPING", "FAULT", "UNKNOWN"
+// Accepts the daemon's spelling in any case ("standby", "DAMPING", ...).
+DampingState ParseDampingState(const std::string& s);
+
+enum class Role : std::uint8_t { kOperator, kTechnician };
+const char* RoleName(Role r);
+enum class Screen : std::uint8_t { kOperator, kTechnician };
+
+enum class LinkPhase : std::uint8_t {
+  kConnecting,  // no welcome yet since start: nothing to show
+  kConnected,   // welcome received; telemetry may or may not be flowing
+  kLost,        // was connected, or the last attempt failed; the client retries with backoff
+};
+
+struct LinkStatus {
+  LinkPhase phase = LinkPhase::kConnecting;
+  std::string socket_path;
+  std::string last_error;      // why the last connection or attempt ended
+  double next_retry_s = kNaN;  // HMI clock
+  double changed_s = kNaN;     // when phase last changed
+  int attempts = 0;            // since the last successful welcome
+};
+
+// One row of the daemon's parameter table as the welcome message carries it.
+struct ParamEntry {
+  std::string name;  // "section.key", the daemon's spelling
+  double value = kNaN;
+  double min = kNaN;
+  double max = kNaN;
+  std::string unit;
+  bool technician_only = false;
+  std::string description;
+
+  std::string Section() const;  // text before the first '.', or "" if none
+  std::string Key() const;      // text after it
+};
+
+// The operator's c and d limits, as the daemon reports them (limits telemetry or its table).
+struct Limits {
+  double c_min_N_per_m = kNaN;
+  double c_max_N_per_m = kNaN;
+  double d_min_Ns_per_m = kNaN;
+  double d_max_Ns_per_m = kNaN;
+  bool Known() const;
+};
+
+struct Kpis {
+  double amplitude_N = kNaN;
+  double decay_time_s = kNaN;
+  double damping_ratio = kNaN;
+};
+
+// One telemetry message as the IPC client decoded it; a field the message did not carry stays
+// empty and leaves the model's value as it was.
+struct Telemetry {
+  std::optional<double> rod_force_N;
+  std::optional<double> piston_position_m;
+  std::optional<double> piston_velocity_m_s;
+  std::optional<double> v_set_m_s;
+  std::optional<double> valve_command;
+  std::optional<DampingState> state;
+  std::optional<std::vector<std::string>> faults;  // active conditions, by name
+  std::optional<std::string> first_fault;          // "" = none
+  std::optional<std::string> fault_action;
+  std::optional<double> c_N_per_m;
+  std::optional<double> d_Ns_per_m;
+  std::optional<Limits> limits;
+  std::optional<double> spring_base_m;
+  std::optional<bool> sensors_ready;
+  std::optional<double> data_age_ms;
+  std::optional<Kpis> kpi;
+  std::optional<double> loop_overruns;  // from `loop`, shown to the technician
+  std::optional<double> loop_period_max_ms;
+};
+
+struct Alarm {
+  std::string name;
+  std::string action;  // the daemon's sentence when it was the first fault; may be empty
+  double raised_s = kNaN;
+  double cleared_s = kNaN;  // NaN while active
+  bool Active() const { return cleared_s != cleared_s; }
+};
+
+struct Command {
+  enum class Kind : std::uint8_t {
+    kDamping,    // on
+    kSet,        // name = "c_N_per_m" | "d_Ns_per_m", value
+    kSetParam,   // name = "section.key", value
+    kJog,        // value = spring-base rate, m/s (0 = stop)
+    kHeartbeat,  // while a jog is held
+    kAck,
+    kSessions,
+    kSession,  // session_id
+  };
+  Command() = default;
+  explicit Command(Kind k) : kind(k) {}
+  Kind kind = Kind::kHeartbeat;
+  std::uint64_t id = 0;
+  std::string name;
+  double value = 0;
+  bool on = false;
+  std::int64_t session_id = 0;
+};
+
+// What the daemon answered to a command the operator should hear back about.
+struct Feedback {
+  bool pending = true;
+  bool ok = false;
+  std::string text;   // the daemon's error when refused
+  double t_s = kNaN;  // sent, then answered
+};
+
+class AppModel {
+ public:
+  // The HMI's own judgement (the daemon enforces its limits; these only decide what we show).
+  struct Config {
+    double history_s = 30;            // force plot window
+    double motion_history_s = 10;     // velocity / v_set plot window
+    double stale_after_s = 0.5;       // no telemetry for this long: not live
+    double max_data_age_ms = 250;     // the daemon's own sensor data older than this: not live
+    double heartbeat_period_s = 0.1;  // while a jog is held
+    double feedback_show_s = 8;       // a refusal stays on screen this long
+    double band_fraction = 0.05;      // the band around the static load: +-5 % of it
+    double c_step_N_per_m = 50e3;     // one stepper tap
+    double d_step_Ns_per_m = 50e3;
+    double jog_rate_default_m_s = 0.05;  // if the welcome's table has no spring_base rate
+  };
+
+  AppModel();
+  explicit AppModel(const Config& config);
+
+  // ---- from the IPC client ----
+  void OnConnecting(const std::string& socket_path, double now_s);
+  void OnWelcome(Role role, std::vector<ParamEntry> params, double now_s);
+  void OnDisconnected(const std::string& reason, double next_retry_s, double now_s);
+  void OnTelemetry(const Telemetry& t, double now_s);
+  void OnReply(std::uint64_t id, bool ok, const std::string& error, double now_s);
+  void OnParamValue(const std::string& name, double value);
+  void OnSessions(std::vector<SessionSummary> sessions, double now_s);
+  void OnSession(SessionData session, double now_s);
+  void OnTune(TuneStatus status);
+
+  // ---- what the views read ----
+  const Config& config() const { return config_; }
+  const LinkStatus& link() const { return link_; }
+  Role role() const { return role_; }
+  bool welcomed() const { return welcomed_; }
+  // Live = connected, telemetry fresh, the daemon's sensors ready and its data young. Anything
+  // else is drawn greyed, with the reason.
+  bool Live(double now_s) const;
+  // Connected and telemetry fresh: the daemon's state, faults and answers are current (its sensor
+  // values may still be stale, e.g. in a sensor-timeout FAULT).
+  bool LinkLive(double now_s) const;
+  std::string NotLiveReason(double now_s) const;
+  // Age of the newest data: time since the last telemetry plus the daemon's own data age.
+  double DataAge_s(double now_s) const;
+  double last_telemetry_s() const { return last_telemetry_s_; }
+
+  DampingState state() const { return state_; }
+  const std::string& first_fault() const { return first_fault_; }
+  const std::string& fault_action() const { return fault_action_; }
+  const std::vector<std::string>& active_faults() const { return faults_; }
+  const std::vector<Alarm>& alarms() const { return alarms_; }
+  bool HasUnacknowledged() const;
+
+  const TimeSeries& force() const { return force_; }
+  const TimeSeries& velocity() const { return velocity_; }
+  const TimeSeries& v_set() const { return v_set_; }
+  double piston_position_m() const { return position_m_; }
+  double piston_velocity_m_s() const { return velocity_m_s_; }
+  double v_set_m_s() const { return v_set_now_m_s_; }
+  double valve_command() const { return valve_command_; }
+  double rod_force_N() const { return force_N_; }
+  double spring_base_m() const { return spring_base_m_; }
+  double stroke_m() const;  // from the table, or 1.5 m
+  // Static load over the plot window (its mean) and the band half-width around it.
+  bool StaticLoad(double now_s, double* static_N, double* band_N) const;
+
+  double c_N_per_m() const { return c_N_per_m_; }
+  double d_Ns_per_m() const { return d_Ns_per_m_; }
+  // Telemetry's limits if it sent them, else the table's limits.c_min_N_per_m etc.
+  Limits limits() const;
+  const Kpis& kpis() const { return kpis_; }
+  double loop_overruns() const { return loop_overruns_; }
+  double loop_period_max_ms() const { return loop_period_max_ms_; }
+
+  const std::vector<ParamEntry>& params() const { return params_; }
+  const ParamEntry* FindParam(const std::string& name) const;
+  const TuneStatus& tune() const { return tune_; }
+  const std::vector<SessionSummary>& sessions() const { return sessions_; }
+  bool sessions_requested() const { return sessions_requested_; }
+  const std::optional<SessionData>& session() const { return session_; }
+  std::int64_t selected_session() const { return selected_session_; }
+
+  // Feedback for a control: "damping", "c", "d", "ack", "jog", "param:<name>", "sessions",
+  // "session". nullptr if nothing recent.
+  const Feedback* FeedbackFor(const std::string& purpose, double now_s) const;
+  bool Pending(const std::string& purpose) const;
+
+  int jog_direction() const { return jog_direction_; }
+  bool jog_blocked() const { return jog_blocked_; }
+
+  // ---- what the views want ----
+  void RequestDamping(bool on, double now_s);
+  // Clamped to the limits first: a stepper or slider never asks for what the daemon would refuse.
+  void RequestC(double c_N_per_m, double now_s);
+  void RequestD(double d_Ns_per_m, double now_s);
+  // Clamped to the row's min/max.
+  void RequestParam(const std::string& name, double value, double now_s);
+  // Called every frame with the jog control's state: -1 retract, +1 extend, 0 released. Edges
+  // become jog commands; while held, heartbeats go out every heartbeat_period_s (from Tick).
+  void SetJogInput(int direction, double now_s);
+  void Acknowledge(double now_s);
+  void RequestSessions(double now_s);
+  void SelectSession(std::int64_t id, double now_s);
+
+  // Time-driven work: heartbeats, expiry of feedback. Call once per frame.
+  void Tick(double now_s);
+  std::vector<Command> TakeOutbox();
+
+  // Bumped on every change a frame would show; the window backend redraws when it moves.
+  std::uint64_t revision() const { return revision_; }
+
+  // UI state that is not the daemon's (which screen, which session the plot shows).
+  Screen screen = Screen::kOperator;
+
+ private:
+  std::uint64_t Send(Command c, const std::string& purpose, double now_s);
+  double JogRate_m_s() const;
+  void StopJogLocally();
+  void Touch() { ++revision_; }
+
+  Config config_;
+  LinkStatus link_;
+  bool welcomed_ = false;
+  Role role_ = Role::kOperator;
+  std::vector<ParamEntry> params_;
+
+  double last_telemetry_s_ = kNaN;
+  bool sensors_ready_ = false;
+  bool sensors_ready_known_ = false;  // a daemon that never says is taken as ready
+  double data_age_ms_ = kNaN;
+
+  DampingState state_ = DampingState::kUnknown;
+  std::string first_fault_;
+  std::string fault_action_;
+  std::vector<std::string> faults_;
+  std::vector<Alarm> alarms_;
+
+  TimeSeries force_;
+  TimeSeries velocity_;
+  TimeSeries v_set_;
+  double force_N_ = kNaN;
+  double position_m_ = kNaN;
+  double velocity_m_s_ = kNaN;
+  double v_set_now_m_s_ = kNaN;
+  double valve_command_ = kNaN;
+  double spring_base_m_ = kNaN;
+  double c_N_per_m_ = kNaN;
+  double d_Ns_per_m_ = kNaN;
+  Limits telemetry_limits_;
+  Kpis kpis_;
+  double loop_overruns_ = kNaN;
+  double loop_period_max_ms_ = kNaN;
+
+  TuneStatus tune_;
+  std::vector<SessionSummary> sessions_;
+  bool sessions_requested_ = false;
+  std::optional<SessionData> session_;
+  std::int64_t selected_session_ = -1;
+
+  std::uint64_t next_id_ = 1;
+  std::vector<Command> outbox_;
+  struct InFlight {
+    std::string purpose;
+    Command command;
+  };
+  std::map<std::uint64_t, InFlight> in_flight_;
+  std::map<std::string, Feedback> feedback_;
+
+  int jog_direction_ = 0;
+  bool jog_blocked_ = false;  // link lost while held: needs a release before it moves again
+  double last_heartbeat_s_ = kNaN;
+
+  std::uint64_t revision_ = 0;
+};
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,307 @@
+#include "scenes.hpp"
+
+#include <cmath>
+#include <cstdint>
+
+namespace boomdamp::hmi {
+
+namespace {
+
+constexpr double kTelemetryRate_Hz = 50;
+constexpr double kStaticForce_N = 170.5e3;  // README: the default plant's static C force
+constexpr double kPi = 3.14159265358979323846;
+
+// Deterministic noise (no <random>: its distributions differ between standard libraries).
+class Noise {
+ public:
+  double Next() {  // uniform in [-1, 1]
+    state_ = state_ * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state_ >> 11) / static_cast<double>(1ULL << 52) - 1.0;
+  }
+
+ private:
+  std::uint64_t state_ = 0x853c49e6748fea9bULL;
+};
+
+// The boom's force after a disturbance: undamped first mode (0.81 Hz, barely damped) until
+// t_on_s, then the damped first mode (0.59 Hz, decay 1.9 1/s, README's figures).
+struct Swing {
+  double t_start_s;
+  double amplitude_N;
+  double t_on_s;  // damping engaged; +inf = never
+  double Force(double t) const {
+    if (t < t_start_s) return 0;
+    const double f_off = 0.81, sigma_off = 0.041;
+    if (t < t_on_s) {
+      return amplitude_N * std::exp(-sigma_off * (t - t_start_s)) *
+             std::sin(2 * kPi * f_off * (t - t_start_s));
+    }
+    const double a_on = amplitude_N * std::exp(-sigma_off * (t_on_s - t_start_s));
+    const double phase_on = 2 * kPi * f_off * (t_on_s - t_start_s);
+    return a_on * std::exp(-1.9 * (t - t_on_s)) *
+           std::sin(phase_on + 2 * kPi * 0.59 * (t - t_on_s));
+  }
+  double Velocity(double t) const {  // piston velocity that goes with it, m/s
+    if (t < t_on_s || t < t_start_s) return 0;
+    return -Force(t) / 1.2e6;  // v_set = -(F - F_static)/d with the spring term small
+  }
+};
+
+struct FeedOptions {
+  Swing swing{0, 0, INFINITY};
+  double t_from_s;
+  double t_to_s;  // exclusive
+  double position_m = 0.742;
+  double spring_base_m = 0.745;
+  bool sensors_ready = true;
+  double data_age_ms = 6;
+  std::vector<std::string> faults;  // from t_fault_s on
+  double t_fault_s = INFINITY;
+  std::string first_fault;
+  std::string fault_action;
+  bool force_stops_at_fault = false;  // a sensor timeout: no new force values
+  Kpis kpi;
+};
+
+void Feed(AppModel* m, const FeedOptions& o) {
+  Noise noise;
+  const double dt = 1.0 / kTelemetryRate_Hz;
+  const auto n = static_cast<long>(std::llround((o.t_to_s - o.t_from_s) / dt));
+  for (long i = 0; i < n; ++i) {
+    const double t = o.t_from_s + static_cast<double>(i) * dt;
+    const bool faulted = t >= o.t_fault_s;
+    const bool damping = t >= o.swing.t_on_s && !faulted;
+    Telemetry tm;
+    if (!(faulted && o.force_stops_at_fault)) {
+      // Strain-gauge noise, 3 sigma ~ 900 N (README).
+      tm.rod_force_N = kStaticForce_N + o.swing.Force(t) + 300 * noise.Next();
+      tm.piston_position_m = o.position_m + (damping ? o.swing.Force(t) / 9.3e5 * 0.2 : 0.0);
+      const double v = damping ? o.swing.Velocity(t) : 0.0;
+      tm.piston_velocity_m_s = v + 0.0004 * noise.Next();
+      tm.v_set_m_s = v;
+      tm.valve_command = damping ? v / 0.17 : 0.0;
+      tm.data_age_ms = o.data_age_ms;
+    } else {
+      // The daemon keeps reporting; its newest sensor sample grows old.
+      tm.data_age_ms = (t - o.t_fault_s) * 1e3 + 100;
+    }
+    tm.state = faulted ? DampingState::kFault
+                       : (damping ? DampingState::kDamping : DampingState::kStandby);
+    tm.faults = faulted ? o.faults : std::vector<std::string>{};
+    tm.first_fault = faulted ? o.first_fault : "";
+    tm.fault_action = faulted ? o.fault_action : "";
+    tm.c_N_per_m = 9.3e5;
+    tm.d_Ns_per_m = 1.2e6;
+    tm.limits = Limits{3.0e5, 6.0e6, 7.0e5, 4.0e6};
+    tm.spring_base_m = o.spring_base_m;
+    tm.sensors_ready = !(faulted && o.force_stops_at_fault) && o.sensors_ready;
+    tm.kpi = o.kpi;
+    tm.loop_overruns = 0;
+    m->OnTelemetry(tm, t);
+  }
+}
+
+void Connect(AppModel* m, Role role, double t_s) {
+  m->OnConnecting("/run/boomdamp/boomdampd.sock", t_s);
+  m->OnWelcome(role, FixtureParams(), t_s);
+}
+
+// Times relative to the scene's now (100 s).
+constexpr double kNow = 100.0;
+
+}  // namespace
+
+std::vector<ParamEntry> FixtureParams() {
+  struct Row {
+    const char* name;
+    double value, min, max;
+    const char* unit;
+    bool tech;
+  };
+  // The daemon's table with the defaults of assets/config/boomdampd.toml.
+  const Row rows[] = {
+      {"spring_damper.c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", false},
+      {"spring_damper.d_Ns_per_m", 1.2e6, 1e4, 1e8, "N*s/m", false},
+      {"limits.c_min_N_per_m", 3.0e5, 1e4, 1e8, "N/m", true},
+      {"limits.c_max_N_per_m", 6.0e6, 1e4, 1e8, "N/m", true},
+      {"limits.d_min_Ns_per_m", 7.0e5, 1e4, 1e8, "N*s/m", true},
+      {"limits.d_max_Ns_per_m", 4.0e6, 1e4, 1e8, "N*s/m", true},
+      {"limits.max_piston_speed_m_s", 0.15, 0.001, 2, "m/s", true},
+      {"limits.end_zone_m", 0.08, 0.001, 1, "m", true},
+      {"spring_damper.parameter_slew_s", 0.5, 0, 10, "s", true},
+      {"spring_base.jog_rate_max_m_s", 0.05, 0.001, 0.5, "m/s", true},
+      {"spring_base.jog_accel_m_s2", 0.1, 0.001, 10, "m/s^2", true},
+      {"cylinder.piston_area_m2", 0.0201, 1e-4, 1, "m^2", true},
+      {"cylinder.area_ratio", 1.90, 1.0001, 20, "", true},
+      {"cylinder.stroke_m", 1.5, 0.05, 10, "m", true},
+      {"valve.valve_flow_coefficient", 1.8e-6, 1e-10, 1e-2, "m^3/(s*sqrt(Pa))", true},
+      {"valve.tank_pressure_Pa", 0.3e6, 0, 5e6, "Pa", true},
+      {"valve.min_pressure_drop_Pa", 0.5e6, 1e3, 1e7, "Pa", true},
+      {"velocity_controller.integral_gain_1_per_s", 15, 0, 1000, "1/s", true},
+      {"velocity_controller.integral_limit_m", 0.01, 0, 1, "m", true},
+      {"velocity_controller.proportional_gain", 0.0, 0, 10, "", true},
+      {"velocity_controller.lead_time_s", 0.012, 0, 0.1, "s", true},
+      {"velocity_controller.velocity_filter_hz", 25, 1, 200, "Hz", true},
+      {"velocity_controller.force_filter_hz", 20, 1, 250, "Hz", true},
+      {"velocity_controller.opening_blend", 0.002, 0, 0.2, "", true},
+      {"velocity_controller.pressure_side_B", 0, 0, 1, "", true},
+  };
+  std::vector<ParamEntry> out;
+  for (const Row& r : rows) {
+    ParamEntry e;
+    e.name = r.name;
+    e.value = r.value;
+    e.min = r.min;
+    e.max = r.max;
+    e.unit = r.unit;
+    e.technician_only = r.tech;
+    out.push_back(e);
+  }
+  return out;
+}
+
+SessionData FixtureSession(std::int64_t id) {
+  SessionData s;
+  s.summary = {id, "2024-06-03 14:05", 150.0, "clean"};
+  Noise noise;
+  // 0-10 s calm, a knock at 10 s, undamped until 75 s; 75-80 s calm; a knock at 80 s with
+  // damping on from 78 s.
+  const Swing off{10, 60e3, INFINITY};
+  const Swing on{80, 60e3, 80};
+  const double dt = 0.02;
+  for (int i = 0; i < 7500; ++i) {
+    const double t = i * dt;
+    const bool damping = t >= 78;
+    const double f = t < 75 ? off.Force(t) : on.Force(t);
+    s.samples.push_back({t, kStaticForce_N + f + 300 * noise.Next(), 0.742, 0, 0,
+                         damping ? DampingState::kDamping : DampingState::kStandby});
+  }
+  s.kpis.push_back({78, 150, 60e3, 60e3, 0.8e3, 1.6, 0.15});
+  s.events.push_back({78, "state_changed", "standby -> damping"});
+  return s;
+}
+
+const std::vector<SceneSpec>& Scenes() {
+  static const std::vector<SceneSpec> scenes = {
+      {"standby", "connected, damping off, boom calm", 1280, 800, false, Role::kOperator},
+      {"damping", "damping engaged on a swinging boom: the force decays", 1280, 800, false,
+       Role::kOperator},
+      {"fault_sensor_timeout", "position/force sensor silent: FAULT, sensor data greyed", 1280, 800,
+       false, Role::kOperator},
+      {"fault_force_implausible", "gauges and pressures disagree: FAULT while swinging", 1280, 800,
+       false, Role::kOperator},
+      {"fault_valve", "valve reports a fault (and stops responding)", 1280, 800, false,
+       Role::kOperator},
+      {"stale_link", "the daemon went away 3 s ago: everything greyed", 1280, 800, false,
+       Role::kOperator},
+      {"refused", "the daemon refused a c change and a damping request", 1280, 800, false,
+       Role::kOperator},
+      {"technician", "technician screen: limits, settings, tuning, sessions", 1280, 800, false,
+       Role::kTechnician},
+      {"compact_damping", "800x480: damping engaged", 800, 480, false, Role::kOperator},
+      {"compact_fault", "800x480: sensor timeout fault", 800, 480, false, Role::kOperator},
+      {"night_damping", "night theme: damping engaged", 1280, 800, true, Role::kOperator},
+  };
+  return scenes;
+}
+
+bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
+  const SceneSpec* found = nullptr;
+  for (const SceneSpec& s : Scenes()) {
+    if (s.name == name) found = &s;
+  }
+  if (found == nullptr) return false;
+  *spec = *found;
+  const double t0 = kNow - 40;
+  Connect(m, spec->role, t0);
+  FeedOptions o;
+  o.t_from_s = t0;
+  o.t_to_s = kNow;
+  const Kpis damped{2.1e3, 1.6, 0.14};
+  const std::string timeout_action =
+      "Position/force sensor silent: check the C-cylinder sensor cable and its power, then "
+      "acknowledge.";
+
+  if (name == "standby") {
+    o.swing = {kNow - 80, 9e3, INFINITY};
+    Feed(m, o);
+  } else if (name == "damping" || name == "compact_damping" || name == "night_damping") {
+    o.swing = {kNow - 29, 55e3, kNow - 17};
+    o.kpi = damped;
+    Feed(m, o);
+  } else if (name == "fault_sensor_timeout" || name == "compact_fault") {
+    o.swing = {kNow - 29, 55e3, kNow - 17};
+    o.kpi = damped;
+    o.t_fault_s = kNow - 2.5;
+    o.faults = {"cyl_state_timeout"};
+    o.first_fault = "cyl_state_timeout";
+    o.fault_action = timeout_action;
+    o.force_stops_at_fault = true;
+    Feed(m, o);
+  } else if (name == "fault_force_implausible") {
+    // Damping was on; the valve went to neutral at the fault and the boom swings on undamped.
+    o.swing = {kNow - 12, 40e3, INFINITY};
+    o.t_fault_s = kNow - 6;
+    o.faults = {"force_implausible"};
+    o.first_fault = "force_implausible";
+    o.fault_action =
+        "Rod force and cylinder pressures disagree: check the strain gauges and the pressure "
+        "sensors, call service if it repeats.";
+    Feed(m, o);
+  } else if (name == "fault_valve") {
+    o.swing = {kNow - 29, 55e3, kNow - 17};
+    o.t_fault_s = kNow - 4;
+    o.faults = {"valve_fault", "valve_not_responding"};
+    o.first_fault = "valve_fault";
+    o.fault_action =
+        "Valve reports a fault: read the valve's fault code, check its supply and cable, then "
+        "acknowledge.";
+    Feed(m, o);
+  } else if (name == "stale_link") {
+    o.swing = {kNow - 29, 55e3, kNow - 17};
+    o.kpi = damped;
+    o.t_to_s = kNow - 3;
+    Feed(m, o);
+    m->OnDisconnected("connection reset by peer", kNow + 1.4, kNow - 3);
+  } else if (name == "refused") {
+    o.swing = {kNow - 80, 9e3, INFINITY};
+    o.t_to_s = kNow - 1;
+    Feed(m, o);
+    m->RequestC(7.0e6, kNow - 1);  // the stepper clamps to 6e6 ...
+    m->RequestDamping(true, kNow - 1);
+    for (const Command& c : m->TakeOutbox()) {
+      // ... and the daemon still says no (its limits changed under us, say).
+      if (c.kind == Command::Kind::kSet) {
+        m->OnReply(c.id, false, "c_N_per_m 6e6 outside [3e5, 4e6] N/m", kNow - 0.9);
+      } else {
+        m->OnReply(c.id, false, "sensors_not_ready", kNow - 0.9);
+      }
+    }
+    o.t_from_s = kNow - 1;
+    o.t_to_s = kNow;
+    Feed(m, o);
+  } else if (name == "technician") {
+    o.swing = {kNow - 29, 55e3, kNow - 17};
+    o.kpi = damped;
+    Feed(m, o);
+    m->screen = Screen::kTechnician;
+    TuneStatus tune;
+    tune.state = TuneState::kDone;
+    tune.source = "assets/plants/default.toml";
+    tune.suggestion = {930572.0, 813123.0, 3.034, 0.989};
+    m->OnTune(tune);
+    // The screen asked for the sessions when it opened, and the daemon answered.
+    m->RequestSessions(kNow - 1);
+    for (const Command& c : m->TakeOutbox()) m->OnReply(c.id, true, "", kNow - 0.9);
+    m->OnSessions({{12, "2024-06-03 14:05", 150.0, "clean"},
+                   {11, "2024-06-03 09:41", 3125.0, "clean"},
+                   {10, "2024-06-02 16:12", 842.0, "aborted"}},
+                  kNow - 0.9);
+    m->OnSession(FixtureSession(12), kNow - 0.5);
+  }
+  // Outbox content of a fixture goes nowhere.
+  m->TakeOutbox();
+  return true;
+}
+
+}  // namespace boomdamp::hmi

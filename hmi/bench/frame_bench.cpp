@@ -1,0 +1,139 @@
+// Frame cost off-screen at 1280x800 (EGL surfaceless, llvmpipe here): a full HMI frame of the
+// busiest operator scene against a bare ImGui frame at the same size (one empty full-screen
+// window). Both include everything a frame costs: NewFrame, drawing, Render, the GL draw and a
+// glFinish. Prints both means, and the ratio, which the HMI keeps at or below 2.
+//
+//   boomdamp-hmi-bench [--frames N] [--scene NAME] [--size WxH] [--max-ratio R]
+// Exit 1 if --max-ratio is given and exceeded (not used by ctest: timing on a shared machine is
+// no test).
+#include <imgui.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "app/scenes.hpp"
+#include "backend/backend.hpp"
+#include "main/ui.hpp"
+#include "views/theme.hpp"
+
+using namespace boomdamp::hmi;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int frames = 300, w = 1280, h = 800;
+  double max_ratio = 0;
+  std::string scene = "damping";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "%s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--frames") {
+      frames = std::max(1, std::atoi(next()));
+    } else if (a == "--scene") {
+      scene = next();
+    } else if (a == "--size") {
+      if (std::sscanf(next(), "%dx%d", &w, &h) != 2) return 2;
+    } else if (a == "--max-ratio") {
+      max_ratio = std::atof(next());
+    } else {
+      std::fprintf(stderr, "usage: %s [--frames N] [--scene NAME] [--size WxH] [--max-ratio R]\n",
+                   argv[0]);
+      return 2;
+    }
+  }
+  AppModel model;
+  SceneSpec spec;
+  if (!BuildScene(scene, &model, &spec)) {
+    std::fprintf(stderr, "no scene %s\n", scene.c_str());
+    return 2;
+  }
+  std::string error;
+  Ui ui;
+  if (!ui.Init(w, h, Theme::kDay, BOOMDAMP_FONT_DIR, &error)) {
+    std::fprintf(stderr, "%s\n", error.c_str());
+    return 1;
+  }
+  BackendOptions bo;
+  bo.width_px = w;
+  bo.height_px = h;
+  std::unique_ptr<Backend> backend = MakeEglBackend(bo, &error);
+  if (!backend) {
+    std::fprintf(stderr, "%s\n", error.c_str());
+    return 1;
+  }
+  const float clear[4] = {0.9f, 0.9f, 0.9f, 1};
+  auto bare_frame = [&] {
+    backend->NewFrame();
+    ImGui::GetIO().DeltaTime = 1.0f / 30;
+    ImGui::NewFrame();
+    ImGui::SetNextWindowPos(ImVec2(0, 0));
+    ImGui::SetNextWindowSize(ImGui::GetIO().DisplaySize);
+    ImGui::Begin("bare", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoSavedSettings);
+    ImGui::End();
+    ImGui::Render();
+    backend->Render(ImGui::GetDrawData(), clear);
+    backend->Present();  // glFinish off-screen
+  };
+  double build_ms_sum = 0;
+  int build_n = 0;
+  auto hmi_frame = [&] {
+    const Clock::time_point t0 = Clock::now();
+    ui.BuildFrame(*backend, model, spec.now_s, 1.0 / 30, nullptr);
+    build_ms_sum += std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    ++build_n;
+    ui.DrawBuilt(*backend);
+    backend->Present();
+  };
+  // Interleaved in blocks, so that a neighbour's load on the shared cores hits both alike.
+  std::vector<double> bare_ms, hmi_ms;
+  for (int i = 0; i < 5; ++i) bare_frame(), hmi_frame();  // warm-up: shaders, atlas upload
+  const int block = 10;
+  for (int done = 0; done < frames; done += block) {
+    const int n = std::min(block, frames - done);
+    for (int k = 0; k < 2; ++k) {
+      const Clock::time_point t0 = Clock::now();
+      for (int i = 0; i < n; ++i) k == 0 ? bare_frame() : hmi_frame();
+      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count() / n;
+      (k == 0 ? bare_ms : hmi_ms).push_back(ms);
+    }
+  }
+  const double bare = Median(bare_ms), full = Median(hmi_ms);
+  const double ratio = full / bare;
+  std::printf("renderer: %s\n", backend->RendererInfo().c_str());
+  std::printf("size %dx%d, %d frames each, median of blocks of %d\n", w, h, frames, block);
+  std::printf("bare ImGui frame: %.3f ms\n", bare);
+  std::printf("HMI frame (%s): %.3f ms (of which building the draw lists %.3f ms, mean)\n",
+              scene.c_str(), full, build_ms_sum / build_n);
+  const ImDrawData* dd = ImGui::GetDrawData();
+  int cmds = 0;
+  for (int i = 0; i < dd->CmdListsCount; ++i) cmds += dd->CmdLists[i]->CmdBuffer.Size;
+  std::printf("HMI frame: %d vertices, %d indices, %d draw calls; font atlas %dx%d\n",
+              dd->TotalVtxCount, dd->TotalIdxCount, cmds, ImGui::GetIO().Fonts->TexWidth,
+              ImGui::GetIO().Fonts->TexHeight);
+  std::printf("ratio: %.2f\n", ratio);
+  if (max_ratio > 0 && ratio > max_ratio) {
+    std::fprintf(stderr, "ratio %.2f above %.2f\n", ratio, max_ratio);
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,72 @@
+// Alarms: every fault condition seen since the last acknowledge, active ones first, with the
+// acknowledge control.
+#include <algorithm>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawAlarmsPanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  const std::vector<Alarm>& alarms = m.alarms();
+  const int n_active = static_cast<int>(
+      std::count_if(alarms.begin(), alarms.end(), [](const Alarm& a) { return a.Active(); }));
+  char title[64];
+  std::snprintf(title, sizeof title, "ALARMS  %d active", n_active);
+  const ImVec2 c = BeginPanel(ctx, "alarms", title, r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const float right = r.pos.x + r.size.x - ctx.Px(12);
+  const float width = right - c.x;
+
+  // Acknowledge at the bottom, full width.
+  const float bh = std::max(ctx.touch_px * 0.85f, kMinTouch_px);
+  const float by = r.pos.y + r.size.y - ctx.Px(10) - bh;
+  const bool pending = m.Pending("ack");
+  const bool can_ack = ctx.link_live && m.HasUnacknowledged() && !pending;
+  ImGui::SetCursorScreenPos(ImVec2(c.x, by));
+  if (TouchButton(
+          ctx, "ack_alarms", pending ? "ACKNOWLEDGING\xE2\x80\xA6" : "ACKNOWLEDGE",
+          ImVec2(width, bh),
+          m.state() == DampingState::kFault ? StateButton(ctx, p.fault) : DefaultButton(ctx),
+          can_ack)) {
+    m.Acknowledge(ctx.now_s);
+  }
+
+  // The list: active first, newest first within each group.
+  std::vector<const Alarm*> order;
+  for (const Alarm& a : alarms) order.push_back(&a);
+  std::stable_sort(order.begin(), order.end(), [](const Alarm* a, const Alarm* b) {
+    if (a->Active() != b->Active()) return a->Active();
+    return a->raised_s > b->raised_s;
+  });
+  float y = c.y;
+  const float row_h = ctx.fonts.body->FontSize + ctx.Px(8);
+  dl->PushClipRect(ImVec2(c.x, c.y), ImVec2(right, by - ctx.Px(4)), true);
+  if (order.empty()) TextAt(dl, ctx.fonts.body, ImVec2(c.x, y), p.text_dim, "no alarms");
+  for (const Alarm* a : order) {
+    if (y + row_h > by) break;
+    const float dot_r = ctx.Px(8);
+    dl->AddCircleFilled(ImVec2(c.x + dot_r, y + row_h * 0.5f - ctx.Px(2)), dot_r,
+                        a->Active() ? p.fault : p.warning);
+    const char* tag = a->Active() ? "active" : "cleared";
+    const ImVec2 ts = TextSize(ctx.fonts.small, tag);
+    const float name_x = c.x + 2 * dot_r + ctx.Px(8);
+    const float name_w = TextSize(ctx.fonts.body, a->name.c_str()).x;
+    const bool tag_fits = name_x + name_w + ctx.Px(8) + ts.x <= right;
+    dl->PushClipRect(ImVec2(name_x, y),
+                     ImVec2(tag_fits ? right : right - ts.x - ctx.Px(6), y + row_h), true);
+    TextAt(dl, ctx.fonts.body, ImVec2(name_x, y), p.text, a->name.c_str());
+    dl->PopClipRect();
+    // A name too long for the panel keeps its tag as a coloured dot only.
+    if (tag_fits) TextAt(dl, ctx.fonts.small, ImVec2(right - ts.x, y + ctx.Px(3)), p.text_dim, tag);
+    y += row_h;
+  }
+  dl->PopClipRect();
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,59 @@
+// The damping on/off toggle: one big button that says what the damping is and what a tap does.
+// Locked when nothing live says what the boom is doing, and in FAULT until acknowledged.
+#include <string>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  BeginPanel(ctx, "toggle", nullptr, r.pos, r.size);
+  const float pad = ctx.Px(10);
+  const bool on = m.state() == DampingState::kDamping;
+  const bool fault = m.state() == DampingState::kFault;
+  const bool pending = m.Pending("damping");
+  // Switching off needs only a live link; switching on also needs live sensor data and no fault
+  // (the daemon would refuse anyway, but a button that cannot work must not look as if it could).
+  const bool enabled = ctx.link_live && !pending && m.state() != DampingState::kUnknown &&
+                       (on || (ctx.live && !fault));
+
+  const Feedback* fb = m.FeedbackFor("damping", ctx.now_s);
+  std::string hint;
+  ImU32 hint_col = p.text_dim;
+  if (!ctx.link_live) {
+    hint = "locked: no link to the daemon";
+  } else if (fault) {
+    hint = "locked: acknowledge the fault first";
+  } else if (!ctx.live && !on) {
+    hint = "locked: sensor data not live";
+  } else if (pending) {
+    hint = on ? "switching off\xE2\x80\xA6" : "switching on\xE2\x80\xA6";
+  } else if (fb != nullptr && !fb->ok) {
+    hint = "refused: " + fb->text;
+    hint_col = p.fault;
+  } else {
+    hint = on ? "tap to switch damping off" : "tap to switch damping on";
+  }
+  const float hint_h = ctx.fonts.body->FontSize + ctx.Px(6);
+  const ImVec2 size(r.size.x - 2 * pad, r.size.y - 2 * pad - hint_h);
+  ImGui::SetCursorScreenPos(ImVec2(r.pos.x + pad, r.pos.y + pad));
+  // Without a live link the daemon's state is unknown: the button must not claim one.
+  const char* label =
+      !ctx.link_live ? "DAMPING  \xE2\x80\x94" : (on ? "DAMPING  ON" : "DAMPING  OFF");
+  const ButtonColours colours =
+      on && ctx.link_live ? StateButton(ctx, p.damping) : DefaultButton(ctx);
+  if (TouchButton(ctx, "damping_toggle", label, size, colours, enabled, ctx.fonts.value)) {
+    m.RequestDamping(!on, ctx.now_s);
+  }
+  if (ctx.drawn) ctx.drawn->texts["damping_toggle"] = label;
+  ImGui::GetWindowDrawList()->PushClipRect(r.pos, ImVec2(r.pos.x + r.size.x, r.pos.y + r.size.y));
+  TextAt(ImGui::GetWindowDrawList(), ctx.fonts.body,
+         ImVec2(r.pos.x + pad, r.pos.y + r.size.y - pad - hint_h + ctx.Px(4)), hint_col,
+         hint.c_str());
+  ImGui::GetWindowDrawList()->PopClipRect();
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,91 @@
+// Rod force over the last 30 s, in kN, with the static load (the window's mean) and the +-5 %
+// band around it: inside the band the boom is calm. Greyed, and labelled, when not live.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  char title[96];
+  std::snprintf(title, sizeof title, "ACTUATOR FORCE  \xC2\xB7  last %.0f s", m.config().history_s);
+  const ImVec2 c = BeginPanel(ctx, "force", title, r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const ImU32 data_col = ctx.live ? p.text : p.stale;
+
+  // Current value, top right, big.
+  const std::string now_kN = Fmt(m.rod_force_N(), 1, 1e3) + " kN";
+  const ImVec2 vs = TextSize(ctx.fonts.value, now_kN.c_str());
+  const float pad = ctx.Px(12);
+  TextAt(dl, ctx.fonts.value, ImVec2(r.pos.x + r.size.x - pad - vs.x, r.pos.y + ctx.Px(4)),
+         data_col, now_kN.c_str());
+
+  double static_N = kNaN, band_N = kNaN;
+  const bool have_static = m.StaticLoad(ctx.now_s, &static_N, &band_N);
+  // Legend under the title.
+  const float legend_y = c.y;
+  if (have_static) {
+    char legend[128];
+    std::snprintf(legend, sizeof legend, "static %s kN   band \xC2\xB1%s kN (\xC2\xB1%.0f %%)",
+                  Fmt(static_N, 1, 1e3).c_str(), Fmt(band_N, 1, 1e3).c_str(),
+                  m.config().band_fraction * 100);
+    TextAt(dl, ctx.fonts.small, ImVec2(c.x, legend_y), p.text_dim, legend);
+  }
+
+  const ImVec2 p0(c.x + ctx.Px(62), legend_y + ctx.fonts.small->FontSize + ctx.Px(10));
+  const ImVec2 p1(r.pos.x + r.size.x - pad,
+                  r.pos.y + r.size.y - ctx.fonts.small->FontSize - ctx.Px(12));
+  const double t1 = ctx.now_s, t0 = ctx.now_s - m.config().history_s;
+  double lo = 0, hi = 0;
+  bool any = m.force().RangeSince(t0, &lo, &hi);
+  if (any) {
+    lo *= 1e-3, hi *= 1e-3;
+    if (have_static) {
+      lo = std::min(lo, (static_N - 1.3 * band_N) * 1e-3);
+      hi = std::max(hi, (static_N + 1.3 * band_N) * 1e-3);
+    }
+    // At least 10 kN of span: a flat line must not be magnified into apparent noise.
+    const double mid = 0.5 * (lo + hi);
+    if (hi - lo < 10) lo = mid - 5, hi = mid + 5;
+    NiceRange(&lo, &hi, 5);
+  } else {
+    lo = 0, hi = 200;
+  }
+  TimePlot plot(ctx, p0, p1, t0, t1, lo, hi);
+  if (have_static) {
+    plot.HBand((static_N - band_N) * 1e-3, (static_N + band_N) * 1e-3,
+               ctx.live ? p.band : p.episode_off);
+  }
+  plot.Axes("kN", t1);
+  if (have_static) {
+    plot.HLine(static_N * 1e-3, ctx.live ? p.static_line : p.stale, ctx.Px(2), true);
+  }
+  plot.Series(m.force(), 1e-3, ctx.live ? p.force : p.stale, std::max(2.0f, ctx.Px(3)));
+
+  if (!ctx.live) {
+    // Say it in words too: grey alone can be missed in glare.
+    char buf[96];
+    const double age = m.DataAge_s(ctx.now_s);
+    if (std::isfinite(age)) {
+      std::snprintf(buf, sizeof buf, "NOT LIVE  \xC2\xB7  %.1f s old", age);
+    } else {
+      std::snprintf(buf, sizeof buf, "NO DATA");
+    }
+    const ImVec2 ts = TextSize(ctx.fonts.value, buf);
+    const ImVec2 mid((p0.x + p1.x - ts.x) * 0.5f, (p0.y + p1.y - ts.y) * 0.5f);
+    const float m_px = ctx.Px(12);
+    dl->AddRectFilled(ImVec2(mid.x - m_px, mid.y - m_px),
+                      ImVec2(mid.x + ts.x + m_px, mid.y + ts.y + m_px), p.panel);
+    dl->AddRect(ImVec2(mid.x - m_px, mid.y - m_px),
+                ImVec2(mid.x + ts.x + m_px, mid.y + ts.y + m_px), p.stale, 0, 0, ctx.Px(3));
+    TextAt(dl, ctx.fonts.value, mid, p.stale, buf);
+  }
+  if (ctx.drawn) ctx.drawn->texts["force"] = ctx.live ? now_kN : "stale";
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,68 @@
+// Spring-base jog: hold to move, release (or a lost link) stops. The model sends the jog
+// command on the press, heartbeats while held, and the stop on release.
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawJogPanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  const ImVec2 c = BeginPanel(ctx, "jog", "SPRING BASE  \xC2\xB7  hold to move", r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const float width = r.size.x - 2 * ctx.Px(12);
+  // Still pressable while blocked: the model has to see the release that unblocks it.
+  const bool enabled = ctx.live;
+
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "y0 %s m   piston %s m", Fmt(m.spring_base_m(), 3).c_str(),
+                Fmt(m.piston_position_m(), 3).c_str());
+  const float status_h = ctx.fonts.small->FontSize + ctx.Px(8);
+  // The positions get their own line only if the buttons stay a comfortable size.
+  const bool info_line = r.pos.y + r.size.y - c.y - status_h - ctx.fonts.body->FontSize >=
+                         std::max(ctx.touch_px, kMinTouch_px) + ctx.Px(14);
+  float y = c.y;
+  if (info_line) {
+    TextAt(dl, ctx.fonts.body, c, ctx.live ? p.text : p.stale, buf);
+    y += ctx.fonts.body->FontSize + ctx.Px(8);
+  }
+  const float bh = std::max(r.pos.y + r.size.y - y - status_h - ctx.Px(6), kMinTouch_px);
+  const float bw = (width - ctx.Px(12)) * 0.5f;
+  const ButtonColours moving{p.warning, p.text, p.text};
+  const int dir = m.jog_direction();
+  ImGui::SetCursorScreenPos(ImVec2(c.x, y));
+  const bool retract = HoldButton(ctx, "jog_retract", "\xE2\x97\x80  RETRACT", ImVec2(bw, bh),
+                                  dir < 0 ? moving : DefaultButton(ctx), enabled);
+  ImGui::SetCursorScreenPos(ImVec2(c.x + bw + ctx.Px(12), y));
+  const bool extend = HoldButton(ctx, "jog_extend", "EXTEND  \xE2\x96\xB6", ImVec2(bw, bh),
+                                 dir > 0 ? moving : DefaultButton(ctx), enabled);
+  // Both held means no clear intent: stop.
+  m.SetJogInput(retract == extend ? 0 : (extend ? 1 : -1), ctx.now_s);
+
+  std::string status;
+  ImU32 col = p.text_dim;
+  if (m.jog_blocked()) {
+    status = "stopped: release the button";
+    col = p.fault;
+  } else if (!ctx.live) {
+    status = "locked: no live data";
+  } else if (m.jog_direction() != 0) {
+    status = m.jog_direction() > 0 ? "moving: extending" : "moving: retracting";
+    col = p.text;
+  } else if (const Feedback* fb = m.FeedbackFor("jog", ctx.now_s); fb && !fb->pending && !fb->ok) {
+    status = "refused: " + fb->text;
+    col = p.fault;
+  } else {
+    status = info_line ? "release stops at once" : std::string(buf);
+  }
+  dl->PushClipRect(r.pos, ImVec2(r.pos.x + r.size.x, r.pos.y + r.size.y), true);
+  TextAt(dl, ctx.fonts.small, ImVec2(c.x, y + bh + ctx.Px(5)), col, status.c_str());
+  dl->PopClipRect();
+  if (ctx.drawn) ctx.drawn->texts["jog"] = status;
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

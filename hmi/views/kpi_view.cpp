@@ -1,0 +1,48 @@
+// The damping KPIs the daemon computes live: force amplitude, decay time, damping ratio.
+#include <cmath>
+#include <cstdio>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawKpiPanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  const ImVec2 c = BeginPanel(ctx, "kpi", "DAMPING KPIs", r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const Kpis& k = m.kpis();
+  const ImU32 col = ctx.live ? p.text : p.stale;
+  struct Row {
+    const char* label;
+    std::string value;
+    const char* unit;
+  };
+  const Row rows[] = {
+      {"amplitude", (std::isfinite(k.amplitude_N) ? "\xC2\xB1" : "") + Fmt(k.amplitude_N, 1, 1e3),
+       "kN"},
+      {"decay time", Fmt(k.decay_time_s, 1), "s"},
+      {"damping \xCE\xB6", Fmt(k.damping_ratio, 2), ""},
+  };
+  const float x_val = r.pos.x + r.size.x - ctx.Px(12);
+  const float avail = r.pos.y + r.size.y - c.y - ctx.Px(8);
+  const float row_h = std::min(avail / 3.0f, ctx.fonts.value->FontSize + ctx.Px(14));
+  float y = c.y;
+  for (const Row& row : rows) {
+    TextAt(dl, ctx.fonts.body, ImVec2(c.x, y + (row_h - ctx.fonts.body->FontSize) * 0.5f),
+           p.text_dim, row.label);
+    const float unit_w = row.unit[0] ? TextSize(ctx.fonts.body, row.unit).x + ctx.Px(6) : 0;
+    const ImVec2 vs = TextSize(ctx.fonts.value, row.value.c_str());
+    TextAt(dl, ctx.fonts.value, ImVec2(x_val - unit_w - vs.x, y + (row_h - vs.y) * 0.5f), col,
+           row.value.c_str());
+    if (row.unit[0]) {
+      TextAt(dl, ctx.fonts.body,
+             ImVec2(x_val - unit_w + ctx.Px(6), y + (row_h - ctx.fonts.body->FontSize) * 0.5f),
+             p.text_dim, row.unit);
+    }
+    y += row_h;
+  }
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

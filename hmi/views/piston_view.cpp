@@ -1,0 +1,75 @@
+// The piston: where it is in its stroke (with the spring base y0 the operator jogs), and how fast
+// it moves against the velocity the controller asks for (v vs v_set over the last 10 s).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  const ImVec2 c = BeginPanel(ctx, "piston", "PISTON", r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const ImU32 col = ctx.live ? p.text : p.stale;
+  const float right = r.pos.x + r.size.x - ctx.Px(12);
+  const float w = right - c.x;
+
+  // Stroke bar: 0 .. stroke, piston as a filled bar, y0 as a triangle above it.
+  const float bar_h = ctx.Px(22);
+  const float bar_y = c.y + ctx.Px(14);
+  const double stroke = m.stroke_m();
+  dl->AddRectFilled(ImVec2(c.x, bar_y), ImVec2(right, bar_y + bar_h), p.bar_bg);
+  const double pos = m.piston_position_m();
+  if (std::isfinite(pos)) {
+    const float x = c.x + w * static_cast<float>(std::clamp(pos / stroke, 0.0, 1.0));
+    dl->AddRectFilled(ImVec2(c.x, bar_y), ImVec2(x, bar_y + bar_h),
+                      ctx.live ? p.bar_fill : p.stale);
+  }
+  const double y0 = m.spring_base_m();
+  if (std::isfinite(y0)) {
+    const float x = c.x + w * static_cast<float>(std::clamp(y0 / stroke, 0.0, 1.0));
+    const float t = ctx.Px(9);
+    dl->AddTriangleFilled(ImVec2(x - t, bar_y - ctx.Px(12)), ImVec2(x + t, bar_y - ctx.Px(12)),
+                          ImVec2(x, bar_y - ctx.Px(1)), col);
+  }
+  float y = bar_y + bar_h + ctx.Px(6);
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "piston %s m", Fmt(pos, 3).c_str());
+  TextAt(dl, ctx.fonts.body, ImVec2(c.x, y), col, buf);
+  y += ctx.fonts.body->FontSize + ctx.Px(2);
+  std::snprintf(buf, sizeof buf, "spring base y0 %s m", Fmt(y0, 3).c_str());
+  TextAt(dl, ctx.fonts.small, ImVec2(c.x, y), col, buf);
+  y += ctx.fonts.small->FontSize + ctx.Px(6);
+  std::snprintf(buf, sizeof buf, "v %s", Fmt(m.piston_velocity_m_s() * 1e3, 0).c_str());
+  TextAt(dl, ctx.fonts.bold, ImVec2(c.x, y), ctx.live ? p.velocity : p.stale, buf);
+  float x = c.x + TextSize(ctx.fonts.bold, buf).x + ctx.Px(14);
+  std::snprintf(buf, sizeof buf, "v_set %s", Fmt(m.v_set_m_s() * 1e3, 0).c_str());
+  TextAt(dl, ctx.fonts.bold, ImVec2(x, y), ctx.live ? p.v_set : p.stale, buf);
+  x += TextSize(ctx.fonts.bold, buf).x + ctx.Px(8);
+  TextAt(dl, ctx.fonts.small, ImVec2(x, y + ctx.Px(3)), p.text_dim, "mm/s");
+  y += ctx.fonts.bold->FontSize + ctx.Px(8);
+
+  // v and v_set over the last seconds, if there is room for a readable plot.
+  const float plot_bottom = r.pos.y + r.size.y - ctx.fonts.small->FontSize - ctx.Px(10);
+  if (plot_bottom - y > ctx.Px(60)) {
+    const double t1 = ctx.now_s, t0 = t1 - m.config().motion_history_s;
+    double lo = 0, hi = 0, lo2 = 0, hi2 = 0;
+    const bool a = m.velocity().RangeSince(t0, &lo, &hi);
+    const bool b = m.v_set().RangeSince(t0, &lo2, &hi2);
+    if (b) lo = a ? std::min(lo, lo2) : lo2, hi = a ? std::max(hi, hi2) : hi2;
+    lo *= 1e3, hi *= 1e3;
+    const double span = std::max({std::abs(lo), std::abs(hi), 5.0});
+    lo = -span, hi = span;  // symmetric: the sign of v is its direction
+    NiceRange(&lo, &hi, 2);
+    TimePlot plot(ctx, ImVec2(c.x + ctx.Px(40), y), ImVec2(right, plot_bottom), t0, t1, lo, hi);
+    plot.Axes(nullptr, t1);
+    plot.Series(m.v_set(), 1e3, ctx.live ? p.v_set : p.stale, ctx.Px(2.5f));
+    plot.Series(m.velocity(), 1e3, ctx.live ? p.velocity : p.stale, ctx.Px(2));
+  }
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,138 @@
+// `boomdamp-hmi report`: one page per session, like the paper's Figs. 15 (off) and 14 (on) side
+// by side. The longest episode of each kind is plotted from its start over the same duration and
+// force range, so that the two swings compare at a glance; the KPIs are computed from the trace
+// the same way README's table is, and the daemon's own KPI records are summarised below.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+namespace {
+
+void KpiBlock(const ViewContext& ctx, ImVec2 pos, const EpisodeKpis& k, const Episode* e) {
+  const Palette& p = *ctx.pal;
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  if (e == nullptr) {
+    TextAt(dl, ctx.fonts.body, pos, p.text_dim, "no such episode in this session");
+    return;
+  }
+  char buf[160];
+  const std::pair<const char*, std::string> rows[] = {
+      {"episode", Fmt(e->t0_s, 1) + " \xE2\x80\x93 " + Fmt(e->t1_s, 1) + " s"},
+      {"static force", Fmt(k.static_force_N, 1, 1e3) + " kN"},
+      {"amplitude", "\xC2\xB1" + Fmt(k.amplitude_N, 1, 1e3) + " kN"},
+      {"settle (5 %)", Fmt(k.settle_time_s, 1) + " s"},
+      {"damping ratio \xCE\xB6", Fmt(k.damping_ratio, 3)},
+  };
+  float y = pos.y;
+  for (const auto& [label, value] : rows) {
+    TextAt(dl, ctx.fonts.body, ImVec2(pos.x, y), p.text_dim, label);
+    std::snprintf(buf, sizeof buf, "%s", value.c_str());
+    TextAt(dl, ctx.fonts.bold, ImVec2(pos.x + ctx.Px(230), y), p.text, buf);
+    y += ctx.fonts.body->FontSize + ctx.Px(6);
+  }
+}
+
+}  // namespace
+
+void DrawReport(const SessionData& s, ViewContext& ctx, ImVec2 d) {
+  const Palette& p = *ctx.pal;
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(d);
+  ImGui::Begin(
+      "##report", nullptr,
+      ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoSavedSettings);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const float m = ctx.Px(24);
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "Session #%lld", static_cast<long long>(s.summary.id));
+  TextAt(dl, ctx.fonts.value, ImVec2(m, m * 0.6f), p.text, buf);
+  std::snprintf(buf, sizeof buf, "started %s  \xC2\xB7  %.1f s  \xC2\xB7  %zu samples  %s",
+                s.summary.started.c_str(),
+                s.samples.empty() ? 0.0 : s.samples.back().t_s - s.samples.front().t_s,
+                s.samples.size(), s.summary.note.c_str());
+  TextAt(dl, ctx.fonts.body, ImVec2(m, m * 0.6f + ctx.fonts.value->FontSize + ctx.Px(4)),
+         p.text_dim, buf);
+  if (s.samples.size() < 2) {
+    TextAt(dl, ctx.fonts.value, ImVec2(m, d.y * 0.4f), p.fault, "no telemetry in this session");
+    ImGui::End();
+    return;
+  }
+  double lo = 1e300, hi = -1e300;
+  for (const SessionSample& x : s.samples)
+    lo = std::min(lo, x.force_N), hi = std::max(hi, x.force_N);
+  lo *= 1e-3, hi *= 1e-3;
+  NiceRange(&lo, &hi, 5);
+
+  // Overview: the whole session, episodes shaded.
+  float y = m * 0.6f + ctx.fonts.value->FontSize + ctx.fonts.body->FontSize + ctx.Px(24);
+  TextAt(dl, ctx.fonts.bold, ImVec2(m, y), p.text,
+         "Whole session: rod force, damping on (green) and off (grey)");
+  y += ctx.fonts.bold->FontSize + ctx.Px(6);
+  const float overview_h = d.y * 0.18f;
+  const float left = m + ctx.Px(60);
+  DrawSessionForce(ctx, s, ImVec2(left, y), ImVec2(d.x - m, y + overview_h), s.samples.front().t_s,
+                   s.samples.back().t_s, lo, hi, true, 0);
+  y += overview_h + ctx.fonts.small->FontSize + ctx.Px(24);
+
+  // Off and on side by side over a common duration.
+  const std::vector<Episode> eps = FindEpisodes(s.samples);
+  const Episode* off = LongestEpisode(eps, false);
+  const Episode* on = LongestEpisode(eps, true);
+  double span = 0;
+  if (off) span = std::max(span, off->Duration_s());
+  if (on) span = std::max(span, on->Duration_s());
+  span = std::min(span, 60.0);
+  const float col_w = (d.x - 2 * m - ctx.Px(40)) * 0.5f;
+  const float plot_h = d.y * 0.27f;
+  const EpisodeKpis k_off = off ? AnalyseEpisode(s.samples, *off) : EpisodeKpis{};
+  const EpisodeKpis k_on = on ? AnalyseEpisode(s.samples, *on) : EpisodeKpis{};
+  float kpi_bottom = y;
+  for (int i = 0; i < 2; ++i) {
+    const Episode* e = i == 0 ? off : on;
+    const float x = m + i * (col_w + ctx.Px(40));
+    TextAt(dl, ctx.fonts.bold, ImVec2(x, y), i == 0 ? p.text : p.damping,
+           i == 0 ? "Damping OFF (cf. Fig. 15)" : "Damping ON (cf. Fig. 14)");
+    const ImVec2 p0(x + ctx.Px(60), y + ctx.fonts.bold->FontSize + ctx.Px(8));
+    const ImVec2 p1(x + col_w, p0.y + plot_h);
+    if (e != nullptr && span > 0) {
+      DrawSessionForce(ctx, s, p0, p1, e->t0_s, e->t0_s + span, lo, hi, false, e->t0_s, e->t0_s,
+                       e->t1_s);
+    } else {
+      TimePlot empty(ctx, p0, p1, 0, 1, lo, hi);
+      empty.Axes("kN", 0, false);
+    }
+    KpiBlock(ctx, ImVec2(x, p1.y + ctx.fonts.small->FontSize + ctx.Px(16)), i == 0 ? k_off : k_on,
+             e);
+    kpi_bottom =
+        p1.y + ctx.fonts.small->FontSize + ctx.Px(16) + 5 * (ctx.fonts.body->FontSize + ctx.Px(6));
+  }
+  // The comparison, and what the daemon itself recorded.
+  float by = kpi_bottom + ctx.Px(16);
+  if (off && on && k_on.amplitude_N > 0 && k_on.settle_time_s > 0) {
+    std::snprintf(buf, sizeof buf, "amplitude off/on %.1f\xC3\x97   settle off/on %.1f\xC3\x97",
+                  k_off.amplitude_N / k_on.amplitude_N, k_off.settle_time_s / k_on.settle_time_s);
+    TextAt(dl, ctx.fonts.bold, ImVec2(m, by), p.text, buf);
+  }
+  by += ctx.fonts.bold->FontSize + ctx.Px(8);
+  if (!s.kpis.empty()) {
+    const SessionKpi& k = s.kpis.back();
+    std::snprintf(buf, sizeof buf,
+                  "daemon KPIs: %zu damping episodes; last (%.1f \xE2\x80\x93 %.1f s): amplitude "
+                  "\xC2\xB1%s \xE2\x86\x92 \xC2\xB1%s kN, decay %s s, \xCE\xB6 %s",
+                  s.kpis.size(), k.start_t_s, k.end_t_s, Fmt(k.amplitude_start_N, 1, 1e3).c_str(),
+                  Fmt(k.amplitude_end_N, 1, 1e3).c_str(), Fmt(k.decay_time_s, 1).c_str(),
+                  Fmt(k.damping_ratio, 3).c_str());
+  } else {
+    std::snprintf(buf, sizeof buf, "daemon KPIs: none recorded in this session");
+  }
+  TextAt(dl, ctx.fonts.body, ImVec2(m, by), p.text_dim, buf);
+  ImGui::End();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,87 @@
+// The frame's layout: one root window, the header, and the selected screen's panels placed in
+// fixed rectangles (nothing moves under a finger between frames). Two layouts: wide (1280x800
+// class) and compact (800x480 class), chosen from the display size.
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+namespace {
+
+bool Compact(ImVec2 d) { return d.x < 1100 || d.y < 700; }
+
+void OperatorScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
+  const float g = ctx.gap_px;
+  const bool compact = Compact(d);
+  const float right_w = compact ? ctx.Px(400) : ctx.Px(430);
+  const float left_w = d.x - 2 * g - g - right_w;
+  const float avail_h = d.y - top.y - g;
+  const float rx = g + left_w + g;
+
+  // Left: force on top, then piston / KPIs / (wide only) alarms.
+  const float force_h = compact ? avail_h * 0.58f : avail_h * 0.56f;
+  DrawForcePanel(m, ctx, {top, ImVec2(left_w, force_h)});
+  const float row_y = top.y + force_h + g;
+  const float row_h = d.y - g - row_y;
+  if (compact) {
+    const float w = (left_w - g) * 0.5f;
+    DrawKpiPanel(m, ctx, {ImVec2(g, row_y), ImVec2(w, row_h)});
+    DrawAlarmsPanel(m, ctx, {ImVec2(g + w + g, row_y), ImVec2(w, row_h)});
+  } else {
+    const float w = (left_w - 2 * g) / 3.0f;
+    DrawPistonPanel(m, ctx, {ImVec2(g, row_y), ImVec2(w, row_h)});
+    DrawKpiPanel(m, ctx, {ImVec2(g + w + g, row_y), ImVec2(w, row_h)});
+    DrawAlarmsPanel(m, ctx, {ImVec2(g + 2 * (w + g), row_y), ImVec2(w, row_h)});
+  }
+
+  // Right: the toggle, c and d, the jog.
+  const float toggle_h = compact ? ctx.Px(106) : ctx.Px(124);
+  const float jog_h = compact ? ctx.Px(140) : ctx.Px(172);
+  const float sd_h = avail_h - toggle_h - jog_h - 2 * g;
+  DrawDampingToggle(m, ctx, {ImVec2(rx, top.y), ImVec2(right_w, toggle_h)});
+  DrawSpringDamperPanel(m, ctx, {ImVec2(rx, top.y + toggle_h + g), ImVec2(right_w, sd_h)});
+  DrawJogPanel(m, ctx, {ImVec2(rx, top.y + toggle_h + g + sd_h + g), ImVec2(right_w, jog_h)});
+}
+
+void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
+  const float g = ctx.gap_px;
+  const float left_w = (d.x - 3 * g) * 0.47f;
+  const float right_w = d.x - 3 * g - left_w;
+  const float avail_h = d.y - top.y - g;
+  const float limits_h = Compact(d) ? ctx.Px(230) : ctx.Px(250);
+  DrawLimitsPanel(m, ctx, {top, ImVec2(left_w, limits_h)});
+  DrawSettingsPanel(m, ctx,
+                    {ImVec2(g, top.y + limits_h + g), ImVec2(left_w, avail_h - limits_h - g)});
+  const float rx = g + left_w + g;
+  const float tune_h = Compact(d) ? ctx.Px(200) : ctx.Px(210);
+  const float sessions_h = (avail_h - tune_h - 2 * g) * 0.42f;
+  DrawTuningPanel(m, ctx, {ImVec2(rx, top.y), ImVec2(right_w, tune_h)});
+  DrawSessionsPanel(m, ctx, {ImVec2(rx, top.y + tune_h + g), ImVec2(right_w, sessions_h)});
+  const float plot_y = top.y + tune_h + g + sessions_h + g;
+  DrawSessionPlotPanel(m, ctx, {ImVec2(rx, plot_y), ImVec2(right_w, d.y - g - plot_y)});
+}
+
+}  // namespace
+
+void DrawScreen(AppModel& m, ViewContext& ctx, ImVec2 d) {
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(d);
+  ImGui::Begin("##root", nullptr,
+               ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize |
+                   ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_NoBringToFrontOnFocus |
+                   ImGuiWindowFlags_NoScrollWithMouse |
+                   // The clear colour is the background: one full-screen fill less per frame.
+                   ImGuiWindowFlags_NoBackground);
+  const float g = ctx.gap_px;
+  const float header_h = Compact(d) ? ctx.Px(136) : ctx.Px(132);
+  DrawHeader(m, ctx, {ImVec2(g, g), ImVec2(d.x - 2 * g, header_h)});
+  const ImVec2 top(g, g + header_h + g);
+  if (m.screen == Screen::kTechnician && m.role() == Role::kTechnician) {
+    TechnicianScreen(m, ctx, top, d);
+  } else {
+    OperatorScreen(m, ctx, top, d);
+  }
+  ImGui::End();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,101 @@
+// A recorded session's rod force with its damping episodes shaded (on: green, off: grey), and the
+// KPIs of its longest on and off episodes computed from the trace.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawSessionForce(const ViewContext& ctx, const SessionData& s, ImVec2 p0, ImVec2 p1,
+                      double t0_s, double t1_s, double y_lo_kN, double y_hi_kN, bool shade_episodes,
+                      double t_ref_s, double data_t0_s, double data_t1_s) {
+  const Palette& p = *ctx.pal;
+  TimePlot plot(ctx, p0, p1, t0_s, t1_s, y_lo_kN, y_hi_kN);
+  if (shade_episodes) {
+    for (const Episode& e : FindEpisodes(s.samples)) {
+      plot.VSpan(e.t0_s, e.t1_s, e.damping_on ? p.episode_on : p.episode_off);
+    }
+  }
+  plot.Axes("kN", t_ref_s, false);
+  const double from_s = std::max(t0_s, data_t0_s), to_s = std::min(t1_s, data_t1_s);
+  // Only the samples inside the window, at most ~2 per pixel: a long session has millions.
+  const auto lo = std::lower_bound(s.samples.begin(), s.samples.end(), from_s,
+                                   [](const SessionSample& a, double t) { return a.t_s < t; });
+  const auto hi = std::upper_bound(s.samples.begin(), s.samples.end(), to_s,
+                                   [](double t, const SessionSample& a) { return t < a.t_s; });
+  const std::size_t n = static_cast<std::size_t>(hi - lo);
+  if (n < 2) return;
+  const std::size_t max_pts = static_cast<std::size_t>(std::max(2.0f, 2 * (p1.x - p0.x)));
+  // Decimate by min/max pairs per bucket so that peaks survive.
+  std::vector<double> t, y;
+  if (n <= max_pts) {
+    for (auto it = lo; it != hi; ++it) t.push_back(it->t_s), y.push_back(it->force_N * 1e-3);
+  } else {
+    const std::size_t buckets = max_pts / 2;
+    for (std::size_t b = 0; b < buckets; ++b) {
+      const std::size_t i0 = b * n / buckets, i1 = std::max(i0 + 1, (b + 1) * n / buckets);
+      auto mn = lo + static_cast<std::ptrdiff_t>(i0), mx = mn;
+      for (auto it = mn; it != lo + static_cast<std::ptrdiff_t>(i1); ++it) {
+        if (it->force_N < mn->force_N) mn = it;
+        if (it->force_N > mx->force_N) mx = it;
+      }
+      const auto first = mn->t_s <= mx->t_s ? mn : mx, second = mn->t_s <= mx->t_s ? mx : mn;
+      t.push_back(first->t_s), y.push_back(first->force_N * 1e-3);
+      t.push_back(second->t_s), y.push_back(second->force_N * 1e-3);
+    }
+  }
+  plot.Line(t.data(), y.data(), t.size(), sizeof(double), p.force, std::max(1.5f, ctx.Px(2)));
+}
+
+void DrawSessionPlotPanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  char title[64];
+  if (m.session()) {
+    std::snprintf(title, sizeof title, "SESSION #%lld  \xC2\xB7  force",
+                  static_cast<long long>(m.session()->summary.id));
+  } else {
+    std::snprintf(title, sizeof title, "SESSION  \xC2\xB7  force");
+  }
+  const ImVec2 c = BeginPanel(ctx, "session_plot", title, r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  if (!m.session() || m.session()->samples.size() < 2) {
+    const char* msg = m.Pending("session") ? "loading\xE2\x80\xA6" : "tap a session above";
+    if (const Feedback* fb = m.FeedbackFor("session", ctx.now_s); fb && !fb->pending && !fb->ok) {
+      msg = "the daemon refused the session";
+    }
+    TextAt(dl, ctx.fonts.body, c, p.text_dim, msg);
+    EndPanel();
+    return;
+  }
+  const SessionData& s = *m.session();
+  double lo = 1e300, hi = -1e300;
+  for (const SessionSample& x : s.samples)
+    lo = std::min(lo, x.force_N), hi = std::max(hi, x.force_N);
+  lo *= 1e-3, hi *= 1e-3;
+  NiceRange(&lo, &hi, 5);
+  const std::vector<Episode> eps = FindEpisodes(s.samples);
+  // KPI line: longest off vs longest on episode.
+  std::string kpi;
+  for (bool on : {false, true}) {
+    if (const Episode* e = LongestEpisode(eps, on)) {
+      const EpisodeKpis k = AnalyseEpisode(s.samples, *e);
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s s, \xCE\xB6 %s   ",
+                    on ? "ON" : "OFF", Fmt(k.amplitude_N, 1, 1e3).c_str(),
+                    Fmt(k.settle_time_s, 1).c_str(), Fmt(k.damping_ratio, 2).c_str());
+      kpi += buf;
+    }
+  }
+  TextAt(dl, ctx.fonts.small, c, p.text, kpi.c_str());
+  const float right = r.pos.x + r.size.x - ctx.Px(12);
+  const ImVec2 p0(c.x + ctx.Px(56), c.y + ctx.fonts.small->FontSize + ctx.Px(8));
+  const ImVec2 p1(right, r.pos.y + r.size.y - ctx.fonts.small->FontSize - ctx.Px(10));
+  DrawSessionForce(ctx, s, p0, p1, s.samples.front().t_s, s.samples.back().t_s, lo, hi, true, 0);
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

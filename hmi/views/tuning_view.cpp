@@ -1,0 +1,87 @@
+// Technician: what the tuning analysis suggests for c and d (slowest decay rate maximised over
+// the boom's low modes with an ideal spring-damper at C), next to the values in use, and a button
+// that applies the suggestion within the operator limits.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "views.hpp"
+#include "widgets.hpp"
+
+namespace boomdamp::hmi {
+
+void DrawTuningPanel(AppModel& m, ViewContext& ctx, Rect r) {
+  const Palette& p = *ctx.pal;
+  const ImVec2 c = BeginPanel(ctx, "tuning", "TUNING SUGGESTION", r.pos, r.size);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const TuneStatus& t = m.tune();
+  const float right = r.pos.x + r.size.x - ctx.Px(12);
+  float y = c.y;
+  switch (t.state) {
+    case TuneState::kNone:
+      TextWrapped(ctx.fonts.body, p.text_dim,
+                  "No analysis: start with --plant FILE (runs boomdamp-sim tune) or --tune FILE.",
+                  right - c.x);
+      EndPanel();
+      return;
+    case TuneState::kRunning:
+      TextAt(dl, ctx.fonts.body, c, p.text_dim, ("analysing " + t.source + "\xE2\x80\xA6").c_str());
+      EndPanel();
+      return;
+    case TuneState::kFailed:
+      TextWrapped(ctx.fonts.body, p.fault, ("tuning failed: " + t.error).c_str(), right - c.x);
+      EndPanel();
+      return;
+    case TuneState::kDone:
+      break;
+  }
+  const TuneSuggestion& s = t.suggestion;
+  const Limits l = m.limits();
+  struct Row {
+    const char* label;
+    std::string suggested, in_use;
+    const char* unit;
+    bool outside;
+  };
+  const bool c_out = l.Known() && (s.c_N_per_m < l.c_min_N_per_m || s.c_N_per_m > l.c_max_N_per_m);
+  const bool d_out =
+      l.Known() && (s.d_Ns_per_m < l.d_min_Ns_per_m || s.d_Ns_per_m > l.d_max_Ns_per_m);
+  const Row rows[] = {
+      {"c", Fmt(s.c_N_per_m, 0, 1e3), Fmt(m.c_N_per_m(), 0, 1e3), "kN/m", c_out},
+      {"d", Fmt(s.d_Ns_per_m, 0, 1e3), Fmt(m.d_Ns_per_m(), 0, 1e3), "kN\xC2\xB7s/m", d_out},
+  };
+  const float col1 = c.x + ctx.Px(40), col2 = c.x + ctx.Px(200), col3 = c.x + ctx.Px(340);
+  TextAt(dl, ctx.fonts.small, ImVec2(col1, y), p.text_dim, "suggested");
+  TextAt(dl, ctx.fonts.small, ImVec2(col2, y), p.text_dim, "in use");
+  y += ctx.fonts.small->FontSize + ctx.Px(2);
+  for (const Row& row : rows) {
+    TextAt(dl, ctx.fonts.bold, ImVec2(c.x, y), p.text, row.label);
+    TextAt(dl, ctx.fonts.bold, ImVec2(col1, y), row.outside ? p.fault : p.text,
+           row.suggested.c_str());
+    TextAt(dl, ctx.fonts.body, ImVec2(col2, y), ctx.link_live ? p.text : p.stale,
+           row.in_use.c_str());
+    TextAt(dl, ctx.fonts.body, ImVec2(col3, y), p.text_dim,
+           row.outside ? (std::string(row.unit) + "  outside limits").c_str() : row.unit);
+    y += ctx.fonts.bold->FontSize + ctx.Px(4);
+  }
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "slowest decay %s 1/s  \xC2\xB7  settle \xE2\x89\x88 %s s",
+                Fmt(s.slowest_decay_rate_1_s, 2).c_str(), Fmt(s.settle_time_estimate_s, 2).c_str());
+  TextAt(dl, ctx.fonts.body, ImVec2(c.x, y), p.text, buf);
+  y += ctx.fonts.body->FontSize + ctx.Px(2);
+  TextAt(dl, ctx.fonts.small, ImVec2(c.x, y), p.text_dim, t.source.c_str());
+
+  const float bw = ctx.Px(190), bh = std::max(ctx.touch_px, kMinTouch_px);
+  ImGui::SetCursorScreenPos(ImVec2(right - bw, r.pos.y + r.size.y - ctx.Px(10) - bh));
+  const bool pending = m.Pending("c") || m.Pending("d");
+  if (TouchButton(ctx, "tune_apply", "APPLY", ImVec2(bw, bh), StateButton(ctx, p.standby),
+                  ctx.link_live && !pending)) {
+    // RequestC/D clamp to the limits: a suggestion outside them lands on the nearest limit.
+    m.RequestC(s.c_N_per_m, ctx.now_s);
+    m.RequestD(s.d_Ns_per_m, ctx.now_s);
+  }
+  EndPanel();
+}
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,76 @@
+// The building blocks the panels share: panels with a title, touch buttons drawn large and
+// unambiguous, hold-to-move buttons, and time plots. Each control registers its rectangle under a
+// stable name in the frame's DrawnFrame.
+#pragma once
+
+#include <imgui.h>
+
+#include <string>
+
+#include "app/time_series.hpp"
+#include "view_context.hpp"
+
+namespace boomdamp::hmi {
+
+// A bordered child region at an absolute screen position with a title line. Draw inside between
+// BeginPanel and EndPanel; returns the content's top-left.
+ImVec2 BeginPanel(const ViewContext& ctx, const char* id, const char* title, ImVec2 pos,
+                  ImVec2 size);
+void EndPanel();
+
+struct ButtonColours {
+  ImU32 fill;
+  ImU32 text;
+  ImU32 border;
+};
+ButtonColours DefaultButton(const ViewContext& ctx);
+ButtonColours StateButton(const ViewContext& ctx, ImU32 fill);
+
+// At the cursor. Returns true when tapped (pressed and released on it). Disabled: drawn flat
+// and grey, never returns true.
+bool TouchButton(const ViewContext& ctx, const char* target, const char* label, ImVec2 size,
+                 const ButtonColours& colours, bool enabled = true, ImFont* font = nullptr);
+// At the cursor. Returns true while it is held down (pressed on it; it stays held when the glove
+// slides off, until released).
+bool HoldButton(const ViewContext& ctx, const char* target, const char* label, ImVec2 size,
+                const ButtonColours& colours, bool enabled = true);
+
+// Text helpers.
+void TextColoured(ImFont* font, ImU32 colour, const char* text);
+void TextAt(ImDrawList* dl, ImFont* font, ImVec2 pos, ImU32 colour, const char* text);
+ImVec2 TextSize(ImFont* font, const char* text, float wrap_px = -1);
+// Wrapped at wrap_px, at the cursor.
+void TextWrapped(ImFont* font, ImU32 colour, const char* text, float wrap_px);
+
+// A time plot: a frame mapping [t0, t1] x [y_lo, y_hi] onto a screen rectangle, with grid and
+// labelled axes. y values are in display units (the caller converts N to kN).
+class TimePlot {
+ public:
+  TimePlot(const ViewContext& ctx, ImVec2 p0, ImVec2 p1, double t0_s, double t1_s, double y_lo,
+           double y_hi);
+  // Grid and tick labels; t labels relative to t_ref_s ("-30 s" ... "0 s" when t_ref = t1).
+  void Axes(const char* y_unit, double t_ref_s, bool relative_time = true);
+  void Series(const TimeSeries& s, double scale, ImU32 colour, float thickness_px);
+  void Line(const double* t, const double* y, std::size_t n, std::size_t stride_bytes, ImU32 colour,
+            float thickness_px);
+  void HLine(double y, ImU32 colour, float thickness_px, bool dashed);
+  void HBand(double y_lo, double y_hi, ImU32 colour);
+  void VSpan(double t_a_s, double t_b_s, ImU32 colour);
+  ImVec2 Map(double t_s, double y) const;
+  ImVec2 p0() const { return p0_; }
+  ImVec2 p1() const { return p1_; }
+
+ private:
+  const ViewContext& ctx_;
+  ImDrawList* dl_;
+  ImVec2 p0_, p1_;
+  double t0_, t1_, y_lo_, y_hi_;
+};
+
+// Rounds the range outwards to "nice" ticks; returns the tick step.
+double NiceRange(double* lo, double* hi, int max_ticks);
+
+// Formats v/unit_div with the given decimals, "—" when not finite.
+std::string Fmt(double v, int decimals, double unit_div = 1.0);
+
+}  // namespace boomdamp::hmi

@@ -1,0 +1,57 @@
+# boomdamp-hmi tests, label "hmi". Off-screen rendering is pinned to llvmpipe so that snapshots
+# are the same on every machine; goldens live in assets/goldens/ and are rewritten only by
+# scripts/update-goldens (BOOMDAMP_UPDATE_GOLDENS=1).
+set(HMI_RENDER_ENV GALLIUM_DRIVER=llvmpipe LIBGL_ALWAYS_SOFTWARE=1 MESA_LOADER_DRIVER_OVERRIDE=swrast
+    EGL_PLATFORM=surfaceless LP_NUM_THREADS=1)
+find_package(SQLite3 REQUIRED)
+set(HMI_GOLDENS ${BOOMDAMP_ASSETS_DIR}/goldens)
+
+add_executable(hmi_tests model_test.cpp ipc_client_test.cpp)
+target_link_libraries(hmi_tests PRIVATE boomdamp_hmi_app GTest::gtest_main)
+gtest_discover_tests(hmi_tests PROPERTIES LABELS hmi)
+
+add_executable(hmi_report_tests report_test.cpp)
+target_link_libraries(hmi_report_tests PRIVATE boomdamp_hmi_app boomdamp_hmi_backend boomdamp_store
+                      SQLite::SQLite3 GTest::gtest_main)
+target_compile_definitions(hmi_report_tests PRIVATE BOOMDAMP_HMI_BIN="$<TARGET_FILE:boomdamp-hmi>")
+add_dependencies(hmi_report_tests boomdamp-hmi)
+gtest_discover_tests(hmi_report_tests PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}")
+
+add_executable(hmi_golden_check golden_check.cpp)
+target_link_libraries(hmi_golden_check PRIVATE boomdamp_hmi_backend nlohmann_json::nlohmann_json)
+
+# Every scene of `boomdamp-hmi --list-scenes`, each against its golden.
+set(HMI_SCENES
+  standby damping fault_sensor_timeout fault_force_implausible fault_valve stale_link refused
+  technician compact_damping compact_fault night_damping)
+list(JOIN HMI_SCENES "," HMI_SCENES_CSV)
+add_test(NAME hmi.golden.every_scene_tested
+         COMMAND hmi_golden_check --hmi $<TARGET_FILE:boomdamp-hmi> --expect-scenes ${HMI_SCENES_CSV})
+set_tests_properties(hmi.golden.every_scene_tested PROPERTIES LABELS hmi)
+foreach(scene IN LISTS HMI_SCENES)
+  add_test(NAME hmi.golden.${scene}
+           COMMAND hmi_golden_check --hmi $<TARGET_FILE:boomdamp-hmi> --scene ${scene}
+                   --golden ${HMI_GOLDENS}/${scene}.png --out-dir ${CMAKE_CURRENT_BINARY_DIR}/golden)
+  set_tests_properties(hmi.golden.${scene} PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}")
+endforeach()
+
+# A real window under Xvfb (GLFW + GLX on llvmpipe), read back and screenshotted.
+add_test(NAME hmi.window_xvfb
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/window_test.sh $<TARGET_FILE:boomdamp-hmi>
+                 $<TARGET_FILE:hmi_golden_check> ${HMI_GOLDENS} ${CMAKE_CURRENT_BINARY_DIR}/window)
+set_tests_properties(hmi.window_xvfb PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}"
+                     TIMEOUT 120)
+
+# The frame-cost benchmark, smoke-run only (timing on shared cores is not a test).
+add_test(NAME hmi.bench_smoke COMMAND boomdamp-hmi-bench --frames 10)
+set_tests_properties(hmi.bench_smoke PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}"
+                     PASS_REGULAR_EXPRESSION "ratio: [0-9.]+")
+
+# Live: boomdamp-sim serve + boomdampd + boomdamp-hmi off-screen; the HMI's scripted tap engages
+# damping, killing the daemon greys the HMI within 1 s. Real processes and timing: run alone.
+find_program(BOOMDAMP_PYTHON3_HMI python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME hmi.live
+         COMMAND ${BOOMDAMP_PYTHON3_HMI} ${CMAKE_CURRENT_SOURCE_DIR}/live_test.py
+                 ${CMAKE_BINARY_DIR}/bin ${BOOMDAMP_ASSETS_DIR} ${CMAKE_CURRENT_BINARY_DIR}/live)
+set_tests_properties(hmi.live PROPERTIES LABELS hmi RUN_SERIAL TRUE TIMEOUT 180
+                     ENVIRONMENT "${HMI_RENDER_ENV}")

@@ -1,0 +1,292 @@
+// The HMI's app state without any drawing: time advanced by hand, commands read from the outbox,
+// replies fed back as the IPC client would.
+#include "app/model.hpp"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <thread>
+
+#include "app/scenes.hpp"
+#include "app/script.hpp"
+#include "app/session_data.hpp"
+#include "app/tune.hpp"
+
+namespace boomdamp::hmi {
+namespace {
+
+Telemetry Sample(double force_N, DampingState state = DampingState::kStandby) {
+  Telemetry t;
+  t.rod_force_N = force_N;
+  t.state = state;
+  t.sensors_ready = true;
+  t.data_age_ms = 5;
+  t.limits = Limits{3e5, 6e6, 7e5, 4e6};
+  t.c_N_per_m = 9.3e5;
+  t.d_Ns_per_m = 1.2e6;
+  return t;
+}
+
+AppModel Connected(double t_s = 0) {
+  AppModel m;
+  m.OnConnecting("/tmp/x.sock", t_s);
+  m.OnWelcome(Role::kOperator, FixtureParams(), t_s);
+  m.OnTelemetry(Sample(170e3), t_s);
+  return m;
+}
+
+TEST(Model, LiveNeedsFreshTelemetryReadySensorsAndYoungData) {
+  AppModel m = Connected(10.0);
+  EXPECT_TRUE(m.Live(10.2));
+  EXPECT_TRUE(m.Live(10.5));
+  EXPECT_FALSE(m.Live(10.51)) << "0.5 s without telemetry is stale";
+  EXPECT_NE(m.NotLiveReason(11.0).find("no telemetry"), std::string::npos);
+
+  Telemetry t = Sample(170e3);
+  t.sensors_ready = false;
+  m.OnTelemetry(t, 11.0);
+  EXPECT_FALSE(m.Live(11.0));
+  EXPECT_TRUE(m.LinkLive(11.0)) << "the daemon is there, only its sensors are not";
+  EXPECT_EQ(m.NotLiveReason(11.0), "sensors not ready");
+
+  t = Sample(170e3);
+  t.data_age_ms = 400;
+  m.OnTelemetry(t, 12.0);
+  EXPECT_FALSE(m.Live(12.0));
+  EXPECT_TRUE(m.LinkLive(12.0));
+}
+
+TEST(Model, DisconnectGreysAtOnceAndFailsWhatWasInFlight) {
+  AppModel m = Connected(1.0);
+  m.RequestDamping(true, 1.1);
+  ASSERT_EQ(m.TakeOutbox().size(), 1u);
+  ASSERT_TRUE(m.Pending("damping"));
+  m.OnDisconnected("the daemon closed the connection", 1.45, 1.2);
+  EXPECT_FALSE(m.Live(1.2));
+  EXPECT_FALSE(m.LinkLive(1.2));
+  EXPECT_EQ(m.link().phase, LinkPhase::kLost);
+  const Feedback* fb = m.FeedbackFor("damping", 1.2);
+  ASSERT_NE(fb, nullptr);
+  EXPECT_FALSE(fb->pending);
+  EXPECT_FALSE(fb->ok);
+  // Nothing is queued for later: a request must not fire when the link comes back.
+  m.RequestDamping(true, 1.3);
+  EXPECT_TRUE(m.TakeOutbox().empty());
+}
+
+TEST(Model, CAndDRequestsAreClampedToTheLimits) {
+  AppModel m = Connected();
+  m.RequestC(9e6, 0.1);
+  m.RequestD(1e3, 0.1);
+  const auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kSet);
+  EXPECT_EQ(out[0].name, "c_N_per_m");
+  EXPECT_DOUBLE_EQ(out[0].value, 6e6);
+  EXPECT_EQ(out[1].name, "d_Ns_per_m");
+  EXPECT_DOUBLE_EQ(out[1].value, 7e5);
+}
+
+TEST(Model, RefusalIsKeptForTheView) {
+  AppModel m = Connected();
+  m.RequestC(5e6, 0.1);
+  const auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  m.OnReply(out[0].id, false, "c_N_per_m 5e6 outside [3e5, 4e6] N/m", 0.2);
+  const Feedback* fb = m.FeedbackFor("c", 0.3);
+  ASSERT_NE(fb, nullptr);
+  EXPECT_FALSE(fb->ok);
+  EXPECT_EQ(fb->text, "c_N_per_m 5e6 outside [3e5, 4e6] N/m");
+  EXPECT_EQ(m.FeedbackFor("c", 0.2 + m.config().feedback_show_s + 0.1), nullptr);
+}
+
+TEST(Model, JogSendsOnPressHeartbeatsWhileHeldAndStopsOnRelease) {
+  AppModel m = Connected(0);
+  double t = 0;
+  auto live_tick = [&](double dt) {
+    t += dt;
+    m.OnTelemetry(Sample(170e3), t);
+    m.Tick(t);
+  };
+  m.SetJogInput(+1, t);
+  auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kJog);
+  EXPECT_DOUBLE_EQ(out[0].value, 0.05) << "spring_base.jog_rate_max_m_s of the table";
+  int heartbeats = 0;
+  for (int i = 0; i < 10; ++i) {
+    live_tick(0.05);
+    m.SetJogInput(+1, t);
+    for (const Command& c : m.TakeOutbox()) {
+      ASSERT_EQ(c.kind, Command::Kind::kHeartbeat) << "no repeated jog while held";
+      ++heartbeats;
+    }
+  }
+  EXPECT_GE(heartbeats, 4);  // 0.5 s held, every 0.1 s
+  EXPECT_LE(heartbeats, 5);
+  m.SetJogInput(0, t);
+  out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kJog);
+  EXPECT_DOUBLE_EQ(out[0].value, 0.0);
+  live_tick(0.2);
+  EXPECT_TRUE(m.TakeOutbox().empty()) << "no heartbeats once released";
+}
+
+TEST(Model, JogLostLinkNeedsAReleaseBeforeItMovesAgain) {
+  AppModel m = Connected(0);
+  m.SetJogInput(-1, 0);
+  m.TakeOutbox();
+  m.OnDisconnected("gone", 1, 0.1);
+  EXPECT_EQ(m.jog_direction(), 0);
+  EXPECT_TRUE(m.jog_blocked());
+  m.OnWelcome(Role::kOperator, FixtureParams(), 0.5);
+  m.OnTelemetry(Sample(170e3), 0.5);
+  m.SetJogInput(-1, 0.5);  // still held from before
+  EXPECT_TRUE(m.TakeOutbox().empty());
+  m.SetJogInput(0, 0.6);
+  EXPECT_FALSE(m.jog_blocked());
+  m.SetJogInput(-1, 0.7);
+  const auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_DOUBLE_EQ(out[0].value, -0.05);
+}
+
+TEST(Model, JogStaleDataStopsTheMotion) {
+  AppModel m = Connected(0);
+  m.SetJogInput(1, 0);
+  m.TakeOutbox();
+  m.SetJogInput(1, 0.8);  // no telemetry since 0: stale
+  const auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kJog);
+  EXPECT_DOUBLE_EQ(out[0].value, 0.0);
+  EXPECT_EQ(m.jog_direction(), 0);
+}
+
+TEST(Model, AlarmsFollowFaultsAndAckClearsTheClearedOnes) {
+  AppModel m = Connected(0);
+  Telemetry t = Sample(170e3, DampingState::kFault);
+  t.faults = std::vector<std::string>{"valve_fault", "valve_not_responding"};
+  t.first_fault = "valve_fault";
+  t.fault_action = "Valve reports a fault: ...";
+  m.OnTelemetry(t, 1);
+  ASSERT_EQ(m.alarms().size(), 2u);
+  EXPECT_EQ(m.alarms()[0].action, "Valve reports a fault: ...");
+  EXPECT_TRUE(m.HasUnacknowledged());
+  t.faults = std::vector<std::string>{"valve_fault"};
+  m.OnTelemetry(t, 2);
+  EXPECT_FALSE(m.alarms()[1].Active());
+  m.Acknowledge(2.1);
+  const auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kAck);
+  m.OnReply(out[0].id, true, "", 2.2);
+  ASSERT_EQ(m.alarms().size(), 1u);
+  EXPECT_EQ(m.alarms()[0].name, "valve_fault");
+}
+
+TEST(Model, StaticLoadIsTheWindowMean) {
+  AppModel m = Connected(0);
+  for (int i = 0; i < 1500; ++i) {
+    const double t = i * 0.02;
+    m.OnTelemetry(Sample(170e3 + 10e3 * std::sin(2 * M_PI * 0.8 * t)), t);
+  }
+  double s = 0, band = 0;
+  ASSERT_TRUE(m.StaticLoad(30.0, &s, &band));
+  EXPECT_NEAR(s, 170e3, 300);
+  EXPECT_NEAR(band, 0.05 * 170e3, 20);
+}
+
+TEST(Model, ParamRequestClampsAndAReplyUpdatesTheTable) {
+  AppModel m = Connected();
+  m.RequestParam("limits.c_max_N_per_m", 5e8, 0.1);
+  auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kSetParam);
+  EXPECT_DOUBLE_EQ(out[0].value, 1e8);
+  m.OnReply(out[0].id, true, "", 0.2);
+  EXPECT_DOUBLE_EQ(m.FindParam("limits.c_max_N_per_m")->value, 1e8);
+}
+
+TEST(Tune, ParsesTheFourKeysAndRejectsMissingOnes) {
+  TuneSuggestion s;
+  std::string e;
+  ASSERT_TRUE(ParseTuneJson(R"({"c_N_per_m":930572,"d_Ns_per_m":813123,
+      "slowest_decay_rate_1_s":3.03,"settle_time_estimate_s":0.99,"other":[1]})",
+                            &s, &e))
+      << e;
+  EXPECT_DOUBLE_EQ(s.c_N_per_m, 930572);
+  EXPECT_DOUBLE_EQ(s.settle_time_estimate_s, 0.99);
+  EXPECT_FALSE(
+      ParseTuneJson(R"({"c_N_per_m":1,"d_Ns_per_m":2,"slowest_decay_rate_1_s":3})", &s, &e));
+  EXPECT_NE(e.find("settle_time_estimate_s"), std::string::npos);
+  EXPECT_FALSE(ParseTuneJson("not json", &s, &e));
+}
+
+TEST(Tune, JobReportsAFailingCommand) {
+  TuneJob job;
+  job.Start("/bin/false", "nothing.toml");
+  std::optional<TuneStatus> st;
+  for (int i = 0; i < 500 && !st; ++i) {
+    st = job.Poll();
+    if (!st) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(st.has_value());
+  EXPECT_EQ(st->state, TuneState::kFailed);
+}
+
+TEST(Script, ParsesStepsAndNamesTheBadLine) {
+  std::vector<ScriptStep> steps;
+  std::string e;
+  ASSERT_TRUE(
+      ParseScript("# comment\nwait_live 10\nclick damping_toggle\n"
+                  "expect_text state_banner DAMPING\nsnapshot /tmp/a.png\nquit\n",
+                  "s", &steps, &e))
+      << e;
+  ASSERT_EQ(steps.size(), 5u);
+  EXPECT_EQ(steps[0].kind, ScriptStep::Kind::kWaitLive);
+  EXPECT_DOUBLE_EQ(steps[0].seconds, 10);
+  EXPECT_EQ(steps[1].arg, "damping_toggle");
+  EXPECT_EQ(steps[2].arg2, "DAMPING");
+  steps.clear();
+  EXPECT_FALSE(ParseScript("sleep 1\nfly away\n", "s", &steps, &e));
+  EXPECT_EQ(e, "s:2: unknown step 'fly'");
+  EXPECT_FALSE(ParseScript("wait_live\n", "s", &steps, &e));
+}
+
+TEST(Session, EpisodesAndKpisOfTheFixture) {
+  const SessionData s = FixtureSession(1);
+  const std::vector<Episode> eps = FindEpisodes(s.samples);
+  ASSERT_EQ(eps.size(), 2u);
+  EXPECT_FALSE(eps[0].damping_on);
+  EXPECT_TRUE(eps[1].damping_on);
+  EXPECT_NEAR(eps[1].t0_s, 78, 0.05);
+  const EpisodeKpis off = AnalyseEpisode(s.samples, eps[0]);
+  const EpisodeKpis on = AnalyseEpisode(s.samples, eps[1]);
+  EXPECT_NEAR(off.static_force_N, 170.5e3, 2e3);
+  EXPECT_NEAR(off.amplitude_N, 60e3, 3e3);
+  EXPECT_GT(off.settle_time_s, 30);
+  EXPECT_LT(on.settle_time_s, 3);
+  // The fixture's undamped mode: sigma 0.041 1/s at 0.81 Hz -> zeta = 0.041 / (2 pi 0.81) = 0.008.
+  EXPECT_NEAR(off.damping_ratio, 0.008, 0.003);
+}
+
+TEST(Scenes, EveryOneBuildsAndNamesAreUnique) {
+  std::set<std::string> names;
+  for (const SceneSpec& s : Scenes()) {
+    EXPECT_TRUE(names.insert(s.name).second) << s.name;
+    AppModel m;
+    SceneSpec spec;
+    ASSERT_TRUE(BuildScene(s.name, &m, &spec)) << s.name;
+    EXPECT_TRUE(m.TakeOutbox().empty()) << s.name;
+  }
+  AppModel m;
+  SceneSpec spec;
+  EXPECT_FALSE(BuildScene("no_such_scene", &m, &spec));
+}
+
+}  // namespace
+}  // namespace boomdamp::hmi
