@@ -485,6 +485,9 @@ TEST(ServeProcess, ValveFollowsCommandsAndGoesNeutralWithinTheTimeout) {
     std::sort(v.begin(), v.end());
     std::printf("[timing] %s over %zu cycles: min %.1f  median %.1f  max %.1f ms\n", what, v.size(),
                 v.front(), v[v.size() / 2], v.back());
+    std::printf("[timing]   values:");
+    for (const double x : v) std::printf(" %.2f", x);
+    std::printf("\n");
   };
   report("VALVE_STATUS neutral after the last VALVE_CMD (bus)", bus_ms);
   report("sim's timeout_neutral_s - last_valid_cmd_s", sim_ms);

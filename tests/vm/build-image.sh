@@ -11,7 +11,8 @@
 # the version that the linux-image-amd64 metapackage points at. Its .deb is downloaded once into
 # the cache (BOOMDAMP_VM_CACHE, default ~/.cache/boomdamp-vm), never installed: only vmlinuz and
 # the modules can, can-raw, can-dev and vcan are unpacked. Everything else comes from the host's
-# Debian packages (busybox-static, can-utils: scripts/deps; busybox's ip makes the vcan link) and from BUILD_DIR/bin.
+# Debian packages (busybox-static, can-utils: scripts/deps; busybox's ip makes the vcan link)
+# and from BUILD_DIR/bin.
 set -euo pipefail
 
 die() { echo "build-image: $*" >&2; exit 1; }
@@ -162,4 +163,5 @@ printf '%s\n' "kernel=$pkg ($(basename "$deb"))" "modules=${order[*]}" >"$out_di
 
 (cd "$r" && find . -mindepth 1 | LC_ALL=C sort | "$busybox" cpio -o -H newc 2>/dev/null) \
   >"$out_dir/initramfs.cpio"
-echo "build-image: $pkg, modules ${order[*]}, initramfs $(du -h "$out_dir/initramfs.cpio" | cut -f1)"
+size=$(du -h "$out_dir/initramfs.cpio" | cut -f1)
+echo "build-image: $pkg, modules ${order[*]}, initramfs $size"

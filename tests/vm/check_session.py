@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Judges the VM session of tests/vm on the host (vm-test.sh runs it after run-vm.sh).
 
-Usage: check_session.py --files DIR --bin BIN_DIR --assets ASSETS_DIR --dbc DBC --work DIR
+Usage: check_session.py --files DIR --bin BIN_DIR --assets ASSETS_DIR --dbc DBC
+                        --scenario guest/shake.toml --work DIR
 
 DIR holds what the guest sent back (guest/session.sh): candump.log, events.jsonl, sim.csv, the
 gtest outputs, the status files. The checks, each printed as OK or FAIL:
@@ -20,8 +21,13 @@ gtest outputs, the status files. The checks, each printed as OK or FAIL:
   4. The tip shake decays as in the lockstep simulation (the figure tests/integration holds the UDP
      bus to) and as on the UDP bus on this host, run now with the same scenario.
   5. The candump log replayed through boomdampd on the host (replay:FILE, the operator's requests
-     sent at the marker times) gives the same sequence of events, at the same times within
-     100 ms, and the same valve commands within tolerance.
+     sent at the marker times) gives the same sequence of events (fault events within 20 ms,
+     operator-driven ones within 100 ms), the same valve enable on >= 99.9 % of the frames, a
+     valve opening of the same shape and size in the shake (its slowly drifting offset is the
+     controller's integral, open loop; see check_replay), and v_set within 25 % RMS.
+  6. A self-test: the log and the events broken on purpose must fail the checks of 2 and 3.
+The host's own real-time runs (replay, UDP reference) are repeated, at most three times, when the
+host stalled them; the VM's are not (its clock is QEMU's instruction counter, run-vm.sh).
 Exit status 0 only if every check passed.
 """
 
@@ -46,7 +52,6 @@ from check_with_canmatrix import bus_crc, crc8_j1850  # noqa: E402 - the CRC fro
 CYL_STATE, CYL_PRESSURES, VALVE_CMD, VALVE_STATUS, HEARTBEAT = 0x100, 0x101, 0x080, 0x180, 0x700
 MARKER = 0x7F0  # guest/session.sh: one frame before every action, data = step code
 SENSOR_IDS = (CYL_STATE, CYL_PRESSURES, VALVE_STATUS)
-DAEMON_IDS = (VALVE_CMD, HEARTBEAT)
 MARKS = [0x01, 0x10, 0x11, 0x20, 0x21, 0x30, 0x31, 0x40, 0x41, 0x50, 0x51, 0x60, 0x61, 0x70, 0x7F]
 OPERATOR_MARKS = [0x20, 0x21, 0x40, 0x41, 0x60, 0x61]  # SIGUSR1 right after each of these
 LOOP_PERIOD_S = 0.002  # assets/config/boomdampd.toml, loop.rate_hz = 500
@@ -117,7 +122,7 @@ def in_window(t, lo, hi):
     return lo <= t < hi
 
 
-# ---- 1. gtests -------------------------------------------------------------------------------------
+# ---- 1. gtests -----------------------------------------------------------------------------------
 def check_gtests(files, rep):
     for name in ("bus-tests", "vm-tests"):
         listed = [ln.strip() for ln in read(f"{files}/{name}.list").splitlines()
@@ -134,7 +139,7 @@ def check_gtests(files, rep):
             rep.note(test)
 
 
-# ---- 2. the bus ------------------------------------------------------------------------------------
+# ---- 2. the bus ----------------------------------------------------------------------------------
 def load_dbc(dbc_path):
     logging.getLogger("canmatrix").setLevel(logging.ERROR)
     import canmatrix.formats  # noqa: E402 - after the logging setup on purpose
@@ -151,7 +156,8 @@ def check_bus(frames, marks, dbc, db, rep):
     rep.check(not unknown, "only DBC ids (and the session's 0x7F0 markers) on the bus",
               f"unknown ids {[hex(i) for i in unknown]}")
     missing = sorted(set(dbc) - set(by_id))
-    rep.check(not missing, f"every DBC message seen ({', '.join(dbc[i].name for i in sorted(dbc))})",
+    names = ", ".join(dbc[i].name for i in sorted(dbc))
+    rep.check(not missing, f"every DBC message seen ({names})",
               f"missing {[dbc[i].name for i in missing]}")
     wrong_len = [f for f in frames if f.id in dbc and len(f.data) != dbc[f.id].size]
     rep.check(not wrong_len, "every frame has its DBC length",
@@ -202,7 +208,8 @@ def check_bus(frames, marks, dbc, db, rep):
             if prev is not None and f.counter() != (prev.counter() + 1) % 16:
                 across_down = prev.t < marks[0x51] and f.t >= marks[0x50]
                 if not across_down:
-                    breaks.append(f"{dbc[can_id].name} line {f.n}: {prev.counter()} -> {f.counter()}")
+                    breaks.append(f"{dbc[can_id].name} line {f.n}: "
+                                  f"{prev.counter()} -> {f.counter()}")
             prev = f
     rep.check(not breaks, "rolling counters +1 mod 16 in every message (but across vcan0 down)",
               "; ".join(breaks[:5]))
@@ -252,7 +259,7 @@ def check_bus(frames, marks, dbc, db, rep):
     return injected, stale, injected_crc
 
 
-# ---- 3. the daemon's decisions ---------------------------------------------------------------------
+# ---- 3. the daemon's decisions -------------------------------------------------------------------
 def load_events(path):
     out = []
     for line in read(path).splitlines():
@@ -271,7 +278,8 @@ def valve_cmds(frames, dbc):
     for f in frames:
         if f.id == VALVE_CMD:
             d = dbc[VALVE_CMD].decode(f.data)
-            out.append((f.t, int(d["VALVE_ENABLE"].raw_value), float(d["VALVE_COMMAND"].phys_value)))
+            out.append((f.t, int(d["VALVE_ENABLE"].raw_value),
+                        float(d["VALVE_COMMAND"].phys_value)))
     return out
 
 
@@ -308,7 +316,8 @@ def check_decisions(frames, marks, events, dbc, stale, injected_crc, status, t0,
     changes = [e for e in events if e["kind"] == "state_changed"]
     got = [(e["from"], e["to"], e.get("fault")) for e in changes]
     want = [x[:3] for x in expected]
-    ok = got == want and all(lo <= log_t(e) <= hi for e, (_, _, _, lo, hi) in zip(changes, expected))
+    ok = got == want and all(lo <= log_t(e) <= hi
+                             for e, (_, _, _, lo, hi) in zip(changes, expected))
     rep.check(ok, f"daemon state changes as planned: {len(want)} transitions, each in its window",
               f"got {got}" if got != want else
               "; ".join(f"{e['from']}->{e['to']} at {log_t(e) - marks[0x01]:.3f} s not in "
@@ -412,7 +421,7 @@ def check_decisions(frames, marks, events, dbc, stale, injected_crc, status, t0,
     return t0
 
 
-# ---- 4. the decay ----------------------------------------------------------------------------------
+# ---- 4. the decay --------------------------------------------------------------------------------
 def settle(t, f, start_s, end_s, noise_floor_N=300.0):
     """sim/src/metrics.cpp's settle time and amplitude on a sampled force (as tests/integration)."""
     pre = [x for ti, x in zip(t, f) if ti < start_s]
@@ -510,10 +519,12 @@ def check_decay(files, bin_dir, assets, scenario, udp, work, rep):
     if udp is None:
         return
     u, why = finish_udp(udp, work, start, end)
-    if u is None:
+    for attempt in (2, 3):
+        if u is not None:
+            break
         # A host stall of more than the 10 ms sensor timeout is a host problem, not a daemon one:
-        # say so and try once more, now that the replay no longer runs beside it.
-        rep.note(f"UDP reference disturbed ({why}); running it once more")
+        # say so and try again, now that the replay no longer runs beside it.
+        rep.note(f"UDP reference disturbed ({why}); attempt {attempt}")
         u, why = finish_udp(udp_reference(bin_dir, assets, scenario, udp[2], work), work, start,
                             end)
     if not rep.check(u is not None, "UDP reference on this host: damping on throughout", why):
@@ -545,7 +556,7 @@ def finish_udp(udp, work, start, end):
     return settle(t, f, start, end), ""
 
 
-# ---- 5. replay -------------------------------------------------------------------------------------
+# ---- 5. replay -----------------------------------------------------------------------------------
 def config_with(config, path, extra):
     """The config file plus `extra` (TOML tables the base must not have already)."""
     text = read(config)
@@ -593,9 +604,12 @@ def run_replay(frames_text, frames, marks, bin_dir, config, work, rep):
                                "--socket", f"{work}/replay-daemon.sock", "--no-store",
                                "--duration", f"{span + 0.5:.3f}"],
                               stdout=subprocess.DEVNULL, stderr=err)
-    # The replay's clock starts when the daemon opens the bus, just before its start line.
+    # The replay's clock starts when the daemon opens the bus, some ms before its start line
+    # ("... bus replay:FILE ...") or, should that line change, before its first telemetry rows.
     deadline = time.monotonic() + 10
     while "bus replay:" not in read(out["daemon.err"]):
+        if telemetry_first_cycle(out["telemetry.csv"]) is not None:
+            break
         if daemon.poll() is not None or time.monotonic() > deadline:
             rep.check(False, "replay daemon started", read(out["daemon.err"])[-500:])
             daemon.kill()

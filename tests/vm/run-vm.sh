@@ -18,7 +18,9 @@ die() { echo "run-vm: $*" >&2; exit 1; }
 image=$1
 out=$2
 timeout_s=${VM_TIMEOUT_S:-120}
-for f in vmlinuz initramfs.cpio; do [ -s "$image/$f" ] || die "$image/$f missing (build-image.sh)"; done
+for f in vmlinuz initramfs.cpio; do
+  [ -s "$image/$f" ] || die "$image/$f missing (build-image.sh)"
+done
 command -v qemu-system-x86_64 >/dev/null || die "qemu-system-x86_64 not found (scripts/deps)"
 python3=${BOOMDAMP_PYTHON3:-/usr/bin/python3}
 rm -rf "$out" && mkdir -p "$out/files"
@@ -98,7 +100,8 @@ sys.exit(1 if bad else 0)
 EOF
 
 result=$(tr -d '\r' <"$out/console.log" | grep '^BOOMDAMP-VM-RESULT: ' | tail -n 1 || true)
-[ -n "$result" ] || die "the guest printed no result line (crashed or cut short): see $out/console.log"
+[ -n "$result" ] ||
+  die "the guest printed no result line (crashed or cut short): see $out/console.log"
 case "$result" in
   "BOOMDAMP-VM-RESULT: session exit 0 "*) echo "run-vm: ${result#BOOMDAMP-VM-RESULT: }" ;;
   *) die "guest: ${result#BOOMDAMP-VM-RESULT: }" ;;

@@ -7,18 +7,18 @@
 # 2. runs the socketcan transport's gtests for real (host: they skip) plus tests/vm's
 #    interface-down tests;
 # 3. runs boomdamp-sim serve (the plant as CAN node) and boomdampd on socketcan:vcan0 while
-#    `candump -L` records the bus, and walks a fixed timeline: damping on, a tip shake and its
-#    decay, cansend frames with a broken CRC and with a stale counter, acknowledgements, vcan0
-#    down and up again, and finally the sensors gone (the sim stopped).
+#    candump records the bus (-L format), and walks a fixed timeline: damping on, a tip shake
+#    and its decay, cansend frames with a broken CRC and with a stale counter,
+#    acknowledgements, vcan0 down and up again, and finally the sensors gone (the sim stopped).
 #
 # Every action is preceded by a marker frame on the bus, id 0x7F0 (not in the DBC; both nodes'
 # kernel filters drop it), data = one step code, so the host finds the action's time in the
 # candump log on the same clock as every other frame, and replays the operator's requests at those
 # times. The timeline is in seconds since the sim started (the shake in shake.toml is 1.5..5.5 s).
 #
-# This script decides nothing about pass/fail of the checks: it collects, the host (check.py)
-# judges. It only stops early when the VM itself is broken (no CAN, no vcan0), and its exit
-# status is non-zero when a step it could not do was skipped.
+# This script decides nothing about pass/fail of the checks: it collects, the host
+# (check_session.py) judges. It only stops early when the VM itself is broken (no CAN, no vcan0),
+# and its exit status is non-zero when a step it could not do was skipped.
 set -eu
 # shellcheck disable=SC3040 # busybox ash has pipefail
 set -o pipefail
@@ -45,7 +45,9 @@ wait_for() {
 at() {
   target=$(awk -v t0="$t_sim0" -v t="$1" 'BEGIN { printf "%d", t0 + t * 100 }')
   now=$(cs)
-  if [ "$now" -gt "$((target + 50))" ]; then log "timeline: $1 s reached $(( (now - target) * 10 )) ms late"; fi
+  if [ "$now" -gt "$((target + 50))" ]; then
+    log "timeline: $1 s reached $(( (now - target) * 10 )) ms late"
+  fi
   while [ "$(cs)" -lt "$target" ]; do sleep 0.02; done
 }
 mark() { cansend vcan0 "7F0#$1"; log "mark $1: $2"; }
@@ -76,14 +78,15 @@ bus_filter='SocketCan.BadInterface*:SocketCanKernel.*:Vcan.*'
 boomdamp_bus_tests --gtest_filter="$bus_filter" --gtest_list_tests >"$out/bus-tests.list"
 rc=0
 timeout 120 boomdamp_bus_tests --gtest_filter="$bus_filter" >"$out/bus-tests.txt" 2>&1 || rc=$?
-log "boomdamp_bus_tests ($bus_filter): exit $rc, $(grep -c '^\[       OK \]' "$out/bus-tests.txt" || true) passed"
+passed=$(grep -c '^\[       OK \]' "$out/bus-tests.txt" || true)
+log "boomdamp_bus_tests ($bus_filter): exit $rc, $passed passed"
 boomdamp_vm_tests --gtest_list_tests >"$out/vm-tests.list"
 rc=0
 timeout 120 boomdamp_vm_tests >"$out/vm-tests.txt" 2>&1 || rc=$?
 log "boomdamp_vm_tests: exit $rc, $(grep -c '^\[       OK \]' "$out/vm-tests.txt" || true) passed"
 ip link show vcan0 | grep -q 'UP' || die "vcan0 is not up after the transport tests"
 
-# ---- 3. sim + daemon on socketcan:vcan0 ------------------------------------------------------------
+# ---- 3. sim + daemon on socketcan:vcan0 ---------------------------------------------------------
 # The daemon's own default config, unchanged: under QEMU's icount clock (run-vm.sh) the loop
 # keeps 500 Hz without overruns, so nothing needs loosening.
 config=$a/config/boomdampd.toml
