@@ -46,6 +46,7 @@ import sys
 import time
 import tomllib
 
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "can"))
 from check_with_canmatrix import bus_crc, crc8_j1850  # noqa: E402 - the CRC from its definition
 

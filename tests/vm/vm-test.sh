@@ -36,7 +36,7 @@ t_vm=$(ms)
 # than the guest's summary. Without the files there is nothing to check.
 [ -s "$work/vm/files/candump.log" ] || die "the VM sent no candump log (see $work/vm/console.log)"
 check_rc=0
-"$python3" "$here/check_session.py" --files "$work/vm/files" --bin "$build_dir/bin" \
+"$python3" -B "$here/check_session.py" --files "$work/vm/files" --bin "$build_dir/bin" \
   --assets "$root/assets" --dbc "$dbc" --scenario "$here/guest/shake.toml" \
   --work "$work/host" || check_rc=$?
 t_end=$(ms)

@@ -14,6 +14,7 @@ DaemonLoop::DaemonLoop(const daemon::DaemonConfig& config, bus::Bus& bus, std::u
           std::max(1.0, std::round(config.loop.rate_hz / config.telemetry.rate_hz)))),
       params_(config.controller),
       controller_(config.controller),
+      watchdog_config_(config.watchdog),
       watchdog_(config.watchdog, start_ns),
       supervisor_(static_cast<std::uint64_t>(1e9 / config.loop.rate_hz), config.supervisor),
       heartbeat_every_(static_cast<std::uint64_t>(
@@ -77,6 +78,10 @@ void DaemonLoop::receive(std::uint64_t now_ns) noexcept {
 }
 
 void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool overrun) noexcept {
+  // The receive timeouts count from the first cycle, not from construction: whatever the daemon
+  // does between opening the bus and starting the loop (store, IPC) must not read as a silent
+  // sensor.
+  if (cycle_index_ == 0) watchdog_ = safety::Watchdog(watchdog_config_, now_ns);
   ++cycle_index_;
   // Parameters swap in at the cycle boundary only.
   if (requests_.params_pending.load(std::memory_order_acquire)) {

@@ -98,6 +98,7 @@ class DaemonLoop {
   control::ControllerParams params_;
   bool params_valid_ = true;
   control::DampingController controller_;
+  safety::WatchdogConfig watchdog_config_;
   safety::Watchdog watchdog_;
   safety::Supervisor supervisor_;
   Requests requests_;

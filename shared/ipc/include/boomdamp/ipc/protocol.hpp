@@ -81,12 +81,22 @@
 //                  "columns":[names],"rows":[[values], ...]}
 //              and finally {"v":1,"type":"session_end","id":N,"rows":{"events":n,...}}.
 //              Telemetry (only when asked) is every k-th row so that at most max_rows come.
+//              Columns (the SQLite columns, store.hpp):
+//                events     id, t_s, wall_unix_s, kind, state_from, state_to, fault, fault_code,
+//                           request, reason, name, old_value, new_value, who_uid, who_gid,
+//                           who_pid, who_role, who_client, detail
+//                kpis       id, start_t_s, end_t_s, amplitude_start_N, amplitude_max_N,
+//                           amplitude_end_N, decay_time_s, damping_ratio, estimates
+//                telemetry  seq, t_s, rod_force_N, piston_position_m, piston_velocity_m_s,
+//                           v_set_m_s, valve_command, valve_enable, spring_base_m, state
 //   A {session} object: {"id","started_unix_s","ended_unix_s"|null,"end_reason":"clean"|
 //   "aborted"|null,"daemon_version","config_hash","config_file","machine_id"}.
 //
-// Acknowledged means stored: a reply with ok (or a refusal) to damping, ack, set or set_param is
-// sent only after the command's audit event and the events it caused (state changes) are
-// committed to SQLite, or with "persisted":false when the store is failing or took > 2 s.
+// Acknowledged means stored: a reply to damping, ack, set or set_param — and every refusal — is
+// sent only after the command's audit event and the events it caused (state changes, parameter
+// changes) are committed to SQLite; such replies carry "persisted": true. When the store is
+// failing (or disabled, or took > 2 s) the reply is sent anyway, with "persisted": false.
+// heartbeat, jog, subscribe, status, sessions and session replies do not wait for the store.
 //
 // ---- Messages the daemon sends unasked (after subscribe) ----------------------------------------
 // {"v":1,"type":"telemetry","t_s":x, "rod_force_N","piston_position_m","piston_velocity_m_s",
@@ -101,15 +111,18 @@
 //   t_s: seconds since the daemon started (CLOCK_MONOTONIC), the same clock as events and the
 //   session's telemetry rows. data_age_ms: age of this sample when it was queued for this client.
 //   wake_p50/p99_us: wake-up latency of the RT loop over the last second. kpi: from the force
-//   peaks (daemon/ipc/kpi.hpp); null when there is no oscillation to measure. skipped: telemetry
-//   messages this client missed because it did not read fast enough.
+//   peaks (daemon/ipc/include/boomdamp/server/kpi.hpp); null when there is no oscillation to
+//   measure. skipped: telemetry messages this client missed because it did not read fast enough.
 // {"v":1,"type":"event","t_s":x,"kind":KIND, ...}   every event of the audit log, as it happens:
 //   state_changed {"from","to","fault"?}   fault_raised / fault_cleared {"fault","code"}
 //   acknowledged {}   request_refused {"request","reason"}      (from the supervisor)
-//   param_changed {"name","old","new","who"}   command {"cmd","who",...}
-//   command_refused {"cmd","reason","who"}   client_refused / client_dropped {"reason","who"}
-//   store_error {"error"}   store_recovered {"dropped"}
-//   "who": {"uid","gid","pid","role","client"}.
+//   param_changed {"name","old","new","who"}
+//   command {"cmd","detail","who"}              damping on/off, ack, jog start/stop
+//   command_refused {"cmd","reason","detail":code,"who"}
+//   client_connected / client_disconnected {"detail":peer,"who"}
+//   client_refused / client_dropped {"reason","detail":peer,"who"}
+//   store_error {"reason":SQLite's message}   store_recovered {"detail"}
+//   "who": {"uid","gid","pid" (null on TCP),"role","client" (the hello's name)}.
 //
 // ---- Status ----------------------------------------------------------------------------------
 // {"version","state","first_fault","fault_action","faults":[...],"sensors_ready","cycles",
