@@ -217,6 +217,7 @@ def test_replay(bin_dir, assets, argv):
         duration = times[-1] - times[0] + 0.5
         config = write_test_config(assets, d)
         subprocess.run([f"{bin_dir}/boomdampd", "--no-rt", "--engage", "--config", config,
+                        "--socket", os.path.join(d, "d.sock"), "--no-store",
                         "--bus", f"replay:{log_path}", "--telemetry", tel, "--events", events,
                         "--duration", str(duration)],
                        check=True, stderr=subprocess.DEVNULL, timeout=duration + 30)

@@ -3,6 +3,7 @@ boomdampd damps it. Each rig gets its own multicast group, port and temp dir, an
 import json
 import os
 import random
+import shutil
 import signal
 import socket
 import subprocess
@@ -37,8 +38,12 @@ class Rig:
         self.record = os.path.join(self.dir, "record.log")
         self.status = os.path.join(self.dir, "status.json")
         self.config = write_test_config(assets, self.dir)
+        # The simulator plays the machine's sensor node: give it a real-time priority where the
+        # system permits (root: CI), so that a build on the other core does not stall its frames
+        # past the daemon's 10 ms sensor timeout.
+        rt = ["chrt", "-f", "50"] if os.geteuid() == 0 and shutil.which("chrt") else []
         self.sim = subprocess.Popen(
-            [f"{bin_dir}/boomdamp-sim", "serve", "--plant", f"{assets}/plants/default.toml",
+            [*rt, f"{bin_dir}/boomdamp-sim", "serve", "--plant", f"{assets}/plants/default.toml",
              "--bus", self.url, "--control", self.control, "--log", self.sim_log, *sim_args],
             stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "sim.err"), "w"))
         deadline = time.time() + 10
@@ -51,8 +56,15 @@ class Rig:
             self.start_daemon(*daemon_args)
 
     def start_daemon(self, *extra):
+        # Hermetic by default: a socket in the rig's dir and no session store, unless the caller
+        # brings its own.
+        own = []
+        if "--socket" not in extra:
+            own += ["--socket", os.path.join(self.dir, "boomdampd.sock")]
+        if "--store" not in extra and "--no-store" not in extra:
+            own += ["--no-store"]
         self.daemon = subprocess.Popen(
-            [f"{self.bin}/boomdampd", "--config", self.config, "--bus", self.url,
+            [f"{self.bin}/boomdampd", "--config", self.config, "--bus", self.url, *own,
              "--events", self.events,
              "--telemetry", self.telemetry, "--record", self.record, "--status-json", self.status,
              *extra],

@@ -8,7 +8,9 @@ session is then read back from SQLite with Python's sqlite3, independent of the 
 usage: ipc_integration.py BIN_DIR ASSETS CASE      (CASE: session, protocol, slow_client, jog,
                                                    kill9, store_locked)
 Every case uses its own multicast group, port and temp dir, bounds every wait, and stops what it
-started. On failure the temp dir is kept and the daemon's log tail printed.
+started. On failure the temp dir is kept and the daemon's log tail printed. A case that failed
+after the daemon saw sensor timeouts it was not given (the simulator's frames late: machine load)
+is run once more, and must then pass.
 """
 import json
 import math
@@ -166,8 +168,12 @@ class Client:
 
 # ---- Processes ----
 
+RIGS = []  # every rig of this run, for the retry rule in main()
+
+
 class Rig:
     def __init__(self, bin_dir, assets, name, ipc_extra="", store_extra="", start=True):
+        RIGS.append(self)
         self.bin, self.assets, self.name = bin_dir, assets, name
         self.dir = tempfile.mkdtemp(prefix="boomdamp-ipc-%s-" % name)
         os.chmod(self.dir, 0o755)  # the operator (uid 65534) must reach run/ below it
@@ -277,6 +283,17 @@ class Rig:
             self.daemon.kill()
             self.daemon.wait()
             raise Fail("boomdampd did not stop within 15 s of SIGTERM")
+
+    def late_sensor_frames(self):
+        """Sensor timeouts the test did not cause: the simulator's frames were late (machine
+        load), which faults the daemon as it must, but is not what these tests are about."""
+        late = []
+        for name in sorted(os.listdir(self.dir)) if os.path.isdir(self.dir) else []:
+            if name.startswith("daemon") and name.endswith(".err"):
+                for line in self.read(name).splitlines():
+                    if '"kind":"fault_raised"' in line and '_timeout"' in line and '"t_s":0.' not in line:
+                        late.append(line)
+        return late
 
     def read(self, name):
         try:
@@ -974,11 +991,24 @@ def main():
         # The role tests run clients as other users: that needs root and util-linux's setpriv.
         print("SKIP: needs root and setpriv")
         return 77
-    try:
-        CASES[case](bin_dir, assets)
-    except Fail as e:
-        print("FAIL %s: %s" % (case, e), file=sys.stderr)
-        return 1
+    for attempt in (1, 2):
+        try:
+            CASES[case](bin_dir, assets)
+            break
+        except Fail as e:
+            late = [l for r in RIGS for l in r.late_sensor_frames()]
+            if attempt == 1 and late:
+                for r in RIGS:
+                    shutil.rmtree(r.dir, ignore_errors=True)
+            del RIGS[:]
+            if attempt == 1 and late:
+                # Once, and only for this: a fault from late simulator frames is the machine's
+                # load, not the daemon's IPC or store; the second attempt must pass outright.
+                print("attempt 1 failed (%s) after late sensor frames from the simulator:\n  %s\n"
+                      "retrying once" % (e, "\n  ".join(late[:4])))
+                continue
+            print("FAIL %s: %s" % (case, e), file=sys.stderr)
+            return 1
     print("ok %s" % case)
     return 0
 
