@@ -377,6 +377,12 @@ int main(int argc, char** argv) {
          {{"p50", us(timing.cycle.percentile_ns(0.5))},
           {"p99", us(timing.cycle.percentile_ns(0.99))},
           {"max", us(timing.cycle.max_ns())}}},
+        // Sensor frame's bus receive stamp -> that cycle's valve command handed to the bus.
+        {"end_to_end_us",
+         {{"p50", us(loop->end_to_end().percentile_ns(0.5))},
+          {"p99", us(loop->end_to_end().percentile_ns(0.99))},
+          {"max", us(loop->end_to_end().max_ns())},
+          {"count", loop->end_to_end().count()}}},
         {"state", safety::state_name(static_cast<safety::State>(loop->status().state.load()))},
         {"first_fault", safety::fault_name(static_cast<safety::Fault>(loop->status().first_fault.load()))},
         {"fault_episodes", faults},
