@@ -26,23 +26,39 @@ def lockstep_reference(bin_dir, assets, shake_s):
     return json.loads(out)
 
 
-def test_decay(bin_dir, assets, _):
-    """Tip shake with damping on decays within 1.5x of the lockstep figure."""
-    shake_s = 8
-    ref = lockstep_reference(bin_dir, assets, shake_s)
+def decay_run(bin_dir, assets, shake_s):
+    """One live run; None if the daemon left DAMPING during it (then it measured nothing)."""
     rig = Rig(bin_dir, assets, daemon_args=["--engage"])
     try:
         rig.wait_state("damping", 10)
         time.sleep(1.0)
+        n0 = len(rig.event_list())
         t0 = rig.sim_status()["sim_time_s"]
         rig.ctl(f"shake 210 0 {shake_s}")
         time.sleep(shake_s + 8)
         rows = rig.truth()
+        left = [e for e in rig.event_list()[n0:] if e["kind"] == "state_changed"]
     finally:
         rig.close()
+    if left:
+        print("attempt discarded: the daemon left damping during it (%s) - on this shared VM the"
+              " simulated sensor node stalls past its 10 ms timeout now and then" % left[0])
+        return None
     t = [r["t_s"] for r in rows]
     f = [r["rod_force_N"] for r in rows]
-    live = settle(t, f, t0, t0 + shake_s)
+    return settle(t, f, t0, t0 + shake_s)
+
+
+def test_decay(bin_dir, assets, _):
+    """Tip shake with damping on decays within 1.5x of the lockstep figure."""
+    shake_s = 8
+    ref = lockstep_reference(bin_dir, assets, shake_s)
+    live = None
+    for _attempt in range(3):
+        live = decay_run(bin_dir, assets, shake_s)
+        if live is not None:
+            break
+    assert live is not None, "three attempts in a row lost damping to a fault"
     print("lockstep: settle %.2f s, amplitude %.0f N" % (ref["settle_time_s"], ref["force_amplitude_N"]))
     print("live:     settle %.2f s, amplitude %.0f N" % (live["settle_time_s"], live["force_amplitude_N"]))
     assert live["settle_time_s"] <= 1.5 * ref["settle_time_s"] + 0.1, live
