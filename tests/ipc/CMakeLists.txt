@@ -18,7 +18,7 @@ gtest_discover_tests(ipc_unit_tests TEST_PREFIX "ipc." PROPERTIES LABELS ipc)
 # Real processes on loopback (see the docstring of ipc_integration.py). Timing-sensitive and
 # running SCHED_FIFO daemons, so one at a time, as tests/integration.
 find_program(BOOMDAMP_PYTHON3_IPC python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
-foreach(name session protocol slow_client jog kill9 store_locked)
+foreach(name session protocol slow_client jog kill9 store_locked crash_cycles)
   add_test(NAME ipc.integration.${name}
            COMMAND ${BOOMDAMP_PYTHON3_IPC} ${CMAKE_CURRENT_SOURCE_DIR}/ipc_integration.py
                    ${CMAKE_BINARY_DIR}/bin ${BOOMDAMP_ASSETS_DIR} ${name})

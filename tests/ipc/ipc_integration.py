@@ -6,7 +6,8 @@ its own speaks the protocol from shared/ipc/include/boomdamp/ipc/protocol.hpp by
 session is then read back from SQLite with Python's sqlite3, independent of the daemon's code.
 
 usage: ipc_integration.py BIN_DIR ASSETS CASE      (CASE: session, protocol, slow_client, jog,
-                                                   kill9, store_locked)
+                                                   kill9, store_locked,
+                                                   crash_cycles)
 Every case uses its own multicast group, port and temp dir, bounds every wait, and stops what it
 started. On failure the temp dir is kept and the daemon's log tail printed. A case that failed
 after the daemon saw sensor timeouts it was not given (the simulator's frames late: machine load)
@@ -972,6 +973,80 @@ def case_store_locked(bin_dir, assets):
         rig.close(ok)
 
 
+def case_crash_cycles(bin_dir, assets, cycles=None):
+    """Crash safety of the store: CYCLES times (default 100, BOOMDAMP_CRASH_CYCLES overrides) the
+    daemon logs telemetry at its full rate while a client's parameter changes are acknowledged,
+    is killed with -9 at a random moment, and is restarted. After every restart the file passes
+    PRAGMA integrity_check, the killed session is closed as aborted, and every change that was
+    acknowledged as persisted before the kill is in it, in order."""
+    cycles = cycles or int(os.environ.get("BOOMDAMP_CRASH_CYCLES", "100"))
+    rig = Rig(bin_dir, assets, "crash", start=False)
+    rnd = random.Random(os.getpid())
+    ok = False
+    stats = {"acked": 0, "rows": 0, "kill_after_s": []}
+    try:
+        for k in range(1, cycles + 1):
+            rig.start_daemon(wait_ready=False)
+            wait_for(lambda: rig.ready(), 15, "boomdampd %d with its session open" % k)
+            c = Client(rig.socket)
+            c.hello("crash-%d" % k)
+            delay = rnd.uniform(0.05, 1.0)
+            stats["kill_after_s"].append(delay)
+            killer = threading.Timer(delay, lambda: os.kill(rig.daemon.pid, signal.SIGKILL))
+            acked, i = [], 0
+            killer.start()
+            try:
+                while True:
+                    value = 5e5 + 1000 * (i % 500) + k
+                    i += 1
+                    r = c.command("set", c_N_per_m=value, timeout=5)
+                    check(r["ok"], "set refused %r" % r)
+                    if r.get("persisted"):
+                        acked.append(value)
+            except (EOFError, OSError):
+                pass
+            except Fail as e:
+                if "no reply" not in str(e):
+                    raise
+            killer.join()
+            c.close()
+            check(rig.daemon.wait(timeout=10) == -signal.SIGKILL, "cycle %d: daemon not killed" % k)
+            # The restart closes the killed session; the next cycle's daemon is that restart.
+            rig.start_daemon(wait_ready=False)
+            wait_for(lambda: rig.ready(), 15, "boomdampd restarted after kill %d" % k)
+            check(rig.sql("PRAGMA integrity_check") == [("ok",)], "cycle %d: integrity" % k)
+            sid = k * 2 - 1
+            end = rig.sql("SELECT end_reason, ended_unix_s IS NOT NULL FROM sessions WHERE id = ?",
+                          (sid,))
+            check(end == [("aborted", 1)], "cycle %d: killed session %d is %r" % (k, sid, end))
+            stored = [r[0] for r in rig.sql(
+                "SELECT new_value FROM events WHERE session = ? AND kind = 'param_changed' AND "
+                "name = 'spring_damper.c_N_per_m' ORDER BY id", (sid,))]
+            pos = 0
+            for v in acked:
+                while pos < len(stored) and stored[pos] != v:
+                    pos += 1
+                check(pos < len(stored), "cycle %d: acknowledged c = %g is not in the file" % (k, v))
+                pos += 1
+            stats["acked"] += len(acked)
+            stats["rows"] += rig.sql("SELECT COUNT(*) FROM telemetry WHERE session = ?", (sid,))[0][0]
+            # The restarted daemon ends cleanly: SIGTERM, so that each cycle starts the same way.
+            check(rig.stop_daemon() == 0, "cycle %d: exit code after SIGTERM" % k)
+            end = rig.sql("SELECT end_reason FROM sessions WHERE id = ?", (sid + 1,))
+            check(end == [("clean",)], "cycle %d: restarted session %r" % (k, end))
+        n = rig.sql("SELECT COUNT(*), SUM(end_reason = 'aborted'), SUM(end_reason = 'clean') "
+                    "FROM sessions")[0]
+        check(n == (2 * cycles, cycles, cycles), "sessions (all, aborted, clean) %r" % (n,))
+        d = sorted(stats["kill_after_s"])
+        print("crash cycles: %d kill -9 + restart, integrity ok every time, %d aborted + %d clean "
+              "sessions, %d acknowledged changes all present, %d telemetry rows in the killed "
+              "sessions; kill after %.2f..%.2f s (median %.2f)"
+              % (cycles, n[1], n[2], stats["acked"], stats["rows"], d[0], d[-1], d[len(d) // 2]))
+        ok = True
+    finally:
+        rig.close(ok)
+
+
 CASES = {
     "session": case_session,
     "protocol": case_protocol,
@@ -979,6 +1054,7 @@ CASES = {
     "jog": case_jog,
     "kill9": case_kill9,
     "store_locked": case_store_locked,
+    "crash_cycles": case_crash_cycles,
 }
 
 
