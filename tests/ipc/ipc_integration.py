@@ -574,6 +574,8 @@ def case_protocol(bin_dir, assets):
                         'max_clients = 8\n' % (port, token))
     ok = False
     try:
+        base0 = rig.status()
+        time.sleep(3)  # a window without abuse: this machine's own stray overruns
         watcher = Client(rig.socket)
         watcher.hello("watcher")
         watcher.command("subscribe", rate_hz=20)
@@ -592,6 +594,7 @@ def case_protocol(bin_dir, assets):
         th = threading.Thread(target=watch)
         th.start()
         t_start = time.monotonic()
+        loop_before = rig.status()
         silent = Client(rig.socket)  # never says hello: timed out after 5 s
 
         c = Client(rig.socket)
@@ -713,6 +716,20 @@ def case_protocol(bin_dir, assets):
         gaps = [b - a for a, b in zip(got, got[1:])]
         check(len(got) > 0.85 * 20 * (span - 1.5), "watcher got %d telemetry in %.1f s" % (len(got), span))
         check(max(gaps) < 0.5, "watcher's telemetry stalled %.2f s" % max(gaps))
+        # The loop did not notice: the RT thread never waits for the IPC thread. Overruns are
+        # compared with a stray allowance (this VM stalls even SCHED_FIFO threads now and then:
+        # the slow_client case measures the same allowance against an idle window).
+        loop_after = rig.status()
+        d_cycles = loop_after["cycles"] - loop_before["cycles"]
+        d_over = loop_after["overruns"] - loop_before["overruns"]
+        check(d_cycles > 0.98 * 500 * (span - 0.5), "the loop ran %d cycles in %.1f s" % (d_cycles, span))
+        base_cycles = max(1, loop_before["cycles"] - base0["cycles"])
+        d_base = (loop_before["overruns"] - base0["overruns"]) * d_cycles / base_cycles
+        margin = max(2, d_cycles // 100)
+        print("protocol abuse: %d loop cycles, %d overruns (%.1f expected from the window without), "
+              "watcher %d telemetry in %.1f s" % (d_cycles, d_over, d_base, len(got), span))
+        check(d_over <= d_base + margin, "%d overruns in %d cycles of protocol abuse, %.1f without "
+              "(margin %d)" % (d_over, d_cycles, d_base, margin))
         watcher.close()
         check(rig.stop_daemon() == 0, "exit code")
         refused = rig.sql("SELECT reason, detail FROM events WHERE kind = 'client_refused'")
