@@ -13,3 +13,11 @@ add_subdirectory(serve)
 add_subdirectory(integration)
 add_subdirectory(hmi)
 add_subdirectory(ipc)
+
+# Fuzz targets (clang libFuzzer with ASan + UBSan, tests/fuzz/): off by default; scripts/fuzz
+# configures build-fuzz/ with clang and -DBOOMDAMP_FUZZ=ON and builds only them.
+option(BOOMDAMP_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang)" OFF)
+if(BOOMDAMP_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+add_subdirectory(faults)

@@ -14,14 +14,21 @@
 // Operator requests arrive over the IPC socket, and as signals:
 //   SIGUSR1  acknowledge faults, then damping on      SIGUSR2  damping off
 //   SIGTERM / SIGINT  stop: valve to hold, files closed, session ended 'clean', exit 0
+// Test only, with --test-hooks (off by default; without it SIGRTMIN keeps its default action):
+//   SIGRTMIN  a loop-overrun burst: the RT thread busy-waits 4 periods in each of the next
+//             overrun_max + 10 cycles (tests/faults: the loop_overrun fault)
+#include <pthread.h>
 #include <signal.h>
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -50,18 +57,21 @@ namespace safety = boomdamp::safety;
 std::atomic<bool> g_stop{false};
 std::atomic<bool> g_usr1{false};
 std::atomic<bool> g_usr2{false};
+std::atomic<bool> g_stall_burst{false};  // --test-hooks only
 
 extern "C" void on_signal(int sig) {
   if (sig == SIGUSR1) g_usr1.store(true);
   else if (sig == SIGUSR2) g_usr2.store(true);
+  else if (sig == SIGRTMIN) g_stall_burst.store(true);
   else g_stop.store(true);
 }
 
-void install_signals() {
+void install_signals(bool test_hooks) {
   struct sigaction sa{};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   for (int s : {SIGTERM, SIGINT, SIGUSR1, SIGUSR2}) sigaction(s, &sa, nullptr);
+  if (test_hooks) sigaction(SIGRTMIN, &sa, nullptr);
 }
 
 double unix_now_s() {
@@ -81,7 +91,7 @@ class WakeWindow {
   std::uint64_t percentile(double q) {
     if (count_ == 0) return 0;
     scratch_.assign(samples_.begin(), samples_.begin() + static_cast<std::ptrdiff_t>(count_));
-    const auto k = static_cast<std::ptrdiff_t>(q * static_cast<double>(count_ - 1) + 0.5);
+    const auto k = static_cast<std::ptrdiff_t>(std::lround(q * static_cast<double>(count_ - 1)));
     std::nth_element(scratch_.begin(), scratch_.begin() + k, scratch_.end());
     return scratch_[static_cast<std::size_t>(k)];
   }
@@ -101,13 +111,17 @@ void print_bus_load(double rate_hz) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+// A function-try-block: an unexpected exception (allocation, JSON, filesystem) ends the daemon
+// with its message and exit 1 instead of std::terminate's abort (clang-tidy
+// bugprone-exception-escape). The valve goes neutral by its own timeout either way.
+int main(int argc, char** argv) try {
   CLI::App app{"boomdampd: real-time active vibration damping of a concrete-pump boom"};
   std::string config_path = boomdamp::daemon::default_config_path();
   std::string bus_url, record_path, telemetry_path, events_path, status_path;
   std::string socket_path, store_path;
   double duration_s = 0;
   bool engage = false, bus_load = false, version = false, no_rt = false, no_store = false;
+  bool test_hooks = false;
   app.add_option("--config", config_path, "Config file (TOML)")->capture_default_str();
   app.add_option("--bus", bus_url, "Bus URL, overrides [bus] url (socketcan:can0, udp:G:P, replay:F)");
   app.add_flag("--engage", engage, "Request damping as soon as every sensor is fresh");
@@ -122,6 +136,9 @@ int main(int argc, char** argv) {
   app.add_option("--socket", socket_path, "IPC socket, overrides [ipc] socket_path");
   app.add_option("--store", store_path, "Session database, overrides [store] path");
   app.add_flag("--no-store", no_store, "Do not record sessions (overrides [store] enabled)");
+  app.add_flag("--test-hooks", test_hooks,
+               "TESTS ONLY, never on a machine (default off): SIGRTMIN stalls the RT loop for a "
+               "burst of overruns (tests/faults)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -177,7 +194,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "boomdampd: %s\n", e.what());
     return 1;
   }
-  install_signals();
+  install_signals(test_hooks);
 
   const std::uint64_t t0 = boomdamp::bus::monotonic_now_ns();
   const double t0_unix_s = unix_now_s();
@@ -303,6 +320,30 @@ int main(int argc, char** argv) {
     ipc.push(mark);
     ipc.notify();
   };
+  // --test-hooks only: on SIGRTMIN, overrun_max + 10 stalls of 4 periods each. The RT thread
+  // takes one stall per cycle; this thread re-arms it within 0.2 ms of being taken, long before
+  // the stalled cycle ends, so that every cycle of the burst overruns.
+  std::thread hook_thread;
+  if (test_hooks) {
+    hook_thread = std::thread([&] {
+      // Just below the RT thread where permitted, so that a busy machine does not delay re-arming.
+      if (!no_rt) {
+        sched_param sp{};
+        sp.sched_priority = std::max(1, cfg.loop.rt_priority - 1);
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+      }
+      const auto stall = static_cast<std::uint64_t>(4e9 / cfg.loop.rate_hz);
+      std::uint32_t left = 0;
+      while (!g_stop.load()) {
+        if (g_stall_burst.exchange(false)) left = cfg.watchdog.overrun_max + 10;
+        if (left > 0 && stall_ns.load() == 0) {
+          stall_ns.store(stall);
+          --left;
+        }
+        std::this_thread::sleep_for(std::chrono::microseconds(left > 0 ? 200 : 2000));
+      }
+    });
+  }
   int tick = 0;
   while (!g_stop.load()) {
     // 5 ms: replies to damping commands wait for the events of the cycles after the request.
@@ -339,6 +380,7 @@ int main(int argc, char** argv) {
     }
   }
   rt_thread.join();
+  if (hook_thread.joinable()) hook_thread.join();
   loop->send_hold();
   sd_notify(0, "STOPPING=1");
   drain();
@@ -403,7 +445,20 @@ int main(int argc, char** argv) {
           {"dropped", store_health.dropped},
           {"commits", store_health.commits},
           {"last_commit_ms", store_health.last_commit_ms},
-          {"queue_high_water", store_health.queue_high_water}}},
+          {"queue_high_water", store_health.queue_high_water},
+          {"telemetry_ring_high_water", store_health.telemetry_ring_high_water},
+          {"telemetry_ring_capacity", store_health.telemetry_ring_capacity},
+          {"event_ring_high_water", store_health.event_ring_high_water},
+          {"event_ring_capacity", store_health.event_ring_capacity},
+          {"kpi_ring_high_water", store_health.kpi_ring_high_water}}},
+        // The RT thread's rings to the hub: the most records each held at once, of its capacity.
+        {"rt_rings",
+         {{"telemetry_high_water", loop->telemetry().high_water()},
+          {"telemetry_capacity", loop->telemetry().capacity()},
+          {"events_high_water", loop->events().high_water()},
+          {"events_capacity", loop->events().capacity()},
+          {"frames_high_water", loop->frames().high_water()},
+          {"frames_capacity", loop->frames().capacity()}}},
         {"ipc",
          {{"socket", cfg.ipc.socket_path},
           {"clients_accepted", ipc_stats.clients_accepted},
@@ -418,8 +473,16 @@ int main(int argc, char** argv) {
     };
     std::ofstream(status_path) << j.dump(2) << "\n";
   }
+  // A write error of buffered output shows only here: the recorded files are incomplete.
+  int rc = 0;
   for (std::FILE* f : {events, telemetry, record}) {
-    if (f) std::fclose(f);
+    if (f && std::fclose(f) != 0) {
+      std::fprintf(stderr, "boomdampd: writing an output file failed: %s\n", std::strerror(errno));
+      rc = 1;
+    }
   }
-  return 0;
+  return rc;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "boomdampd: fatal: %s\n", e.what());
+  return 1;
 }

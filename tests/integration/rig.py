@@ -11,6 +11,13 @@ import tempfile
 import time
 
 
+def die_with_parent():
+    """preexec_fn: the child gets SIGKILL when the test process dies (a ctest timeout kills only
+    the test's own process: without this its simulator and daemon would run on, orphaned)."""
+    import ctypes
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
 def write_test_config(assets, directory):
     """The daemon's default config, with the sensor-period jitter check widened: on a shared
     2-core VM the simulated sensors are sent with ms of scheduling jitter that a real machine's
@@ -45,7 +52,7 @@ class Rig:
         self.sim = subprocess.Popen(
             [*rt, f"{bin_dir}/boomdamp-sim", "serve", "--plant", f"{assets}/plants/default.toml",
              "--bus", self.url, "--control", self.control, "--log", self.sim_log, *sim_args],
-            stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "sim.err"), "w"))
+            preexec_fn=die_with_parent, stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "sim.err"), "w"))
         deadline = time.time() + 10
         while not os.path.exists(self.control):
             if time.time() > deadline or self.sim.poll() is not None:
@@ -68,7 +75,7 @@ class Rig:
              "--events", self.events,
              "--telemetry", self.telemetry, "--record", self.record, "--status-json", self.status,
              *extra],
-            stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "daemon.err"), "w"))
+            preexec_fn=die_with_parent, stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "daemon.err"), "w"))
 
     def read(self, name):
         try:

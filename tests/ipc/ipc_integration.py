@@ -169,6 +169,13 @@ class Client:
 
 # ---- Processes ----
 
+def die_with_parent():
+    """preexec_fn: the child gets SIGKILL when the test process dies (a ctest timeout kills only
+    the test's own process: without this its simulator and daemon would run on, orphaned)."""
+    import ctypes
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
 RIGS = []  # every rig of this run, for the retry rule in main()
 
 
@@ -200,12 +207,16 @@ class Rig:
         self.sim = subprocess.Popen(
             rt + [f"{bin_dir}/boomdamp-sim", "serve", "--plant", f"{assets}/plants/default.toml",
              "--bus", self.url, "--control", self.sim_control, "--log", self.truth],
-            stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "sim.err"), "w"))
+            preexec_fn=die_with_parent, stdout=subprocess.DEVNULL, stderr=open(os.path.join(self.dir, "sim.err"), "w"))
         wait_for(lambda: os.path.exists(self.sim_control) or self.sim.poll() is not None, 10,
                  "the simulator's control socket")
         check(self.sim.poll() is None, "boomdamp-sim serve died: " + self.read("sim.err"))
         if start:
-            self.start_daemon()
+            try:
+                self.start_daemon()
+            except BaseException:
+                self.close(False)  # no orphaned simulator or daemon when start-up fails
+                raise
 
     def config_text(self, ipc_extra, store_extra):
         # The watchdog widened as in tests/integration/rig.py: this shared 2-core machine sends
@@ -223,7 +234,7 @@ class Rig:
         self.daemon = subprocess.Popen(
             [f"{self.bin}/boomdampd", "--config", self.config, "--bus", self.url,
              "--status-json", self.status_json],
-            stdout=subprocess.DEVNULL, stderr=open(self.daemon_log, "w"))
+            preexec_fn=die_with_parent, stdout=subprocess.DEVNULL, stderr=open(self.daemon_log, "w"))
         if wait_ready:
             wait_for(lambda: self.ready(), 15, "boomdampd with fresh sensors")
             # A daemon that starts before the first sensor frames arrives in FAULT (timeouts):

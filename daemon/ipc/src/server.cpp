@@ -40,8 +40,13 @@ constexpr std::uint64_t kNsPerS = 1'000'000'000ULL;
 constexpr std::uint64_t kNsPerMs = 1'000'000ULL;
 constexpr std::uint64_t kPersistTimeoutNs = 2 * kNsPerS;
 constexpr std::uint64_t kCloseFlushNs = 1 * kNsPerS;
-constexpr std::size_t kChunkBytes = 48 * 1024;   // session_data rows per frame, well below 64 KiB
-constexpr std::size_t kReadBudget = 256 * 1024;  // per client and poll round: nobody starves others
+constexpr std::size_t kChunkBytes = std::size_t{48} * 1024;  // session_data rows per frame, well below 64 KiB
+constexpr std::size_t kReadBudget = std::size_t{256} * 1024;  // per client and poll round: nobody starves others
+// Commands of one client waiting for their reply (the loop, the store's commit): at this many the
+// daemon stops reading that client until replies have gone out. A client that pipelines
+// thousands of commands then waits on its own socket; the others' telemetry and replies do not
+// (without it, a backlog of 2000 delayed another client's telemetry by 0.3-0.45 s: tests/faults).
+constexpr std::size_t kMaxPendingPerClient = 64;
 
 std::uint64_t mono_ns() {
   timespec ts{};
@@ -106,11 +111,13 @@ struct IpcServer::Impl {
     double next_tel_t_s = 0;
     std::uint64_t skipped = 0;
     std::uint64_t blocked_since = 0;  // queue full since (0: not full)
+    std::size_t pending = 0;          // its entries in Impl::pending
     std::unique_ptr<SessionStream> stream;
   };
 
   enum class Want : std::uint8_t { kDampingOn, kDampingOff, kAck, kParams, kNothing };
 
+  // NOLINTNEXTLINE(bugprone-exception-escape): the implicit move of std::string and json is noexcept
   struct Pending {
     std::uint64_t client = 0;
     std::int64_t id = 0;
@@ -402,11 +409,15 @@ void IpcServer::run() {
   };
 
   // ---- replies that wait for the store ----
+  auto push_pending = [&](Pending p) {
+    if (const auto c = im.clients.find(p.client); c != im.clients.end()) ++c->second->pending;
+    im.pending.push_back(std::move(p));
+  };
   auto wait_for_commit = [&](Pending p, json reply) {
     p.loop_done = true;
     p.reply = std::move(reply);
     p.deadline = mono_ns() + kPersistTimeoutNs;
-    im.pending.push_back(std::move(p));
+    push_pending(std::move(p));
     store_.flush_soon();
   };
   auto refuse = [&](Client& c, std::int64_t id, std::string_view cmd, std::string_view code,
@@ -452,7 +463,9 @@ void IpcServer::run() {
           {"rows_written", im.store_health.rows_written},
           {"dropped", im.store_health.dropped},
           {"backlog", im.store_health.backlog},
-          {"queue_high_water", im.store_health.queue_high_water}}},
+          {"queue_high_water", im.store_health.queue_high_water},
+          {"telemetry_ring_high_water", im.store_health.telemetry_ring_high_water},
+          {"telemetry_ring_capacity", im.store_health.telemetry_ring_capacity}}},
         {"ipc",
          {{"clients_accepted", im.stats.clients_accepted},
           {"clients_refused", im.stats.clients_refused},
@@ -502,7 +515,7 @@ void IpcServer::run() {
     p.params_gen = im.params_written_gen + (im.params_dirty ? 1 : 0);
     p.reply = std::move(reply);
     p.deadline = mono_ns() + kPersistTimeoutNs;
-    im.pending.push_back(std::move(p));
+    push_pending(std::move(p));
   };
 
   // ---- commands ----
@@ -578,7 +591,7 @@ void IpcServer::run() {
       // Read after the store: the RT thread takes the request in cycle req_cycle + 1 or + 2.
       p.req_cycle = status.cycles.load(std::memory_order_acquire);
       p.deadline = mono_ns() + kPersistTimeoutNs;
-      im.pending.push_back(std::move(p));
+      push_pending(std::move(p));
       return;
     }
 
@@ -965,10 +978,18 @@ void IpcServer::run() {
     }
   };
 
+  // Frames already received, as far as the client's backlog of unanswered commands allows.
+  auto decode_buffered = [&](Client& c) {
+    while (!c.closing && !c.dead && c.pending < kMaxPendingPerClient) {
+      auto r = c.decoder.next();
+      if (r.status == ipc::FrameDecoder::Status::kNeedMore) break;
+      handle_frame(c, r);
+    }
+  };
   auto read_client = [&](Client& c) {
     char buf[16384];
     std::size_t budget = kReadBudget;
-    while (budget > 0 && !c.dead && !c.closing) {
+    while (budget > 0 && !c.dead && !c.closing && c.pending < kMaxPendingPerClient) {
       const ssize_t n = ::recv(c.fd, buf, sizeof buf, MSG_DONTWAIT);
       if (n == 0) {
         c.dead = true;
@@ -981,12 +1002,7 @@ void IpcServer::run() {
       }
       budget -= std::min(budget, static_cast<std::size_t>(n));
       c.decoder.feed(buf, static_cast<std::size_t>(n));
-      for (;;) {
-        auto r = c.decoder.next();
-        if (r.status == ipc::FrameDecoder::Status::kNeedMore) break;
-        handle_frame(c, r);
-        if (c.closing || c.dead) break;
-      }
+      decode_buffered(c);
     }
   };
 
@@ -1147,8 +1163,10 @@ void IpcServer::run() {
         continue;
       }
       p.reply["persisted"] = store_ok && !p.seq_failed && committed;
-      if (const auto c = im.clients.find(p.client); c != im.clients.end())
+      if (const auto c = im.clients.find(p.client); c != im.clients.end()) {
         enqueue(*c->second, p.reply);
+        --c->second->pending;
+      }
       it = im.pending.erase(it);
     }
   };
@@ -1198,7 +1216,8 @@ void IpcServer::run() {
     if (tcp_fd_ >= 0) fds.push_back({tcp_fd_, POLLIN, 0});
     const std::size_t first_client = fds.size();
     for (auto& [id, c] : im.clients) {
-      short ev = c->closing ? 0 : POLLIN;
+      // Not read while its backlog is full (decode_buffered below resumes it).
+      short ev = (c->closing || c->pending >= kMaxPendingPerClient) ? 0 : POLLIN;
       if (!c->out.empty()) ev |= POLLOUT;
       fds.push_back({c->fd, ev, 0});
       fd_client.push_back(id);
@@ -1219,6 +1238,9 @@ void IpcServer::run() {
       Client& c = *it->second;
       if (fds[i].revents & (POLLERR | POLLNVAL)) c.dead = true;
       if (fds[i].revents & POLLOUT) flush(c);
+      // A peer that hung up with its backlog full cannot take the replies: gone (else POLLHUP,
+      // which poll reports whatever is asked, would spin this thread until the backlog clears).
+      if ((fds[i].revents & POLLHUP) && c.pending >= kMaxPendingPerClient) c.dead = true;
       if (fds[i].revents & (POLLIN | POLLHUP)) read_client(c);
     }
 
@@ -1268,6 +1290,7 @@ void IpcServer::run() {
     for (auto& [id, cp] : im.clients) {
       Client& c = *cp;
       if (!c.dead && c.stream && !c.closing) stream_sessions(c);
+      decode_buffered(c);
       if (!c.welcomed && !c.closing &&
           now - c.connected_ns > static_cast<std::uint64_t>(ipc::kHelloTimeoutMs) * kNsPerMs) {
         ++im.stats.protocol_errors;
@@ -1284,7 +1307,13 @@ void IpcServer::run() {
         audit_event("client_dropped", who_of(c), "", why, c.peer);
         c.dead = true;
       }
-      if (c.out_bytes > 4 * queue_limit) c.dead = true;  // replies it never reads: bounded memory
+      if (!c.dead && c.out_bytes > 4 * queue_limit) {  // replies it never reads: bounded memory
+        ++im.stats.clients_dropped;
+        char why[96];
+        std::snprintf(why, sizeof why, "did not read its replies (queue %zu bytes)", c.out_bytes);
+        audit_event("client_dropped", who_of(c), "", why, c.peer);
+        c.dead = true;
+      }
       if (c.closing && (c.out.empty() || now - c.closing_since > kCloseFlushNs)) c.dead = true;
       if (c.dead) gone.push_back(id);
     }

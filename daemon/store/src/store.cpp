@@ -132,6 +132,11 @@ StoreHealth SessionStore::health() const {
       hub_events_.dropped() + ipc_events_.dropped() + telemetry_.dropped() + kpis_.dropped();
   h.queue_high_water = std::max({hub_events_.high_water(), ipc_events_.high_water(),
                                  telemetry_.high_water(), kpis_.high_water()});
+  h.telemetry_ring_high_water = telemetry_.high_water();
+  h.telemetry_ring_capacity = kTelemetryRing;
+  h.event_ring_high_water = std::max(hub_events_.high_water(), ipc_events_.high_water());
+  h.event_ring_capacity = kEventRing;
+  h.kpi_ring_high_water = kpis_.high_water();
   return h;
 }
 

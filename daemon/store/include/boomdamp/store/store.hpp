@@ -70,7 +70,14 @@ struct StoreHealth {
   std::uint64_t rows_written = 0;
   std::uint64_t dropped = 0;  // rings full + backlog overflow
   std::size_t backlog = 0;    // rows waiting for a successful commit
-  std::size_t queue_high_water = 0;
+  std::size_t queue_high_water = 0;  // the fullest ring's high-water mark (records)
+  // Per ring: the most records it held at once since start (written by the producer with relaxed
+  // atomics, so reading it costs the hub and the RT path nothing), against its capacity.
+  std::size_t telemetry_ring_high_water = 0;
+  std::size_t telemetry_ring_capacity = 0;
+  std::size_t event_ring_high_water = 0;  // the hub's and the IPC thread's rings, the fuller
+  std::size_t event_ring_capacity = 0;
+  std::size_t kpi_ring_high_water = 0;
   std::uint64_t commits = 0;
   double last_commit_ms = 0;  // duration of the last transaction
 };

@@ -128,7 +128,8 @@
 // {"version","state","first_fault","fault_action","faults":[...],"sensors_ready","cycles",
 //  "overruns","uptime_s","role" (the caller's),"params":{"c_N_per_m",...every name: value},
 //  "jog_rate_m_s","clients","telemetry_rate_hz",
-//  "store":{"ok","error","path","session_id","rows_written","dropped","queue_high_water"}}
+//  "store":{"ok","error","path","session_id","rows_written","dropped","queue_high_water",
+//           "telemetry_ring_high_water","telemetry_ring_capacity"}}
 //
 // ---- Roles ----------------------------------------------------------------------------------
 // On the Unix socket the role comes from the peer's uid, gid and supplementary groups
@@ -228,6 +229,7 @@ class FrameDecoder {
     kBadFrame,   // a complete frame that is not a valid message: `error` says why; skipped
     kBadLength,  // length 0 or > kMaxMessageBytes: the stream is unusable, close it
   };
+  // NOLINTNEXTLINE(bugprone-exception-escape): the implicit move of std::string and json is noexcept
   struct Result {
     Status status = Status::kNeedMore;
     nlohmann::json message;

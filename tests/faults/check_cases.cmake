@@ -1,0 +1,13 @@
+# faults.case_list: the ctests of tests/faults/CMakeLists.txt are exactly the suite's cases.
+execute_process(COMMAND ${PY} ${SUITE} - - --list OUTPUT_VARIABLE out RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "fault_suite.py --list failed (${rc})")
+endif()
+string(STRIP "${out}" out)
+string(REPLACE "\n" ";" listed "${out}")
+list(SORT listed)
+set(declared ${CASES})
+list(SORT declared)
+if(NOT listed STREQUAL declared)
+  message(FATAL_ERROR "ctests ${declared}\nsuite cases ${listed}")
+endif()
