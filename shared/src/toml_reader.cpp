@@ -20,6 +20,17 @@ toml::table TableReader::parse_file(const std::string& path) {
   }
 }
 
+toml::table TableReader::parse_text(std::string_view text, const std::string& name) {
+  try {
+    return toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream msg;
+    msg << name << ":" << e.source().begin.line << ":" << e.source().begin.column << ": "
+        << e.description();
+    throw ConfigError(msg.str());
+  }
+}
+
 std::string TableReader::path_of(std::string_view key) const {
   return prefix_.empty() ? std::string(key) : prefix_ + "." + std::string(key);
 }
@@ -105,6 +116,9 @@ std::string TableReader::require_string(std::string_view key) {
   if (node == nullptr) fail(key, "missing required key");
   auto v = node->value_exact<std::string>();
   if (!v) fail(key, "must be a string");
+  // TOML allows "\u0000"; every use of these strings (paths, group names, URLs) would see only
+  // the part before it.
+  if (v->find('\0') != std::string::npos) fail(key, "must not contain a NUL character");
   return *v;
 }
 
@@ -119,7 +133,13 @@ std::vector<double> TableReader::get_double_array(std::string_view key) {
   if (node == nullptr) return out;
   const toml::array* arr = node->as_array();
   if (arr == nullptr) fail(key, "must be an array of numbers");
-  for (const toml::node& el : *arr) out.push_back(as_double(key, el));
+  for (const toml::node& el : *arr) {
+    // TOML has nan and inf: as for a single number, they are refused here (a NaN would even pass
+    // an "increasing" check, every comparison with it being false).
+    const double v = as_double(key, el);
+    if (!std::isfinite(v)) fail(key, "must be an array of finite numbers");
+    out.push_back(v);
+  }
   return out;
 }
 
@@ -133,6 +153,7 @@ std::vector<std::string> TableReader::get_string_array(std::string_view key,
   for (const toml::node& el : *arr) {
     auto v = el.value_exact<std::string>();
     if (!v) fail(key, "must be an array of strings");
+    if (v->find('\0') != std::string::npos) fail(key, "must not contain a NUL character");
     out.push_back(*v);
   }
   return out;

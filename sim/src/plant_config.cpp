@@ -85,10 +85,7 @@ void read_cylinder(TableReader& r, CylinderConfig& c) {
   r.finish();
 }
 
-}  // namespace
-
-PlantConfig load_plant(const std::string& path) {
-  toml::table root = TableReader::parse_file(path);
+PlantConfig plant_from_table(const toml::table& root, const std::string& path) {
   TableReader r(root, path);
   PlantConfig p;
   p.file = path;
@@ -143,6 +140,16 @@ PlantConfig load_plant(const std::string& path) {
   }
   r.finish();
   return p;
+}
+
+}  // namespace
+
+PlantConfig load_plant(const std::string& path) {
+  return plant_from_table(TableReader::parse_file(path), path);
+}
+
+PlantConfig parse_plant(std::string_view text, const std::string& name) {
+  return plant_from_table(TableReader::parse_text(text, name), name);
 }
 
 }  // namespace boomdamp::sim

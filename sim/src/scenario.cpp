@@ -8,8 +8,9 @@
 
 namespace boomdamp::sim {
 
-Scenario load_scenario(const std::string& path) {
-  toml::table root = TableReader::parse_file(path);
+namespace {
+
+Scenario scenario_from_table(const toml::table& root, const std::string& path) {
   TableReader r(root, path);
   Scenario s;
   s.file = path;
@@ -59,6 +60,16 @@ Scenario load_scenario(const std::string& path) {
                    [](const ScenarioEvent& a, const ScenarioEvent& b) { return a.time_s < b.time_s; });
   r.finish();
   return s;
+}
+
+}  // namespace
+
+Scenario load_scenario(const std::string& path) {
+  return scenario_from_table(TableReader::parse_file(path), path);
+}
+
+Scenario parse_scenario(std::string_view text, const std::string& name) {
+  return scenario_from_table(TableReader::parse_text(text, name), name);
 }
 
 double tip_force_N(const Excitation& e, double t_s, double frequency_hz) {

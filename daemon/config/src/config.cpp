@@ -110,7 +110,7 @@ void read_ipc(TableReader& t, IpcConfig& c) {
   c.technician_uids = t.get_int_array("technician_uids", c.technician_uids, 0, 4294967294LL);
   c.max_clients = static_cast<int>(t.get_int("max_clients", c.max_clients, 1, 256));
   c.client_queue_bytes = static_cast<std::size_t>(t.get_int(
-      "client_queue_bytes", static_cast<std::int64_t>(c.client_queue_bytes), 16 * 1024, 64 << 20));
+      "client_queue_bytes", static_cast<std::int64_t>(c.client_queue_bytes), std::int64_t{16} * 1024, std::int64_t{64} << 20));
   c.client_stuck_timeout_ms = static_cast<std::uint32_t>(
       t.get_int("client_stuck_timeout_ms", c.client_stuck_timeout_ms, 100, 60000));
   c.tcp_allow_remote = t.get_bool("tcp_allow_remote", c.tcp_allow_remote);
@@ -208,8 +208,11 @@ void read_watchdog(TableReader& t, WatchdogConfig& w) {
 
 }  // namespace
 
-DaemonConfig load_daemon_config(const std::string& path) {
-  toml::table root = TableReader::parse_file(path);
+namespace {
+
+// `bytes`: the text `root` was parsed from, for file_hash.
+DaemonConfig config_from_table(const toml::table& root, const std::string& path,
+                               std::string_view bytes) {
   TableReader r(root, path);
   DaemonConfig cfg;
   cfg.file = path;
@@ -249,12 +252,8 @@ DaemonConfig load_daemon_config(const std::string& path) {
                       ipc::format_number(cfg.telemetry.rate_hz) + ")");
   }
   {
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream bytes;
-    bytes << in.rdbuf();
     char hex[32];
-    std::snprintf(hex, sizeof hex, "%016llx",
-                  static_cast<unsigned long long>(fnv1a64(bytes.str())));
+    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a64(bytes)));
     cfg.file_hash = std::string("fnv1a64:") + hex;
   }
 
@@ -303,6 +302,20 @@ DaemonConfig load_daemon_config(const std::string& path) {
   }
   r.finish();
   return cfg;
+}
+
+}  // namespace
+
+DaemonConfig load_daemon_config(const std::string& path) {
+  const toml::table root = TableReader::parse_file(path);
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return config_from_table(root, path, bytes.str());
+}
+
+DaemonConfig parse_daemon_config(std::string_view text, const std::string& name) {
+  return config_from_table(TableReader::parse_text(text, name), name, text);
 }
 
 }  // namespace boomdamp::daemon

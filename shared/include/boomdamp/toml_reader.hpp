@@ -28,6 +28,9 @@ class TableReader {
 
   // Parses a file; a syntax error becomes a ConfigError with line and column.
   static toml::table parse_file(const std::string& path);
+  // The same for text already in memory (a fuzz target, a test); `name` stands for the file in
+  // messages.
+  static toml::table parse_text(std::string_view text, const std::string& name);
 
   bool has(std::string_view key) const;
 
@@ -40,6 +43,7 @@ class TableReader {
   bool get_bool(std::string_view key, bool fallback);
   std::string require_string(std::string_view key);
   std::string get_string(std::string_view key, std::string fallback);
+  // Absent key: empty. Present: an array of finite numbers (nan and inf are refused).
   std::vector<double> get_double_array(std::string_view key);
   // Absent key: `fallback`. Present: must be an array of that type (an empty array is allowed).
   std::vector<std::string> get_string_array(std::string_view key,

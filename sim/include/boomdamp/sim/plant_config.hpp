@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace boomdamp::sim {
@@ -109,5 +110,7 @@ struct PlantConfig {
 
 // Throws boomdamp::ConfigError with one clear line naming the key.
 PlantConfig load_plant(const std::string& path);
+// The same from text in memory (fuzz targets, tests); `name` stands for the file in messages.
+PlantConfig parse_plant(std::string_view text, const std::string& name);
 
 }  // namespace boomdamp::sim

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace boomdamp::sim {
@@ -39,6 +40,8 @@ struct Scenario {
 };
 
 Scenario load_scenario(const std::string& path);
+// The same from text in memory (fuzz targets, tests); `name` stands for the file in messages.
+Scenario parse_scenario(std::string_view text, const std::string& name);
 
 // Tip force (N) of a tip excitation at time t, with the resolved shake frequency.
 double tip_force_N(const Excitation& e, double t_s, double frequency_hz);

@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "boomdamp/control/params.hpp"
@@ -47,7 +48,7 @@ struct IpcConfig {
   int max_clients = 16;
   // Per-client send queue. Full: telemetry for that client is skipped (and counted); still full
   // after client_stuck_timeout_ms: the client is dropped. Replies are never skipped.
-  std::size_t client_queue_bytes = 256 * 1024;
+  std::size_t client_queue_bytes = std::size_t{256} * 1024;
   std::uint32_t client_stuck_timeout_ms = 2000;
   // Optional TCP listener, "HOST:PORT" ("" = off). Loopback only unless tcp_allow_remote. Needs
   // tcp_token (>= 16 characters) in the hello; the role of every TCP client is tcp_role.
@@ -87,6 +88,9 @@ struct DaemonConfig {
 
 // Throws boomdamp::ConfigError.
 DaemonConfig load_daemon_config(const std::string& path);
+// The same from text in memory (fuzz targets, tests); `name` stands for the file in messages and
+// in DaemonConfig::file, and file_hash is the text's.
+DaemonConfig parse_daemon_config(std::string_view text, const std::string& name);
 // The default config: the repository's assets/config/boomdampd.toml for binaries running from
 // the build tree's bin/ directory, /etc/boomdamp/boomdampd.toml for every other location (an
 // installed binary). Decided at run time from /proc/self/exe, so that `cmake --install` and the
