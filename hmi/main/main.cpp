@@ -11,6 +11,7 @@
 
 #include <CLI/CLI.hpp>
 #include <boomdamp/ipc/protocol.hpp>
+#include <algorithm>
 #include <chrono>
 #include <climits>
 #include <cstdio>
@@ -265,6 +266,9 @@ int RunLive(const Options& o) {
   int extra_frames = 2;
   int frames = 0;
   int rc = 0;
+  // Off-screen: the frame rate. In a window: the most frames per second that new data alone
+  // causes (telemetry arrives at 100 Hz); input still redraws at once. Idle in the cab, a frame
+  // per telemetry sample would keep a core of a software-rendered display busy (scripts/bench).
   const double frame_period_s = 1.0 / std::max(1.0, o.fps);
   for (;;) {
     // Waiting: a window sleeps in GLFW until input or the timeout; off-screen we pace ourselves.
@@ -275,7 +279,7 @@ int RunLive(const Options& o) {
       const double next = last_frame_s + frame_period_s;
       if (next > now) std::this_thread::sleep_for(std::chrono::duration<double>(next - now));
     } else {
-      const double timeout = client.connected() ? 1.0 / 60.0 : 0.25;
+      const double timeout = client.connected() ? std::min(frame_period_s, 0.25) : 0.25;
       input = backend->WaitEvents(timeout);
       if (backend->ShouldClose()) break;
     }
@@ -298,8 +302,10 @@ int RunLive(const Options& o) {
     // Redraw on input, on new data, and at least every 0.25 s (data age, stale transitions);
     // a few frames after input so that ImGui's hover and release states settle.
     if (input) extra_frames = 2;
-    const bool redraw = o.headless || input || extra_frames > 0 ||
-                        model.revision() != drawn_revision || now - last_draw_s >= 0.25;
+    const bool data_due =
+        model.revision() != drawn_revision && (o.headless || now - last_draw_s >= frame_period_s);
+    const bool redraw = o.headless || input || extra_frames > 0 || data_due ||
+                        now - last_draw_s >= 0.25;
     if (!redraw) continue;
     if (extra_frames > 0) --extra_frames;
     ui.Frame(*backend, model, now, dt, script ? &action.pointer : nullptr);
@@ -359,7 +365,10 @@ int main(int argc, char** argv) {
   app.add_option("--targets", o.targets, "Write the last frame's controls and texts as JSON");
   app.add_option("--font-dir", o.font_dir, "Directory with DejaVuSans.ttf and DejaVuSans-Bold.ttf")
       ->capture_default_str();
-  app.add_option("--fps", o.fps, "Off-screen frame rate when live")->capture_default_str();
+  app.add_option("--fps", o.fps,
+                 "Live: the off-screen frame rate; in a window the most redraws per second new "
+                 "data causes (input redraws at once)")
+      ->capture_default_str();
   app.add_option("--duration", o.duration_s, "Stop after this many seconds (live)");
   app.add_flag("-v,--verbose", o.verbose, "Print the renderer and snapshot times");
   CLI::App* report = app.add_subcommand("report", "Render a session's report page to a PNG");

@@ -36,7 +36,65 @@ Plant::Plant(const PlantConfig& config, PlantOptions options) : cfg_(config), op
   x_ = Eigen::VectorXd::Zero(2 * nq_ + 4);
   for (auto* v : {&k1_, &k2_, &k3_, &k4_, &tmp_}) v->resize(x_.size());
   Q_.resize(nq_);
+  prepare_linearisation();
   reset_static();
+}
+
+void Plant::prepare_linearisation() {
+  arrow_mass_ = false;
+  if (opt_.bench) return;
+  if (cfg_.cylinder) {
+    const LinkageConfig& lk = cfg_.cylinder->linkage;
+    const double a_in = model_.frame.inner_link_angle_rad;
+    const double b1 = a_in + lk.base_angle_deg * kDegToRad;
+    lk_base_m_ = lk.base_arm_m * Eigen::Vector2d(std::cos(b1), std::sin(b1));
+    const double b2 = a_in + theta_ref_ + lk.rod_angle_deg * kDegToRad;
+    lk_rod_cos_ = std::cos(b2);
+    lk_rod_sin_ = std::sin(b2);
+  }
+  const int h = model_.frame.has_hinge ? 1 : 0;
+  const int n = model_.n_modes();
+  const Eigen::MatrixXd& M = model_.M_r;
+  if (M.rows() != nq_ || n + h != nq_) return;
+  if ((M.bottomRightCorner(n, n) - Eigen::MatrixXd::Identity(n, n)).cwiseAbs().maxCoeff() > 1e-9) {
+    return;  // not M-normalised: the dense inverse
+  }
+  if (h == 1) {
+    mass_coupling_ = M.col(0).tail(n);
+    const double schur = M(0, 0) - mass_coupling_.squaredNorm();
+    if (!(schur > 0)) return;
+    hinge_schur_inv_ = 1.0 / schur;
+  }
+  arrow_mass_ = true;
+}
+
+void Plant::linkage_at(double cos_dq, double sin_dq, double& stroke_m, double& lever_arm_m) const {
+  const LinkageConfig& lk = cfg_.cylinder->linkage;
+  // cos/sin of (rod angle at theta_ref_) + dq by the addition theorem: one sincos per call.
+  const double c2 = lk_rod_cos_ * cos_dq - lk_rod_sin_ * sin_dq;
+  const double s2 = lk_rod_sin_ * cos_dq + lk_rod_cos_ * sin_dq;
+  const Eigen::Vector2d p2 = lk.rod_arm_m * Eigen::Vector2d(c2, s2);
+  const Eigen::Vector2d dp2 = lk.rod_arm_m * Eigen::Vector2d(-s2, c2);
+  const Eigen::Vector2d d = p2 - lk_base_m_;
+  const double length = d.norm();
+  stroke_m = length - lk.retracted_length_m;
+  lever_arm_m = d.dot(dp2) / length;
+}
+
+void Plant::solve_mass(const Eigen::VectorXd& Q, Eigen::Ref<Eigen::VectorXd> out) const {
+  if (!arrow_mass_) {
+    out.noalias() = model_.M_r_inv * Q;
+    return;
+  }
+  // [[m, b^T], [b, I]] [a; e] = [Q0; Qe]: e = Qe - b a, (m - b.b) a = Q0 - b.Qe.
+  if (!model_.frame.has_hinge) {
+    out = Q;
+    return;
+  }
+  const int n = model_.n_modes();
+  const double a = (Q(0) - mass_coupling_.dot(Q.tail(n))) * hinge_schur_inv_;
+  out(0) = a;
+  out.tail(n) = Q.tail(n) - a * mass_coupling_;
 }
 
 double Plant::area_A_m2() const { return cfg_.cylinder ? cfg_.cylinder->piston_area_m2 : 0; }
@@ -86,6 +144,7 @@ void Plant::reset_static() {
   if (theta_ref_ != theta0_) {
     model_ = reduce(cfg_, theta0_);
     theta_ref_ = theta0_;
+    prepare_linearisation();
   }
   const int h = (!opt_.bench && model_.frame.has_hinge) ? 1 : 0;
   if (!opt_.bench) {
@@ -134,6 +193,8 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
   const bool hinge = !opt_.bench && model_.frame.has_hinge;
   Eigen::VectorXd& Q = Q_;
   Q.setZero();
+  double cos_dq = 1, sin_dq = 0;  // of the hinge angle's offset from theta_ref_ (x(0))
+  bool have_dq = false;
 
   if (cfg_.cylinder) {
     const CylinderConfig& c = *cfg_.cylinder;
@@ -141,7 +202,10 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
     if (opt_.bench) {
       y = x(0);
     } else {
-      linkage(theta_ref_ + x(0), y, r);
+      cos_dq = std::cos(x(0));
+      sin_dq = std::sin(x(0));
+      have_dq = true;
+      linkage_at(cos_dq, sin_dq, y, r);
     }
     const double ydot = r * x(nq_);
     const double pA = x(idx_pA()), pB = x(idx_pB());
@@ -212,14 +276,19 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
 
   const int h = hinge ? 1 : 0;
   const int n = model_.n_modes();
-  if (hinge) Q(0) += gravity_moment_Nm(theta_ref_ + x(0));
+  if (hinge) {
+    if (!have_dq) cos_dq = std::cos(x(0)), sin_dq = std::sin(x(0));
+    // gravity_moment_Nm(theta_ref_ + x(0)), with the rotation's cos/sin already at hand.
+    const Eigen::Vector2d& cm = model_.frame.outboard_cm_m;
+    Q(0) -= cfg_.gravity_m_s2 * model_.frame.outboard_mass_kg * (cos_dq * cm.x() - sin_dq * cm.y());
+  }
   for (int i = 0; i < n; ++i) {
     const double w = model_.omega_rad_s(i);
     const double zeta = opt_.structural_damping ? cfg_.structure.modal_damping_ratio : 0.0;
     Q(h + i) += model_.gravity_eta(i) - w * w * x(h + i) - 2 * zeta * w * x(nq_ + h + i);
   }
   if (in.tip_force_N != 0) Q += model_.tip_w_q * in.tip_force_N;
-  dx.segment(nq_, nq_).noalias() = model_.M_r_inv * Q;
+  solve_mass(Q, dx.segment(nq_, nq_));
 }
 
 void Plant::step(double dt_s, const PlantInputs& in) {
@@ -288,6 +357,7 @@ void Plant::relinearise(double hinge_angle_rad) {
   x_ = Eigen::VectorXd::Zero(2 * nq_ + 4);
   for (auto* k : {&k1_, &k2_, &k3_, &k4_, &tmp_}) k->resize(x_.size());
   Q_.resize(nq_);
+  prepare_linearisation();
   x_(0) = 0;
   x_.segment(1, model_.n_modes()) = eta;
   x_(nq_) = theta_dot;

@@ -7,3 +7,14 @@ target_compile_definitions(boomdamp_bench_core PRIVATE BOOMDAMP_ASSETS="${BOOMDA
 add_test(NAME bench.core_smoke
          COMMAND boomdamp_bench_core --benchmark_min_time=0.01 --benchmark_filter=Controller|Daemon)
 set_tests_properties(bench.core_smoke PROPERTIES LABELS bench)
+
+add_executable(boomdamp_bench_store bench_store.cpp)
+target_link_libraries(boomdamp_bench_store PRIVATE boomdamp_store)
+target_compile_definitions(boomdamp_bench_store PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
+
+# scripts/bench itself, in its quick mode (about 2 s per latency run, no apt, no build): every
+# benchmark runs and out/bench.json has every key (tests/bench/check_bench_json.py).
+add_test(NAME bench.script_smoke
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_smoke.sh ${CMAKE_SOURCE_DIR}
+                 $<TARGET_FILE_DIR:boomdampd> ${CMAKE_CURRENT_BINARY_DIR}/bench-smoke)
+set_tests_properties(bench.script_smoke PROPERTIES LABELS bench TIMEOUT 120 RUN_SERIAL ON)

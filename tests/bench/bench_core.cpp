@@ -49,6 +49,16 @@ void BM_PlantSecond(benchmark::State& state) {
 }
 BENCHMARK(BM_PlantSecond)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
 
+// Assembling and reducing the FE model (at start and at every re-linearisation as C moves): the
+// part of the simulator's cost that grows with the elements; the step's cost follows the modes.
+void BM_ReduceModel(benchmark::State& state) {
+  boomdamp::sim::PlantConfig p =
+      boomdamp::sim::load_plant(std::string(BOOMDAMP_ASSETS) + "/plants/default.toml");
+  p.structure.elements_per_link = static_cast<int>(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(boomdamp::sim::reduce(p, 0.0));
+}
+BENCHMARK(BM_ReduceModel)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

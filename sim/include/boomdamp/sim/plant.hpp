@@ -99,6 +99,14 @@ class Plant {
  private:
   struct Forces;
   void relinearise(double hinge_angle_rad);
+  // Caches what derivative() would otherwise recompute at every call from the current
+  // linearisation: the linkage's constant angles and the mass matrix's arrow structure. Call
+  // whenever model_ or theta_ref_ change.
+  void prepare_linearisation();
+  // linkage() and the gravity moment at theta_ref_ + dq, given cos(dq) and sin(dq).
+  void linkage_at(double cos_dq, double sin_dq, double& stroke_m, double& lever_arm_m) const;
+  // out = M_r^-1 * Q, in O(n) when M_r is [[m, b^T], [b, I]] (M-normalised modes).
+  void solve_mass(const Eigen::VectorXd& Q, Eigen::Ref<Eigen::VectorXd> out) const;
   double stroke_of_state(const Eigen::VectorXd& x) const;
 
   PlantConfig cfg_;
@@ -112,6 +120,12 @@ class Plant {
   double tip_z0_ = 0;
   double p_A0_ = 0, p_B0_ = 0, V_A0_ = 0, V_B0_ = 0;  // oil energy reference
   int relinearisations_ = 0;
+  // prepare_linearisation()'s cache.
+  Eigen::Vector2d lk_base_m_{0, 0};           // the cylinder's base pivot
+  double lk_rod_cos_ = 1, lk_rod_sin_ = 0;    // of the rod arm's angle at theta_ref_
+  bool arrow_mass_ = false;                   // M_r's modal block is the identity
+  Eigen::VectorXd mass_coupling_;             // M_r(1:, 0): hinge-mode coupling (hinge only)
+  double hinge_schur_inv_ = 0;                // 1 / (M_r(0,0) - b.b)
   // RK4 scratch, allocated once.
   mutable Eigen::VectorXd k1_, k2_, k3_, k4_, tmp_, Q_;
 };
