@@ -17,6 +17,23 @@ if(BOOMDAMP_WERROR)
   add_compile_options(-Werror)
 endif()
 
+# Sanitizers and coverage (issue 8; scripts/sanitize builds build-asan with both). A comma list
+# for -fsanitize= (e.g. address,undefined); every finding aborts, UBSan included, and libstdc++'s
+# own assertions (bounds of operator[], front() of empty) are on. BOOMDAMP_COVERAGE adds gcov
+# instrumentation (gcc --coverage); gcc allows it together with the sanitizers, so one build
+# serves both.
+set(BOOMDAMP_SANITIZE "" CACHE STRING "Sanitizers to build with, a -fsanitize= list (e.g. address,undefined)")
+option(BOOMDAMP_COVERAGE "Instrument for gcov line coverage" OFF)
+if(BOOMDAMP_SANITIZE)
+  add_compile_options(-fsanitize=${BOOMDAMP_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -D_GLIBCXX_ASSERTIONS)
+  add_link_options(-fsanitize=${BOOMDAMP_SANITIZE})
+endif()
+if(BOOMDAMP_COVERAGE)
+  add_compile_options(--coverage)
+  add_link_options(--coverage)
+endif()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)

@@ -122,7 +122,8 @@ void print_status(const json& st) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+// A function-try-block: anything unexpected ends with its message and exit 1, not an abort.
+int main(int argc, char** argv) try {
   CLI::App app{"boomdampctl: control and inspect boomdampd"};
   app.require_subcommand(1);
   std::string socket_path, tcp, token;
@@ -439,4 +440,7 @@ int main(int argc, char** argv) {
     return kExitConnect;
   }
   return kExitUsage;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "boomdampctl: fatal: %s\n", e.what());
+  return 1;
 }

@@ -7,4 +7,6 @@ gtest_discover_tests(control_tests PROPERTIES LABELS control)
 add_executable(closed_loop_tests closed_loop_test.cpp)
 target_link_libraries(closed_loop_tests PRIVATE boomdamp_sim GTest::gtest_main)
 target_compile_definitions(closed_loop_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
-gtest_discover_tests(closed_loop_tests PROPERTIES LABELS "control;closed_loop")
+# One label, matched by both `ctest -L control` and `ctest -L closed_loop` (-L is a regex):
+# gtest_discover_tests flattens a list of labels into separate properties.
+gtest_discover_tests(closed_loop_tests PROPERTIES LABELS control_closed_loop)

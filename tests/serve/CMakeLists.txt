@@ -26,4 +26,4 @@ target_compile_definitions(serve_integration_tests PRIVATE
   BOOMDAMP_SIM="$<TARGET_FILE:boomdamp-sim>")
 add_dependencies(serve_integration_tests boomdamp-sim)
 gtest_discover_tests(serve_integration_tests TEST_PREFIX "serve." DISCOVERY_TIMEOUT 30
-  PROPERTIES LABELS "serve;realtime" RUN_SERIAL TRUE TIMEOUT 120)
+  PROPERTIES LABELS serve_realtime RUN_SERIAL TRUE TIMEOUT 120)  # one label: see tests/control

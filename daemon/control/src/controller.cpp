@@ -158,11 +158,13 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   y_ref_ = m.piston_position_m +
            std::clamp(y_ref_ - m.piston_position_m, -p_.integral_limit_m, p_.integral_limit_m);
 
+  // coverage: output-check begin (scripts/coverage holds these lines at 100 %)
   if (!std::isfinite(u) || !std::isfinite(v_set)) {
     out.events |= kEventNonFiniteOutput;
     disengage();
     return out;  // u = 0, valve disabled
   }
+  // coverage: output-check end
   out.valve_command = u;
   out.valve_enable = true;
   out.v_set_m_s = v_set;

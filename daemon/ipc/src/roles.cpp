@@ -3,13 +3,23 @@
 #include <grp.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <vector>
 
 namespace boomdamp::server {
 
 std::optional<std::int64_t> system_group_lookup(const std::string& name) {
-  const group* g = ::getgrnam(name.c_str());
-  if (g == nullptr) return std::nullopt;
-  return static_cast<std::int64_t>(g->gr_gid);
+  // getgrnam_r: getgrnam's static result is not safe with the daemon's other threads.
+  group g{};
+  group* found = nullptr;
+  std::vector<char> buf(4096);
+  int err = 0;
+  while ((err = ::getgrnam_r(name.c_str(), &g, buf.data(), buf.size(), &found)) == ERANGE &&
+         buf.size() < (std::size_t{1} << 20)) {
+    buf.resize(buf.size() * 2);  // a group with many members
+  }
+  if (err != 0 || found == nullptr) return std::nullopt;
+  return static_cast<std::int64_t>(g.gr_gid);
 }
 
 RoleMap resolve_role_map(const daemon::IpcConfig& config, const GroupLookup& lookup,

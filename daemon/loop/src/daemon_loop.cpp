@@ -123,6 +123,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   const safety::SupervisorOutput& so = supervisor_.step(si);
 
   // Output check: only the supervisor's kControl with a finite, in-range command drives the valve.
+  // coverage: output-check begin (scripts/coverage holds these lines at 100 %)
   can::ValveCmd vc{};
   const bool drive = so.valve == safety::ValveAction::kControl && out.valve_enable &&
                      std::isfinite(out.valve_command) && std::abs(out.valve_command) <= 1.0;
@@ -134,6 +135,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   }
   transmit(can::encode(vc, cmd_counter_++), now_ns);
   enable_sent_ = vc.valve_enable != 0;
+  // coverage: output-check end
   if (newest_sensor_rx_ns_ != 0 && !stamp_with_cycle_time_) {
     const std::uint64_t sent = bus::monotonic_now_ns();
     if (sent > newest_sensor_rx_ns_) e2e_.add(sent - newest_sensor_rx_ns_);

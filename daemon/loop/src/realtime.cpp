@@ -26,7 +26,7 @@ timespec to_timespec(std::uint64_t ns) {
 
 // Touch a stack region now, so that page faults happen here and not in the loop.
 __attribute__((noinline)) void prefault_stack() {
-  constexpr std::size_t kBytes = 256 * 1024;
+  constexpr std::size_t kBytes = std::size_t{256} * 1024;
   unsigned char buf[kBytes];
   for (std::size_t i = 0; i < kBytes; i += 4096) {
     *static_cast<volatile unsigned char*>(&buf[i]) = 0;

@@ -59,6 +59,7 @@ void FrameDecoder::feed(const char* data, std::size_t size) {
   buffer_.append(data, size);
 }
 
+// NOLINTNEXTLINE(misc-no-recursion): one level at most, a broken_ decoder returns at once
 FrameDecoder::Result FrameDecoder::next() {
   Result r;
   if (broken_) {
@@ -160,7 +161,7 @@ std::string format_number(double v) {
     std::string s(buf);
     const auto e = s.find('e');
     std::string mant = s.substr(0, e);
-    int exp = std::atoi(s.c_str() + e + 1);
+    const int exp = static_cast<int>(std::strtol(s.c_str() + e + 1, nullptr, 10));
     if (mant.find('.') != std::string::npos) {
       while (!mant.empty() && mant.back() == '0') mant.pop_back();
       if (!mant.empty() && mant.back() == '.') mant.pop_back();
@@ -186,7 +187,7 @@ bool exists(const std::string& path) {
 }  // namespace
 
 std::string default_socket_path() {
-  if (const std::string rd = env_or_empty("RUNTIME_DIRECTORY"); !rd.empty()) {
+  if (std::string rd = env_or_empty("RUNTIME_DIRECTORY"); !rd.empty()) {
     // systemd may list several directories separated by ':'; ours is the first.
     return rd.substr(0, rd.find(':')) + "/boomdampd.sock";
   }
@@ -197,10 +198,10 @@ std::string default_socket_path() {
 }
 
 std::string client_socket_path() {
-  if (const std::string s = env_or_empty("BOOMDAMP_SOCKET"); !s.empty()) return s;
-  const std::string service = "/run/boomdamp/boomdampd.sock";
+  if (std::string s = env_or_empty("BOOMDAMP_SOCKET"); !s.empty()) return s;
+  std::string service = "/run/boomdamp/boomdampd.sock";
   if (const std::string x = env_or_empty("XDG_RUNTIME_DIR"); !x.empty()) {
-    const std::string user = x + "/boomdamp/boomdampd.sock";
+    std::string user = x + "/boomdamp/boomdampd.sock";
     if (exists(user)) return user;
   }
   return service;
