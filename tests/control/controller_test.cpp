@@ -105,6 +105,30 @@ TEST(SpringDamper, JogIsRateAndAccelerationLimited) {
   EXPECT_LE(max_accel, p.jog_accel_m_s2 * 1.0001);
 }
 
+TEST(SpringDamper, MotionStopHaltsTheSpringBaseInOneCycleAReleaseRamps) {
+  ControllerParams p = plain();
+  const auto jog_at_full_rate = [&](DampingController& ctl) {
+    ctl.step(at_rest(), {true, 0}, kDt);
+    for (int i = 0; i < 1000; ++i) ctl.step(at_rest(), {true, p.jog_rate_max_m_s}, kDt);
+    return ctl.step(at_rest(), {true, p.jog_rate_max_m_s}, kDt).spring_base_m;
+  };
+  DampingController stopped(p);
+  const double y_stop = jog_at_full_rate(stopped);
+  const Output o1 = stopped.step(at_rest(), {true, 0, true}, kDt);
+  const Output o2 = stopped.step(at_rest(), {true, 0, true}, kDt);
+  EXPECT_EQ(o1.spring_base_m, y_stop);  // stands still in the cycle of the stop
+  EXPECT_EQ(o2.spring_base_m, y_stop);
+  // Re-armed and jogged again: it ramps up from rest as any jog does.
+  const Output o3 = stopped.step(at_rest(), {true, p.jog_rate_max_m_s}, kDt);
+  EXPECT_NEAR((o3.spring_base_m - y_stop) / kDt, p.jog_accel_m_s2 * kDt, 1e-9);
+
+  DampingController released(p);
+  const double y_rel = jog_at_full_rate(released);
+  const Output r1 = released.step(at_rest(), {true, 0}, kDt);
+  EXPECT_GT(r1.spring_base_m, y_rel);  // still moving: the ramp of a released jog
+  EXPECT_NEAR((r1.spring_base_m - y_rel) / kDt, p.jog_rate_max_m_s - p.jog_accel_m_s2 * kDt, 1e-9);
+}
+
 TEST(SpringDamper, JogStopsAtTheStrokeRange) {
   ControllerParams p = plain();
   DampingController ctl(p);

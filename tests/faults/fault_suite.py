@@ -326,12 +326,13 @@ def case_hmi_lost_jogging():
             if tb > ta and (yb - ya) / (tb - ta) < 0.9 * rate:
                 t_brake = ta
                 break
-        ramp_s = rate / 0.1  # jog_accel_m_s2 0.1
         ev = [e for e in sub.events(mark, "fault_raised") if e.get("fault") == "hmi_heartbeat_lost"]
         check(ev, "hmi_heartbeat_lost did not reach the subscriber")
         check(t_brake is not None and t_brake <= 0.2 + MARGIN_MS / 1e3,
               "the spring base kept its rate for %s s after the last heartbeat" % t_brake)
-        check(t_stop <= 0.2 + ramp_s + MARGIN_MS / 1e3, "the spring base stopped %.3f s after the last heartbeat" % t_stop)
+        # A motion stop halts the spring base in the cycle of the fault (no jog ramp): standstill
+        # within the 200 ms heartbeat timeout, plus this VM's margin.
+        check(t_stop <= 0.2 + MARGIN_MS / 1e3, "the spring base stopped %.3f s after the last heartbeat" % t_stop)
         st = rig.status()
         check(st["state"] == "damping", "damping stopped: %s" % st["state"])
         # No tip bound here: damping goes on, and the piston follows the spring base to where it
@@ -359,9 +360,9 @@ def case_hmi_lost_jogging():
         check(any(e["kind"] == "fault_raised" and e["fault"] == "hmi_heartbeat_lost" for e in sq), "not in SQLite")
         summary("hmi_lost_jogging", "hmi_heartbeat_lost", t_stop * 1e3, "- (follows the spring base)",
                 "spring-base rate falls %.0f ms, spring base still %.0f ms after the last heartbeat "
-                "(timeout 200 + ramp %.0f ms); piston %.1f -> %.1f mm/s (spring-damper lag); damping "
-                "on; jogs again after release" % (t_brake * 1e3, t_stop * 1e3, ramp_s * 1e3,
-                                                  v_pist_jog * 1e3, v_pist_end * 1e3))
+                "(timeout 200 ms); piston %.1f -> %.1f mm/s (spring-damper lag); damping on; jogs "
+                "again after release" % (t_brake * 1e3, t_stop * 1e3, v_pist_jog * 1e3,
+                                         v_pist_end * 1e3))
     finally:
         sub.close()
 

@@ -710,8 +710,14 @@ def case_protocol(bin_dir, assets):
         busy = None
         for _ in range(8):
             k = Client(rig.socket)
-            m = k.hello("filler")
             extra.append(k)
+            try:
+                m = k.hello("filler")
+            except (BrokenPipeError, ConnectionResetError):
+                # Refused at accept: the daemon sent its error and closed before our hello got
+                # there. The error is still in the socket.
+                m = k.recv(2)
+                check(m is not None, "refused without an error message")
             if m["type"] == "error":
                 busy = m
                 break

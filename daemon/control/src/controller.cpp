@@ -119,6 +119,7 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   const double target = std::clamp(cmd.jog_rate_m_s, -p_.jog_rate_max_m_s, p_.jog_rate_max_m_s);
   const double dmax = p_.jog_accel_m_s2 * dt;
   jog_rate_ += std::clamp(target - jog_rate_, -dmax, dmax);
+  if (cmd.stop_motion) jog_rate_ = 0;
   // Keep the spring's rest position (y0 - F/c) inside the stroke, end zones excluded.
   const double y_rest_lo = p_.end_zone_m, y_rest_hi = p_.stroke_m - p_.end_zone_m;
   double y0_next = y0_ + jog_rate_ * dt;

@@ -1012,6 +1012,7 @@ void IpcServer::run() {
     if (im.jog_owner == id) {
       // The jogging panel is gone: the spring base must not keep moving on its last command.
       req.jog_rate_m_s.store(0.0, std::memory_order_relaxed);
+      req.jog_stop.store(true, std::memory_order_release);
       im.jog_rate = 0;
       im.jog_owner = 0;
       audit_event("command", who_of(*it->second), "jog", "client disconnected", "stop");

@@ -37,6 +37,10 @@ struct Measurements {
 struct Commands {
   bool damping_on = false;
   double jog_rate_m_s = 0;  // spring-base rate the operator holds (0 = none)
+  // A motion stop (the supervisor withdrew motion_allowed: HMI heartbeat lost): the spring base
+  // stands still in this cycle, not at the end of the jog_accel_m_s2 ramp a released jog takes.
+  // y0 stays continuous, so v_set does too; only its slope changes (by c/d * rate).
+  bool stop_motion = false;
 };
 
 // Why a cycle's output was not the law's.

@@ -23,6 +23,9 @@ struct Requests {
   std::atomic<bool> damping_off{false};
   std::atomic<bool> ack{false};
   std::atomic<double> jog_rate_m_s{0.0};
+  // The jogging panel is gone (disconnected): the spring base stops in the next cycle, as for a
+  // lost heartbeat, rather than ramping down from the last rate.
+  std::atomic<bool> jog_stop{false};
   std::atomic<std::uint64_t> heartbeat_ns{0};  // last operator-panel heartbeat, CLOCK_MONOTONIC
   std::atomic<bool> heartbeat_seen{false};
   // A new parameter set for the next cycle boundary (written whole before `params_pending`).

@@ -65,7 +65,8 @@
 //   jog        {"rate_m_s":x}     spring-base rate, |x| <= spring_base.jog_rate_max_m_s
 //              -> {"rate_m_s":x}. Counts as a heartbeat. Motion needs a heartbeat (jog or
 //              heartbeat command) at least every 200 ms (watchdog.hmi_heartbeat_timeout_ms);
-//              when they stop, the daemon's watchdog stops the motion (hmi_heartbeat_lost), and
+//              when they stop, the daemon's watchdog stops the motion in that cycle, without the
+//              jog ramp (hmi_heartbeat_lost; re-armed once the jog is released), and
 //              when the jogging client disconnects the rate is set to 0.
 //   heartbeat  {}                 -> {}
 //   subscribe  {"rate_hz"?:x}     telemetry at x Hz (default 50, clamped to the daemon's
