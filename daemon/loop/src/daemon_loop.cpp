@@ -103,7 +103,9 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   control::Commands cmd;
   cmd.damping_on = supervisor_.state() == safety::State::kDamping;
   cmd.jog_rate_m_s = motion ? jog : 0.0;
-  cmd.stop_motion = !motion || requests_.jog_stop.exchange(false, std::memory_order_acq_rel);
+  // Taken every cycle, so that a stop from a panel that left is not kept for a later jog.
+  const bool panel_gone = requests_.jog_stop.exchange(false, std::memory_order_acq_rel);
+  cmd.stop_motion = !motion || panel_gone;
   const control::Output out = controller_.step(meas_, cmd, period_s_);
 
   safety::CycleInputs ci;
