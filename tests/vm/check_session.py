@@ -813,8 +813,7 @@ def check_replay(res, frames, marks, live_events, dbc, config, files, scenario, 
                   if e["kind"] == "fault_raised")
     off = offs[len(offs) // 2] if offs else 0.0
     rt = [r[0] for r in rep_tel]
-    err2 = sig2 = 0.0
-    n = 0
+    pairs = []
     for t, st, v in live_tel:
         t_log = t0_live + t
         if st != 1 or not start + 0.5 <= t - t_sim_offset <= end:
@@ -827,13 +826,19 @@ def check_replay(res, frames, marks, live_events, dbc, config, files, scenario, 
                    key=lambda q: abs(rt[q] - t - off), default=None)
         if best is None or abs(rt[best] - t - off) > 0.005 or rep_tel[best][1] != 1:
             continue
-        err2 += (rep_tel[best][2] - v) ** 2
-        sig2 += v * v
-        n += 1
+        pairs.append((rep_tel[best][2], v))
+    # Less a constant: the spring base is set where the piston is when damping engages, and an
+    # engage replayed a few ms off (operator-driven, its timing the host's) shifts v_set by a
+    # constant c/d * (y0 - y0_live) for the whole episode; the shape must be the live one.
+    n = len(pairs)
+    bias = sum(r - v for r, v in pairs) / n if n else 0.0
+    err2 = sum((r - v - bias) ** 2 for r, v in pairs)
+    sig2 = sum(v * v for _, v in pairs)
     rel = (err2 / sig2) ** 0.5 if sig2 > 0 else float("inf")
     rep.check(n >= 100 and rel <= 0.25,
               f"replay: v_set in the shake as live ({n} telemetry samples away from skipped "
-              f"cycles, RMS difference {100 * rel:.1f} % of the live RMS, <= 25 %)")
+              f"cycles, RMS difference {100 * rel:.1f} % of the live RMS after a constant "
+              f"{bias * 1e3:+.2f} mm/s, <= 25 %)")
 
 
 def detrend(t, x):
