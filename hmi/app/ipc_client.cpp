@@ -68,6 +68,10 @@ Telemetry ParseTelemetry(const json& m) {
   if (const auto it = m.find("fault_action"); it != m.end() && it->is_string()) {
     t.fault_action = it->get<std::string>();
   }
+  if (const auto it = m.find("hold_cause"); it != m.end() && it->is_string()) {
+    const std::string f = it->get<std::string>();
+    t.hold_cause = f == "none" ? "" : f;
+  }
   if (const auto it = m.find("fault_details"); it != m.end() && it->is_array()) {
     std::vector<FaultDetail> details;
     for (const json& x : *it) {

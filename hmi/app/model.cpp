@@ -15,6 +15,8 @@ const char* DampingStateName(DampingState s) {
       return "DAMPING";
     case DampingState::kFault:
       return "FAULT";
+    case DampingState::kHold:
+      return "HOLD";
     case DampingState::kUnknown:
       break;
   }
@@ -27,6 +29,7 @@ DampingState ParseDampingState(const std::string& s) {
   if (u == "STANDBY") return DampingState::kStandby;
   if (u == "DAMPING") return DampingState::kDamping;
   if (u == "FAULT") return DampingState::kFault;
+  if (u == "HOLD") return DampingState::kHold;
   return DampingState::kUnknown;
 }
 
@@ -124,7 +127,13 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   if (t.state) state_ = *t.state;
   if (t.first_fault) first_fault_ = *t.first_fault;
   if (t.fault_action) fault_action_ = *t.fault_action;
+  if (t.hold_cause) hold_cause_ = *t.hold_cause;
+  if (t.state && *t.state != DampingState::kHold) hold_cause_.clear();
   first_fault_detail_ = {first_fault_, "latching", fault_action_};
+  if (t.fault_details) {
+    fault_details_ = *t.fault_details;
+    have_fault_details_ = true;
+  }
   if (t.faults) {
     faults_ = *t.faults;
     for (const std::string& f : faults_) {
@@ -135,12 +144,17 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
     for (Alarm& a : alarms_) {
       if (a.Active() && std::find(faults_.begin(), faults_.end(), a.name) == faults_.end()) {
         a.cleared_s = now_s;
+        // Cleared outside FAULT: it paused damping at most, and the daemon resumed by itself.
+        a.transient = a.transient && state_ != DampingState::kFault;
       }
     }
-  }
-  if (t.fault_details) {
-    fault_details_ = *t.fault_details;
-    have_fault_details_ = true;
+    constexpr double kTransientHistory_s = 60;
+    alarms_.erase(std::remove_if(alarms_.begin(), alarms_.end(),
+                                 [&](const Alarm& a) {
+                                   return !a.Active() && a.transient &&
+                                          now_s - a.cleared_s > kTransientHistory_s;
+                                 }),
+                  alarms_.end());
   }
   if (!first_fault_.empty() && !fault_action_.empty()) {
     for (Alarm& a : alarms_) {
@@ -152,6 +166,7 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   for (const FaultDetail& d : fault_details_) {
     for (Alarm& a : alarms_) {
       if (a.name == d.name && a.Active() && a.action.empty()) a.action = d.action;
+      if (a.name == d.name && a.Active()) a.transient = d.fault_class == "transient";
     }
   }
   if (t.c_N_per_m) c_N_per_m_ = *t.c_N_per_m;
@@ -166,10 +181,22 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   Touch();
 }
 
+std::string AppModel::ActionFor(const std::string& fault) const {
+  for (const FaultDetail& d : fault_details_) {
+    if (d.name == fault) return d.action;
+  }
+  return fault == first_fault_ ? fault_action_ : std::string();
+}
+
 const FaultDetail* AppModel::BlockingFault() const {
   if (have_fault_details_) {
+    // A transient blocks only once it has latched, i.e. it lasted or repeated too long: then it
+    // is the first fault of the episode.
     for (const FaultDetail& d : fault_details_) {
-      if (d.fault_class == "latching") return &d;
+      if (d.fault_class == "latching" ||
+          (d.fault_class == "transient" && state_ == DampingState::kFault && d.name == first_fault_)) {
+        return &d;
+      }
     }
     return nullptr;
   }
@@ -268,7 +295,7 @@ double AppModel::DataAge_s(double now_s) const {
 
 bool AppModel::HasUnacknowledged() const {
   return state_ == DampingState::kFault ||
-         std::any_of(alarms_.begin(), alarms_.end(), [](const Alarm& a) { return !a.Active(); });
+         std::any_of(alarms_.begin(), alarms_.end(), [](const Alarm& a) { return a.NeedsAck(); });
 }
 
 double AppModel::stroke_m() const {

@@ -75,8 +75,8 @@ struct Kpis {
 // One active fault as the daemon ranks them (telemetry's fault_details): most important first.
 struct FaultDetail {
   std::string name;
-  std::string fault_class;  // "latching" (holds the valve, blocks re-engaging) | "motion_stop" |
-                            // "warning"
+  std::string fault_class;  // "latching" (holds the valve, blocks re-engaging) | "transient"
+                            // (pauses damping: HOLD) | "motion_stop" | "warning"
   std::string action;       // the operator's sentence
 };
 
@@ -91,6 +91,7 @@ struct Telemetry {
   std::optional<std::vector<std::string>> faults;  // active conditions, by name
   std::optional<std::string> first_fault;          // "" = none
   std::optional<std::string> fault_action;
+  std::optional<std::string> hold_cause;  // "" = none
   std::optional<std::vector<FaultDetail>> fault_details;  // absent from an older daemon
   std::optional<double> c_N_per_m;
   std::optional<double> d_Ns_per_m;
@@ -108,6 +109,10 @@ struct Alarm {
   std::string action;  // the daemon's sentence when it was the first fault; may be empty
   double raised_s = kNaN;
   double cleared_s = kNaN;  // NaN while active
+  // A transient that cleared without latching (the daemon paused and resumed by itself): kept in
+  // the list for a minute as history, nothing to acknowledge.
+  bool transient = false;
+  bool NeedsAck() const { return !Active() && !transient; }
   bool Active() const { return cleared_s != cleared_s; }
 };
 
@@ -189,6 +194,10 @@ class AppModel {
   DampingState state() const { return state_; }
   const std::string& first_fault() const { return first_fault_; }
   const std::string& fault_action() const { return fault_action_; }
+  // In HOLD: the transient that paused damping ("" otherwise).
+  const std::string& hold_cause() const { return hold_cause_; }
+  // The operator's sentence for an active fault, from fault_details ("" if not there).
+  std::string ActionFor(const std::string& fault) const;
   const std::vector<std::string>& active_faults() const { return faults_; }
   const std::vector<FaultDetail>& fault_details() const { return fault_details_; }
   // The most important active fault that holds the valve and blocks re-engaging (the daemon's
@@ -279,6 +288,7 @@ class AppModel {
 
   DampingState state_ = DampingState::kUnknown;
   std::string first_fault_;
+  std::string hold_cause_;
   std::string fault_action_;
   std::vector<std::string> faults_;
   std::vector<FaultDetail> fault_details_;

@@ -65,6 +65,7 @@ struct FeedOptions {
   std::vector<std::string> second_faults;
   std::vector<FaultDetail> second_details;
   bool force_stops_at_fault = false;  // a sensor timeout: no new force values
+  bool hold = false;  // from t_fault_s on the daemon is in HOLD (a transient), not FAULT
   Kpis kpi;
 };
 
@@ -90,8 +91,9 @@ void Feed(AppModel* m, const FeedOptions& o) {
       // The daemon keeps reporting; its newest sensor sample grows old.
       tm.data_age_ms = (t - o.t_fault_s) * 1e3 + 100;
     }
-    tm.state = faulted ? DampingState::kFault
+    tm.state = faulted ? (o.hold ? DampingState::kHold : DampingState::kFault)
                        : (damping ? DampingState::kDamping : DampingState::kStandby);
+    tm.hold_cause = faulted && o.hold && !o.faults.empty() ? o.faults.front() : "";
     const bool second = faulted && t >= o.t_second_s;
     tm.faults = second ? o.second_faults : faulted ? o.faults : std::vector<std::string>{};
     if (!o.fault_details.empty() || !o.second_details.empty()) {
@@ -99,7 +101,7 @@ void Feed(AppModel* m, const FeedOptions& o) {
                          : faulted ? o.fault_details
                                    : std::vector<FaultDetail>{};
     }
-    tm.first_fault = faulted ? o.first_fault : "";
+    tm.first_fault = faulted && !o.hold ? o.first_fault : "";
     tm.fault_action = faulted ? o.fault_action : "";
     tm.c_N_per_m = 9.3e5;
     tm.d_Ns_per_m = 1.2e6;
@@ -197,14 +199,20 @@ const std::vector<SceneSpec>& Scenes() {
       {"standby", "connected, damping off, boom calm", 1280, 800, false, Role::kOperator},
       {"damping", "damping engaged on a swinging boom: the force decays", 1280, 800, false,
        Role::kOperator},
-      {"fault_sensor_timeout", "position/force sensor silent: FAULT, sensor data greyed", 1280, 800,
-       false, Role::kOperator},
+      {"hold_sensor_timeout",
+       "position/force sensor silent for a moment: damping PAUSED (HOLD), resumes by itself", 1280,
+       800, false, Role::kOperator},
+      {"compact_hold", "800x480: damping paused by a sensor timeout", 800, 480, false,
+       Role::kOperator},
+      {"fault_sensor_timeout",
+       "position/force sensor silent for longer than the 3 s hold: FAULT, sensor data greyed", 1280,
+       800, false, Role::kOperator},
       {"fault_force_implausible", "gauges and pressures disagree: FAULT while swinging", 1280, 800,
        false, Role::kOperator},
       {"fault_valve", "valve reports a fault (and stops responding)", 1280, 800, false,
        Role::kOperator},
       {"fault_superseded",
-       "FAULT tripped by a sensor timeout, long cleared; now the force reading is stuck", 1280, 800,
+       "FAULT tripped by corrupted frames, long cleared; now the force reading is stuck", 1280, 800,
        false, Role::kOperator},
       {"stale_link", "the daemon went away 3 s ago: everything greyed", 1280, 800, false,
        Role::kOperator},
@@ -233,8 +241,8 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
   o.t_to_s = kNow;
   const Kpis damped{2.1e3, 1.6, 0.14};
   const std::string timeout_action =
-      "Position/force sensor silent: check the C-cylinder sensor cable and its power, then "
-      "acknowledge.";
+      "Position/force sensor silent: damping paused, resumes by itself; if it lasts or repeats, "
+      "check the sensor cable and its power, then acknowledge.";
 
   if (name == "standby") {
     o.swing = {kNow - 80, 9e3, INFINITY};
@@ -244,12 +252,24 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     o.kpi = damped;
     Feed(m, o);
   } else if (name == "fault_sensor_timeout" || name == "compact_fault") {
+    // Silent for 5.5 s: held for 3 s, then latched.
     o.swing = {kNow - 29, 55e3, kNow - 17};
     o.kpi = damped;
     o.t_fault_s = kNow - 2.5;
     o.faults = {"cyl_state_timeout"};
+    o.fault_details = {{"cyl_state_timeout", "transient", timeout_action}};
     o.first_fault = "cyl_state_timeout";
     o.fault_action = timeout_action;
+    o.force_stops_at_fault = true;
+    Feed(m, o);
+  } else if (name == "hold_sensor_timeout" || name == "compact_hold") {
+    // Damping on a swinging boom; the sensor node went quiet 0.1 s ago (a stall).
+    o.swing = {kNow - 8, 40e3, kNow - 6};
+    o.kpi = damped;
+    o.t_fault_s = kNow - 0.1;
+    o.faults = {"cyl_state_timeout"};
+    o.fault_details = {{"cyl_state_timeout", "transient", timeout_action}};
+    o.hold = true;
     o.force_stops_at_fault = true;
     Feed(m, o);
   } else if (name == "fault_force_implausible") {
@@ -272,15 +292,18 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
         "acknowledge.";
     Feed(m, o);
   } else if (name == "fault_superseded") {
-    // The sensor timeout tripped FAULT 40 s ago and cleared at once; nobody acknowledged, and the
+    // Corrupted frames tripped FAULT 40 s ago and cleared at once; nobody acknowledged, and the
     // force reading has been stuck for 10 s: the banner names what blocks now, not the first.
+    const std::string checksum_action =
+        "Position/force frames corrupted: check the sensor cable, connectors and bus termination, "
+        "then acknowledge.";
     o.swing = {kNow - 80, 55e3, kNow - 70};
     o.kpi = damped;
     o.t_fault_s = kNow - 40;
-    o.faults = {"cyl_state_timeout"};
-    o.fault_details = {{"cyl_state_timeout", "latching", timeout_action}};
-    o.first_fault = "cyl_state_timeout";
-    o.fault_action = timeout_action;
+    o.faults = {"cyl_state_bad_checksum"};
+    o.fault_details = {{"cyl_state_bad_checksum", "latching", checksum_action}};
+    o.first_fault = "cyl_state_bad_checksum";
+    o.fault_action = checksum_action;
     o.t_to_s = kNow - 39.9;
     Feed(m, o);
     FeedOptions later = o;

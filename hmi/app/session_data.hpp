@@ -9,7 +9,8 @@
 
 namespace boomdamp::hmi {
 
-enum class DampingState : std::uint8_t { kUnknown, kStandby, kDamping, kFault };
+// kHold: damping paused by a transient (valve held); it resumes by itself.
+enum class DampingState : std::uint8_t { kUnknown, kStandby, kDamping, kFault, kHold };
 
 struct SessionSummary {
   std::int64_t id = 0;

@@ -60,8 +60,8 @@ void DrawAlarmsPanel(AppModel& m, ViewContext& ctx, Rect r) {
     if (y + row_h > by) break;
     const float dot_r = ctx.Px(8);
     dl->AddCircleFilled(ImVec2(c.x + dot_r, y + row_h * 0.5f - ctx.Px(2)), dot_r,
-                        a->Active() ? p.fault : p.warning);
-    const char* tag = a->Active() ? "active" : "cleared";
+                        a->Active() && !a->transient ? p.fault : p.warning);
+    const char* tag = !a->Active() ? "cleared" : a->transient ? "paused" : "active";
     const ImVec2 ts = TextSize(ctx.fonts.small, tag);
     const float name_x = c.x + 2 * dot_r + ctx.Px(8);
     // The name whole: in the body font if it fits, else the small one; its tag only where there

@@ -11,7 +11,9 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   const Palette& p = *ctx.pal;
   BeginPanel(ctx, "toggle", nullptr, r.pos, r.size);
   const float pad = ctx.Px(10);
-  const bool on = m.state() == DampingState::kDamping;
+  // HOLD is damping asked for and paused: the button says ON (amber) and a tap switches it off.
+  const bool paused = m.state() == DampingState::kHold;
+  const bool on = m.state() == DampingState::kDamping || paused;
   const bool fault = m.state() == DampingState::kFault;
   const bool pending = m.Pending("damping");
   // Switching off needs only a live link; switching on also needs live sensor data and no fault
@@ -33,6 +35,9 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   } else if (fb != nullptr && !fb->ok) {
     hint = "refused: " + fb->text;
     hint_col = p.fault;
+  } else if (paused) {
+    hint = "paused, resumes by itself; tap to switch off";
+    hint_col = p.text;
   } else {
     hint = on ? "tap to switch damping off" : "tap to switch damping on";
   }
@@ -42,8 +47,9 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   // Without a live link the daemon's state is unknown: the button must not claim one.
   const char* label =
       !ctx.link_live ? "DAMPING  \xE2\x80\x94" : (on ? "DAMPING  ON" : "DAMPING  OFF");
-  const ButtonColours colours =
-      on && ctx.link_live ? StateButton(ctx, p.damping) : DefaultButton(ctx);
+  const ButtonColours colours = !(on && ctx.link_live) ? DefaultButton(ctx)
+                                : paused                ? ButtonColours{p.warning, p.text, p.panel_border}
+                                                        : StateButton(ctx, p.damping);
   if (TouchButton(ctx, "damping_toggle", label, size, colours, enabled, ctx.fonts.value)) {
     m.RequestDamping(!on, ctx.now_s);
   }

@@ -1,5 +1,6 @@
 // The header: the damping state as the dominant element (what the boom is doing, or that we do
 // not know), the fault and what to do about it, the link, and the screen and theme switches.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -16,6 +17,7 @@ struct Banner {
   std::string word;    // the huge word
   std::string title;   // bold line next to it
   std::string detail;  // wrapped text
+  ImU32 ink = 0;       // text colour; 0: the palette's text on a state colour
 };
 
 Banner BannerFor(const AppModel& m, const ViewContext& ctx) {
@@ -69,6 +71,24 @@ Banner BannerFor(const AppModel& m, const ViewContext& ctx) {
               (m.first_fault().empty() ? std::string("fault") : m.first_fault()) + " cleared",
               "The cause is gone. Acknowledge to return to STANDBY, then engage again."};
     }
+    case DampingState::kHold: {
+      // Amber, not red: nothing is broken that the operator must deal with; the valve is held and
+      // damping comes back by itself.
+      const std::string& cause = m.hold_cause();
+      const bool still = !cause.empty() && std::find(m.active_faults().begin(),
+                                                     m.active_faults().end(),
+                                                     cause) != m.active_faults().end();
+      Banner b{p.warning, "PAUSED",
+               "Damping paused: " + (cause.empty() ? std::string("transient") : cause), ""};
+      if (still) {
+        b.detail = "Valve held. Damping resumes by itself, no acknowledgement needed.";
+      } else {
+        b.title += " cleared";
+        b.detail = "Back to normal: damping resumes in a moment.";
+      }
+      b.ink = p.text;  // dark on amber: white on it is too faint in daylight
+      return b;
+    }
     case DampingState::kUnknown:
       break;
   }
@@ -85,6 +105,7 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
   const ImVec2 b0 = r.pos;
   const ImVec2 b1(r.pos.x + r.size.x - right_w - ctx.gap_px, r.pos.y + r.size.y);
   const Banner banner = BannerFor(m, ctx);
+  const ImU32 ink = banner.ink != 0 ? banner.ink : p.text_on_colour;
   if (ctx.drawn) {
     ctx.drawn->texts["state_banner"] = banner.word;
     ctx.drawn->texts["state_live"] = ctx.link_live ? "live" : "not live";
@@ -114,31 +135,31 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
   if (wrap >= ctx.Px(380)) {
     // Wide: the word on the left, title and detail beside it.
     TextAt(dl, ctx.fonts.huge, ImVec2(b0.x + pad, b0.y + (r.size.y - word_size.y) * 0.5f),
-           p.text_on_colour, banner.word.c_str());
+           ink, banner.word.c_str());
     const ImVec2 title_size = TextSize(ctx.fonts.bold, banner.title.c_str(), wrap);
     const ImVec2 detail_size = TextSize(ctx.fonts.body, banner.detail.c_str(), wrap);
     float y = b0.y + (r.size.y - title_size.y - detail_size.y - ctx.Px(4)) * 0.5f;
     y = std::max(y, b0.y + ctx.Px(6));
     dl->PushClipRect(ImVec2(text_x, b0.y), ImVec2(text_right, b1.y), true);
-    dl->AddText(ctx.fonts.bold, ctx.fonts.bold->FontSize, ImVec2(text_x, y), p.text_on_colour,
+    dl->AddText(ctx.fonts.bold, ctx.fonts.bold->FontSize, ImVec2(text_x, y), ink,
                 banner.title.c_str(), nullptr, wrap);
     dl->AddText(ctx.fonts.body, ctx.fonts.body->FontSize,
-                ImVec2(text_x, y + title_size.y + ctx.Px(4)), p.text_on_colour,
+                ImVec2(text_x, y + title_size.y + ctx.Px(4)), ink,
                 banner.detail.c_str(), nullptr, wrap);
     dl->PopClipRect();
   } else {
     // Narrow: the word and the title on one line, the detail under both at full width, in the
     // small font: a fault's instruction must fit whole rather than be cut.
     const float y0 = b0.y + ctx.Px(4);
-    TextAt(dl, ctx.fonts.huge, ImVec2(b0.x + pad, y0), p.text_on_colour, banner.word.c_str());
+    TextAt(dl, ctx.fonts.huge, ImVec2(b0.x + pad, y0), ink, banner.word.c_str());
     dl->PushClipRect(ImVec2(text_x, b0.y), ImVec2(text_right, b1.y), true);
     TextAt(dl, ctx.fonts.bold, ImVec2(text_x, y0 + (word_size.y - ctx.fonts.bold->FontSize) * 0.5f),
-           p.text_on_colour, banner.title.c_str());
+           ink, banner.title.c_str());
     dl->PopClipRect();
     const float detail_wrap = text_right - b0.x - pad;
     dl->PushClipRect(b0, b1, true);
     dl->AddText(ctx.fonts.small, ctx.fonts.small->FontSize,
-                ImVec2(b0.x + pad, y0 + word_size.y - ctx.Px(4)), p.text_on_colour,
+                ImVec2(b0.x + pad, y0 + word_size.y - ctx.Px(4)), ink,
                 banner.detail.c_str(), nullptr, detail_wrap);
     dl->PopClipRect();
   }

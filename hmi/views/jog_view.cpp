@@ -56,8 +56,9 @@ void DrawJogPanel(AppModel& m, ViewContext& ctx, Rect r) {
     status = "refused: " + fb->text;
     col = p.fault;
   } else if (!damping) {
-    status = m.state() == DampingState::kFault ? "locked: moves only while damping (fault)"
-                                               : "locked: moves only while damping";
+    status = m.state() == DampingState::kFault  ? "locked: moves only while damping (fault)"
+             : m.state() == DampingState::kHold ? "locked: damping paused, resumes by itself"
+                                                : "locked: moves only while damping";
   } else if (m.jog_direction() != 0) {
     status = m.jog_direction() > 0 ? "spring base extending" : "spring base retracting";
     col = p.text;

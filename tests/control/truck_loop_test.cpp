@@ -72,13 +72,21 @@ TEST(TruckLoop, AnUnstableLoopIsStoppedAsLoopOscillation) {
 // lockstep run) and the boom rings on undamped from there.
 TEST(TruckLoop, AWatchdogFaultInALockstepRunIsNamedAndHoldsTheValve) {
   RunOptions o;
-  o.faults = {"drop:cyl_state@3+0.1"};
+  // Corrupt frames latch: held from the fault on (3 bad frames, 6 ms), never re-engaged.
+  o.faults = {"bad_checksum:cyl_state@3+0.1"};
   const RunResult r = knock(true, o);
   ASSERT_FALSE(r.faults.empty());
-  EXPECT_EQ(r.faults.front(), "cyl_state_timeout");
-  // Held from the fault on (detected within the 10 ms timeout), never re-engaged.
+  EXPECT_EQ(r.faults.front(), "cyl_state_bad_checksum");
   EXPECT_NEAR(r.damping_time_s, 3.0, 0.03);
   EXPECT_EQ(r.damping_episodes, 1);
+  // A 0.1 s silence is a transient: held from 10 ms after it began until 200 ms after it ended,
+  // then damping resumes by itself (issue 19).
+  o.faults = {"drop:cyl_state@3+0.1"};
+  const RunResult stall = knock(true, o);
+  ASSERT_FALSE(stall.faults.empty());
+  EXPECT_EQ(stall.faults.front(), "cyl_state_timeout");
+  EXPECT_EQ(stall.damping_episodes, 2);
+  EXPECT_NEAR(stall.simulated_s - stall.damping_time_s, 0.1 - 0.01 + 0.2, 0.03);
   const RunResult clean = knock(true);
   EXPECT_NEAR(clean.damping_time_s, clean.simulated_s, 0.01);
   // A spec the node does not know is one clear error.

@@ -47,9 +47,29 @@ TEST(DaemonLoop, SensorLossHoldsTheValveWithinOneCycleOfTheTimeout) {
   }
   EXPECT_GE(held_after, 5);
   EXPECT_LE(held_after, 6);
+  // A timeout is a transient: HOLD, the cause named, nothing latched.
+  EXPECT_EQ(state(r), State::kHold);
+  EXPECT_EQ(static_cast<safety::Fault>(r.loop().status().hold_cause.load()),
+            safety::Fault::kCylStateTimeout);
+  EXPECT_EQ(r.loop().status().holds.load(), 1U);
+  EXPECT_EQ(r.loop().status().first_fault.load(), 0);
+
+  // Back after 20 ms: damping resumes by itself after the 200 ms resume settle time.
+  r.ticks(10);
+  r.sensors_on = true;
+  r.ticks(95);
+  EXPECT_EQ(state(r), State::kHold);
+  r.ticks(10);
+  EXPECT_EQ(state(r), State::kDamping);
+  EXPECT_TRUE(r.last_enable);
+
+  // Lost for longer than the 3 s hold: latched FAULT, which needs the operator.
+  r.sensors_on = false;
+  r.ticks(1600);
   EXPECT_EQ(state(r), State::kFault);
   EXPECT_EQ(static_cast<safety::Fault>(r.loop().status().first_fault.load()),
             safety::Fault::kCylStateTimeout);
+  EXPECT_FALSE(r.last_enable);
 
   // Recovery without a restart: sensors back, acknowledge after the settle time, engage again.
   r.sensors_on = true;

@@ -6,7 +6,7 @@ set(BOOMDAMP_FAULT_CASES
     cyl_state_lost cyl_pressures_lost force_frozen pressure_a_frozen force_nan
     position_out_of_range force_out_of_range pressure_b_out_of_range force_noisy
     force_implausible bad_counter bad_checksum wrong_length bus_silent period_jitter
-    valve_fault valve_silent loop_overrun hmi_lost_jogging hmi_flood kill9 sigterm
+    valve_fault valve_silent sensor_stall loop_overrun hmi_lost_jogging hmi_flood kill9 sigterm
     db_locked db_full db_unwritable config_broken)
 foreach(name ${BOOMDAMP_FAULT_CASES})
   add_test(NAME faults.${name}

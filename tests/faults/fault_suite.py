@@ -12,7 +12,11 @@ fault while damping and asserts, where the kind has them:
   - the alarm reaching an IPC subscriber (what the HMI shows): the fault_raised event message and
     telemetry in state fault naming it;
   - the event in SQLite (events table) and, after an IPC ack, the way back to DAMPING without a
-    restart.
+    restart;
+  - for the transients (issue 19: timeouts, jitter, overruns) the HOLD first, named by its cause,
+    and either the latched FAULT once the hold lasts longer than the supervisor's hold_max_ms
+    (the injection stays), or the way back to DAMPING by itself, with no ack (a short stall, the
+    overrun burst).
 
 usage: fault_suite.py BIN_DIR ASSETS CASE      one case (a ctest: faults.CASE)
        fault_suite.py BIN_DIR ASSETS --list    the case names
@@ -139,6 +143,36 @@ def ack_and_engage(rig, sub, timeout_s=8):
     return time.monotonic() - t
 
 
+# The supervisor's defaults (assets/config/boomdampd.toml [supervisor], the test config keeps them).
+HOLD_MAX_S = 3.0
+RESUME_SETTLE_S = 0.2
+
+# What each kind does now (the table of --table): latched at once, or a transient's HOLD that
+# resumes by itself, and latches only when it lasts longer than HOLD_MAX_S.
+TRANSIENT_FAULTS = {"cyl_state_timeout", "cyl_pressures_timeout", "valve_status_timeout",
+                    "cyl_state_period_jitter", "cyl_pressures_period_jitter",
+                    "valve_status_period_jitter", "loop_overrun"}
+
+
+def reaction(fault):
+    return ("HOLD, resumes by itself; FAULT after %.0f s" % HOLD_MAX_S
+            if fault in TRANSIENT_FAULTS else "FAULT (latched)")
+
+
+def check_hold(sub, mark, fault, timeout_s):
+    """Telemetry in HOLD naming `fault` as its cause, the fault ranked transient: nothing latched,
+    nothing to acknowledge. Returns the first such message."""
+    tel = wait_for(lambda: [m for m in sub.telemetry(mark)
+                            if m["state"] == "hold" and m.get("hold_cause") == fault],
+                   timeout_s, "telemetry in state hold naming %s" % fault)
+    m = tel[0]
+    check(m["first_fault"] == "none", "a hold latched %s" % m["first_fault"])
+    d = {x["name"]: x for x in m["fault_details"]}
+    if fault in d:
+        check(d[fault]["class"] == "transient", "fault_details %r" % m["fault_details"])
+    return m
+
+
 def check_sql_fault(rig, session, fault):
     """The fault, the way into FAULT and the way back out after the IPC ack, in SQLite."""
     ev = rig.sql_events(session)
@@ -146,8 +180,12 @@ def check_sql_fault(rig, session, fault):
     check(i_raised is not None, "no fault_raised %s in SQLite: %r" %
           (fault, [(e["kind"], e["fault"]) for e in ev]))
     i_fault = next((i for i, e in enumerate(ev) if e["kind"] == "state_changed" and e["to"] == "fault"
-                    and e["from"] == "damping"), None)
-    check(i_fault is not None, "no damping -> fault in SQLite")
+                    and e["from"] in ("damping", "hold")), None)
+    check(i_fault is not None, "no damping (or hold) -> fault in SQLite")
+    if fault in TRANSIENT_FAULTS:
+        check(any(e["kind"] == "state_changed" and e["from"] == "damping" and e["to"] == "hold"
+                  and e["fault"] == fault for e in ev[:i_fault]),
+              "no damping -> hold (%s) before the fault in SQLite" % fault)
     i_ack = next((i for i, e in enumerate(ev) if i > i_fault and e["kind"] == "command" and e["name"] == "ack"), None)
     check(i_ack is not None, "the IPC ack is not in SQLite")
     i_sb = next((i for i, e in enumerate(ev) if i > i_fault and e["kind"] == "state_changed"
@@ -204,11 +242,16 @@ def sensor_case(kind, spec, fault, budget_ms, why):
         # The alarm as the HMI gets it.
         ev = wait_for(lambda: [e for e in sub.events(mark, "fault_raised") if e.get("fault") == fault],
                       budget_ms / 1e3 + 3, "the fault_raised %s event over IPC" % fault)
+        transient = fault in TRANSIENT_FAULTS
+        if transient:
+            # First a HOLD (the injection stays on, so it then latches after HOLD_MAX_S).
+            check_hold(sub, mark, fault, budget_ms / 1e3 + 3)
         # Telemetry's "faults" are the conditions active now: a step (X_noisy) is gone one frame
         # later, but stays the first fault until acknowledged.
         named = lambda m: fault in m["faults"] or m["first_fault"] == fault  # noqa: E731
         tel = wait_for(lambda: [m for m in sub.telemetry(mark) if m["state"] == "fault" and named(m)],
-                       3, "telemetry in state fault naming %s" % fault)
+                       3 + (HOLD_MAX_S + 1 if transient else 0),
+                       "telemetry in state fault naming %s" % fault)
         first = tel[0]["first_fault"]
         # The named fault is the one the operator is shown: the first of the episode.
         check(first == fault, "first fault %s, expected %s" % (first, fault))
@@ -217,16 +260,23 @@ def sensor_case(kind, spec, fault, budget_ms, why):
         active = [m for m in tel if fault in m["faults"]]
         for m in active[:1]:
             d = {x["name"]: x for x in m["fault_details"]}
-            check(fault in d and d[fault]["action"] and d[fault]["class"] == "latching",
+            check(fault in d and d[fault]["action"] and
+                  d[fault]["class"] == ("transient" if transient else "latching"),
                   "fault_details %r" % m["fault_details"])
             classes = [x["class"] for x in m["fault_details"]]
-            check(classes == sorted(classes, key=["latching", "motion_stop", "warning"].index),
+            check(classes == sorted(classes, key=["latching", "transient", "motion_stop",
+                                                  "warning"].index),
                   "fault_details not most important first: %r" % classes)
         cmd_ms, valve_ms = safe_delay_ms(rig, start_s, inj_ns)
         safe_ms = max(cmd_ms, valve_ms or 0.0)
         check(safe_ms <= budget_ms + MARGIN_MS,
               "safe state %.1f ms after the fault (command %.1f, valve %s ms), allowed %d + %d ms"
               % (safe_ms, cmd_ms, valve_ms, budget_ms, MARGIN_MS))
+        if transient:
+            # Held all along: the hold never let the valve be driven before it latched.
+            check(not any(m["valve_enable"] for m in sub.telemetry(mark)
+                          if m["t_s"] > tel[0]["t_s"] - HOLD_MAX_S + 0.2),
+                  "the valve was driven between the hold and the fault")
         time.sleep(0.5)
         end_s = rig.sim_status()["sim_time_s"]
         tip, pos = tip_excursion_mm(rig, start_s, end_s)
@@ -243,8 +293,56 @@ def sensor_case(kind, spec, fault, budget_ms, why):
         check(rig.stop_daemon() == 0, "exit code")
         check_sql_fault(rig, session, fault)
         summary(kind, fault, safe_ms, tip,
-                "spec %s; first %s; budget %d ms (%s); piston %.2f mm; back to damping %.1f s after "
-                "clear+ack" % (spec, first, budget_ms, why, pos, rec_s + 0.55))
+                "%s; spec %s; first %s; budget %d ms (%s); piston %.2f mm; back to damping %.1f s "
+                "after clear+ack" % (reaction(fault), spec, first, budget_ms, why, pos, rec_s + 0.55))
+    finally:
+        sub.close()
+
+
+def case_sensor_stall():
+    """The position/force sensor silent for 0.1 s, as a stalled sensor node or bus is: HOLD within
+    the 10 ms timeout, and DAMPING again by itself RESUME_SETTLE_S after the frames are back,
+    nobody acknowledging (issue 19: availability)."""
+    rig = new_rig("sensor_stall")
+    rig.expect_timeouts = {"cyl_state_timeout"}
+    sub = Subscriber(rig.socket)
+    try:
+        engage_settled(rig, sub)
+        session = rig.status()["store"]["session_id"]
+        mark = sub.mark()
+        start_s, inj_ns = rig.inject("drop:cyl_state")
+        time.sleep(0.1)
+        rig.simc("clear")
+        t_clear = time.monotonic()
+        check_hold(sub, mark, "cyl_state_timeout", 3)
+        cmd_ms, valve_ms = safe_delay_ms(rig, start_s, inj_ns)
+        safe_ms = max(cmd_ms, valve_ms or 0.0)
+        check(safe_ms <= 10 + MARGIN_MS, "safe state %.1f ms after the stall began" % safe_ms)
+        # Back by itself: telemetry in DAMPING after the hold, no ack sent.
+        tel = wait_for(lambda: (lambda t: [m for m in t if m["state"] == "damping" and
+                                            any(x["state"] == "hold" for x in t if x["t_s"] < m["t_s"])])(
+                           sub.telemetry(mark)), 3, "damping again after the hold")
+        back_s = time.monotonic() - t_clear
+        hold_msgs = [m for m in sub.telemetry(mark) if m["state"] == "hold"]
+        hold_s = hold_msgs[-1]["t_s"] - hold_msgs[0]["t_s"]
+        check(hold_s <= 0.1 + RESUME_SETTLE_S + 0.3,
+              "held %.2f s for a 0.1 s stall (resume settle %.1f s)" % (hold_s, RESUME_SETTLE_S))
+        time.sleep(0.5)
+        st = rig.status()
+        check(st["state"] == "damping" and st["first_fault"] == "none" and st["holds"] >= 1,
+              "status after the stall %s %s holds %s" % (st["state"], st["first_fault"], st["holds"]))
+        tip, pos = tip_excursion_mm(rig, start_s, rig.sim_status()["sim_time_s"])
+        sub.close()
+        check(rig.stop_daemon() == 0, "exit code")
+        ev = rig.sql_events(session)
+        seq = [(e["from"], e["to"]) for e in ev if e["kind"] == "state_changed"]
+        check(("damping", "hold") in seq and seq[seq.index(("damping", "hold")) + 1:][:1] ==
+              [("hold", "damping")], "SQLite state changes %r" % seq)
+        check(not any(e["kind"] == "command" and e["name"] == "ack" for e in ev),
+              "an ack in SQLite: nobody should have needed one")
+        summary("sensor_stall", "cyl_state_timeout", safe_ms, tip,
+                "HOLD, resumed by itself: drop:cyl_state for 0.1 s; held %.2f s; damping again "
+                "%.2f s after the frames came back; 0 acks; piston %.2f mm" % (hold_s, back_s, pos))
     finally:
         sub.close()
 
@@ -272,7 +370,8 @@ def case_loop_overrun():
         budget_ms = (overrun_max + 1) * (4 + 1) * 2.0
         wait_for(lambda: [e for e in sub.events(mark, "fault_raised") if e.get("fault") == "loop_overrun"],
                  3, "loop_overrun over IPC")
-        wait_for(lambda: [m for m in sub.telemetry(mark) if m["state"] == "fault"], 3, "telemetry fault")
+        # A transient: HOLD, not FAULT.
+        check_hold(sub, mark, "loop_overrun", 3)
         cmd_ms, valve_ms = safe_delay_ms(rig, start_s, t_sig)
         safe_ms = max(cmd_ms, valve_ms or 0.0)
         check(safe_ms <= budget_ms + MARGIN_MS, "safe state %.0f ms after SIGRTMIN, allowed %.0f + %.0f"
@@ -282,14 +381,24 @@ def case_loop_overrun():
         check(d_over > overrun_max, "only %d overruns counted" % d_over)
         tip, pos = tip_excursion_mm(rig, start_s, rig.sim_status()["sim_time_s"])
         check(tip <= TIP_BOUND_MM and pos <= PISTON_BOUND_MM, "the boom moved: tip %.2f mm, piston %.2f mm" % (tip, pos))
-        time.sleep(0.55)
-        rec_s = ack_and_engage(rig, sub)
+        # The budget clears once the stalled cycles age out of its window (500 cycles): then
+        # damping resumes by itself, without an ack, well within the 3 s hold.
+        wait_for(lambda: [m for m in sub.telemetry(mark) if m["state"] == "damping"
+                          and any(x["state"] == "hold" for x in sub.telemetry(mark)
+                                  if x["t_s"] < m["t_s"])],
+                 HOLD_MAX_S + 1, "damping again after the overrun hold")
+        holds = [m for m in sub.telemetry(mark) if m["state"] == "hold"]
+        hold_s = holds[-1]["t_s"] - holds[0]["t_s"]
+        check(not any(m["state"] == "fault" for m in sub.telemetry(mark)), "an overrun burst latched")
         sub.close()
         check(rig.stop_daemon() == 0, "exit code")
-        check_sql_fault(rig, session, "loop_overrun")
+        ev = rig.sql_events(session)
+        seq = [(e["from"], e["to"]) for e in ev if e["kind"] == "state_changed"]
+        check(("damping", "hold") in seq and ("hold", "damping") in seq, "SQLite %r" % seq)
         summary("loop_overrun", "loop_overrun", safe_ms, tip,
-                "SIGRTMIN (--test-hooks): %d overruns; budget %.0f ms (%d stalled cycles of 10 ms); back to "
-                "damping %.1f s after ack" % (d_over, budget_ms, overrun_max + 1, rec_s))
+                "HOLD, resumed by itself: SIGRTMIN (--test-hooks): %d overruns; budget %.0f ms (%d "
+                "stalled cycles of 10 ms); held %.2f s; 0 acks" % (d_over, budget_ms, overrun_max + 1,
+                                                                 hold_s))
     finally:
         sub.close()
 
@@ -839,6 +948,7 @@ def case_config_broken():
 
 CASES = {k: (lambda k=k, s=s, f=f, b=b, w=w: sensor_case(k, s, f, b, w)) for k, s, f, b, w in SENSOR_FAULTS}
 CASES.update({
+    "sensor_stall": case_sensor_stall,
     "loop_overrun": case_loop_overrun,
     "hmi_lost_jogging": case_hmi_lost_jogging,
     "hmi_flood": case_hmi_flood,

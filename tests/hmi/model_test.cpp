@@ -223,6 +223,42 @@ TEST(Model, TheBlockingFaultIsWhatIsActiveNowNotTheFirstOfTheEpisode) {
   EXPECT_EQ(frozen->action, "Rod force reading stuck: ...");
 }
 
+TEST(Model, HoldNamesItsCauseAndOnlyALatchedTransientBlocks) {
+  AppModel m = Connected(0);
+  // A sensor stall pauses damping: HOLD names the transient; nothing to acknowledge.
+  Telemetry t = Sample(170e3, DampingState::kHold);
+  t.hold_cause = "cyl_state_timeout";
+  t.first_fault = "";
+  t.faults = std::vector<std::string>{"cyl_state_timeout"};
+  t.fault_details = std::vector<FaultDetail>{
+      {"cyl_state_timeout", "transient", "Position/force sensor silent: ..."}};
+  m.OnTelemetry(t, 1);
+  EXPECT_EQ(m.state(), DampingState::kHold);
+  EXPECT_STREQ(DampingStateName(m.state()), "HOLD");
+  EXPECT_EQ(ParseDampingState("hold"), DampingState::kHold);
+  EXPECT_EQ(m.hold_cause(), "cyl_state_timeout");
+  EXPECT_EQ(m.BlockingFault(), nullptr);
+  EXPECT_FALSE(m.HasUnacknowledged());
+  // Damping is back: the cause is forgotten.
+  Telemetry back = Sample(170e3, DampingState::kDamping);
+  back.faults = std::vector<std::string>{};
+  back.fault_details = std::vector<FaultDetail>{};
+  m.OnTelemetry(back, 2);
+  EXPECT_EQ(m.hold_cause(), "");
+  // The stall lasted beyond the hold: FAULT latched it, and while it is present it blocks.
+  Telemetry latched = Sample(170e3, DampingState::kFault);
+  latched.first_fault = "cyl_state_timeout";
+  latched.faults = t.faults;
+  latched.fault_details = t.fault_details;
+  m.OnTelemetry(latched, 3);
+  ASSERT_NE(m.BlockingFault(), nullptr);
+  EXPECT_EQ(m.BlockingFault()->name, "cyl_state_timeout");
+  // A transient in FAULT that did not cause it does not block.
+  latched.first_fault = "valve_fault";
+  m.OnTelemetry(latched, 4);
+  EXPECT_EQ(m.BlockingFault(), nullptr);
+}
+
 TEST(Model, WithoutFaultDetailsTheFirstFaultBlocksWhileActive) {
   // An older daemon sends no fault_details: the first fault, while it is among the active ones.
   AppModel m = Connected(0);

@@ -249,9 +249,10 @@ def test_replay(bin_dir, assets, argv):
                        check=True, stderr=subprocess.DEVNULL, timeout=duration + 30)
         states = [json.loads(l)["to"] for l in open(events) if '"state_changed"' in l]
         replay = vset_series(open(tel).read())
-    # Same state changes, in order (the replay may add a sensor timeout where the recording ends).
+    # Same state changes, in order (the replay may add a sensor timeout where the recording ends:
+    # a HOLD, which latches FAULT if the replay runs on for longer than the hold).
     assert states[:len(ref["states"])] == ref["states"], (states, ref["states"])
-    assert states[len(ref["states"]):] in ([], ["fault"]), states
+    assert states[len(ref["states"]):] in ([], ["hold"], ["hold", "fault"]), states
     # v_set on the live run's time base: nearest replay sample within 10 ms.
     live = ref["v_set"]
     j, err2, sig2, n = 0, 0.0, 0.0, 0

@@ -99,9 +99,17 @@ TEST(FaultTable, EveryFaultTellsTheOperatorWhatToDo) {
   }
 }
 
-TEST(FaultTable, OnlyHeartbeatAndStrokeEndAreNotLatching) {
+TEST(FaultTable, OnlyTimingHeartbeatAndStrokeEndAreNotLatching) {
+  // Transient (issue 19): a message late or irregular, the loop missing deadlines - timing, not
+  // content. Everything about what a frame says (CRC, counter, length, range, freeze, steps,
+  // plausibility) and the valve latch at once.
+  const FaultSet transient{Fault::kCylStateTimeout,       Fault::kCylStatePeriodJitter,
+                           Fault::kCylPressuresTimeout,   Fault::kCylPressuresPeriodJitter,
+                           Fault::kValveStatusTimeout,    Fault::kValveStatusPeriodJitter,
+                           Fault::kLoopOverrun};
   for (const FaultInfo& info : kFaultTable) {
     FaultClass expected = FaultClass::kLatching;
+    if (transient.test(info.fault)) expected = FaultClass::kTransient;
     if (info.fault == Fault::kHmiHeartbeatLost) expected = FaultClass::kMotionStop;
     if (info.fault == Fault::kStrokeEnd) expected = FaultClass::kWarning;
     EXPECT_EQ(fault_class(info.fault), expected) << info.name;
@@ -163,7 +171,8 @@ TEST(FaultSet, Algebra) {
                              Fault::kValveFault}));
   EXPECT_EQ(a & b, FaultSet{Fault::kCylStateTimeout});
   EXPECT_EQ(a.without(b), (FaultSet{Fault::kHmiHeartbeatLost, Fault::kStrokeEnd}));
-  EXPECT_EQ(a.of_class(FaultClass::kLatching), FaultSet{Fault::kCylStateTimeout});
+  EXPECT_EQ(a.of_class(FaultClass::kTransient), FaultSet{Fault::kCylStateTimeout});
+  EXPECT_EQ(b.of_class(FaultClass::kLatching), FaultSet{Fault::kValveFault});
   EXPECT_EQ(a.of_class(FaultClass::kMotionStop), FaultSet{Fault::kHmiHeartbeatLost});
   EXPECT_EQ(a.of_class(FaultClass::kWarning), FaultSet{Fault::kStrokeEnd});
   EXPECT_NE(a, b);

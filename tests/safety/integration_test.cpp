@@ -103,12 +103,30 @@ TEST(SafetyLoop, SensorSilenceHoldsTheValveInTheTickTheTimeoutElapses) {
   }
   const SupervisorOutput& out = loop.cycle();
   EXPECT_EQ(loop.rig.now, last_ns + 12 * kMs);
-  EXPECT_EQ(out.state, State::kFault);
+  // A timeout is a transient: HOLD, valve held in the same tick as for a fault.
+  EXPECT_EQ(out.state, State::kHold);
   EXPECT_EQ(out.valve, ValveAction::kHold);
   EXPECT_FALSE(loop.enable_sent);
-  EXPECT_EQ(out.first_fault, Fault::kCylStateTimeout);
+  EXPECT_EQ(out.hold_cause, Fault::kCylStateTimeout);
+  EXPECT_EQ(out.first_fault, Fault::kNone);
 
-  // Recovery without a restart: the sensor returns, the operator acknowledges, damping again.
+  // The sensor returns after 50 ms: damping resumes by itself 200 ms later, nobody acknowledges.
+  for (int i = 0; i < 25; ++i) ASSERT_EQ(loop.cycle().state, State::kHold);
+  loop.rig.state.send = true;
+  int resumed_after = -1;
+  for (int i = 0; i < 200 && resumed_after < 0; ++i) {
+    if (loop.cycle().state == State::kDamping) resumed_after = i;
+  }
+  EXPECT_GE(resumed_after, 95);  // 100 ticks of 2 ms healthy, the first fresh frame included
+  EXPECT_LE(resumed_after, 105);
+  EXPECT_TRUE(loop.enable_sent || loop.cycle().valve == ValveAction::kControl);
+
+  // Silent for longer than the 3 s hold: latched, and then it needs the operator.
+  loop.rig.state.send = false;
+  for (int i = 0; i < 1400; ++i) ASSERT_NE(loop.cycle().state, State::kFault) << i;
+  for (int i = 0; i < 200 && loop.sup.state() != State::kFault; ++i) loop.cycle();
+  ASSERT_EQ(loop.sup.state(), State::kFault);
+  EXPECT_EQ(loop.sup.output().first_fault, Fault::kCylStateTimeout);
   loop.rig.state.send = true;
   for (int i = 0; i < 300; ++i) loop.cycle();  // past the 500 ms settle time
   ASSERT_EQ(loop.sup.state(), State::kFault);  // latched until acknowledged

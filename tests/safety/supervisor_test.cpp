@@ -1,5 +1,6 @@
 // The supervisor: every state x every event from a table, then precedence, latch/ack/recovery,
-// the settle time at its edge, the motion dead-man and the event log. Ticks are stepped by hand.
+// the settle time at its edge, the transient hold (resume, escalation), the motion dead-man and the
+// event log. Ticks are stepped by hand.
 #include "boomdamp/safety/supervisor.hpp"
 
 #include <gtest/gtest.h>
@@ -45,7 +46,17 @@ SupervisorInputs ready() {
 
 // ---- The table: every state x every event ---------------------------------------------------
 
-enum class Setup { kStandby, kDamping, kFaultCauseActive, kFaultSettling, kFaultSettled };
+enum class Setup {
+  kStandby,
+  kDamping,
+  kHoldCauseActive,  // a transient paused damping and is still present
+  kHoldSettling,     // ... gone for one tick
+  kHoldSettled,      // ... gone for one tick less than the resume settle time
+  kFaultCauseActive,
+  kFaultSettling,
+  kFaultSettled,
+};
+constexpr int kSetups = 8;
 enum class Ev {
   kNothing,
   kDampingOn,
@@ -56,7 +67,10 @@ enum class Ev {
   kCauseCleared,  // every condition gone
   kMotionStop,    // hmi_heartbeat_lost
   kWarning,       // stroke_end
+  kTransient,     // a (further) transient condition: cyl_pressures_timeout
+  kDampingOnTransient,  // damping_on while a transient condition is active
 };
+constexpr int kEvents = 11;
 
 const char* setup_name(Setup s) {
   switch (s) {
@@ -64,6 +78,12 @@ const char* setup_name(Setup s) {
       return "standby";
     case Setup::kDamping:
       return "damping";
+    case Setup::kHoldCauseActive:
+      return "hold_cause_active";
+    case Setup::kHoldSettling:
+      return "hold_settling";
+    case Setup::kHoldSettled:
+      return "hold_settled";
     case Setup::kFaultCauseActive:
       return "fault_cause_active";
     case Setup::kFaultSettling:
@@ -94,6 +114,10 @@ const char* ev_name(Ev e) {
       return "motion_stop";
     case Ev::kWarning:
       return "warning";
+    case Ev::kTransient:
+      return "transient";
+    case Ev::kDampingOnTransient:
+      return "damping_on_transient";
   }
   return "?";
 }
@@ -107,7 +131,18 @@ FaultSet arrange(Supervisor& s, Setup setup) {
   s.step(in);
   if (setup == Setup::kDamping) return {};
   in.damping_on = false;
-  in.conditions = {Fault::kCylStateTimeout};
+  if (setup == Setup::kHoldCauseActive || setup == Setup::kHoldSettling ||
+      setup == Setup::kHoldSettled) {
+    in.conditions = {Fault::kCylStateTimeout};
+    s.step(in);
+    if (setup == Setup::kHoldCauseActive) return in.conditions;
+    in.conditions = {};
+    s.step(in);  // gone for 1 tick
+    if (setup == Setup::kHoldSettling) return {};
+    for (std::uint64_t i = 2; i < kSettleTicks; ++i) s.step(in);
+    return {};
+  }
+  in.conditions = {Fault::kCylStateBadChecksum};
   s.step(in);
   if (setup == Setup::kFaultCauseActive) return in.conditions;
   in.conditions = {};
@@ -148,6 +183,13 @@ SupervisorInputs apply(Ev ev, const FaultSet& standing) {
     case Ev::kWarning:
       in.conditions.set(Fault::kStrokeEnd);
       break;
+    case Ev::kTransient:
+      in.conditions.set(Fault::kCylPressuresTimeout);
+      break;
+    case Ev::kDampingOnTransient:
+      in.damping_on = true;
+      in.conditions.set(Fault::kLoopOverrun);
+      break;
   }
   return in;
 }
@@ -164,6 +206,7 @@ struct Row {
 constexpr State S = State::kStandby;
 constexpr State D = State::kDamping;
 constexpr State F = State::kFault;
+constexpr State O = State::kHold;  // On hold
 constexpr ValveAction H = ValveAction::kHold;
 constexpr ValveAction C = ValveAction::kControl;
 constexpr Refusal None = Refusal::kNone;
@@ -179,6 +222,8 @@ const Row kTable[] = {
     {Setup::kStandby, Ev::kCauseCleared, S, H, false, None},
     {Setup::kStandby, Ev::kMotionStop, S, H, false, None},
     {Setup::kStandby, Ev::kWarning, S, H, false, None},
+    {Setup::kStandby, Ev::kTransient, S, H, false, None},
+    {Setup::kStandby, Ev::kDampingOnTransient, S, H, false, Refusal::kTransientActive},
     // DAMPING
     {Setup::kDamping, Ev::kNothing, D, C, true, None},
     {Setup::kDamping, Ev::kDampingOn, D, C, true, None},
@@ -189,6 +234,45 @@ const Row kTable[] = {
     {Setup::kDamping, Ev::kCauseCleared, D, C, true, None},
     {Setup::kDamping, Ev::kMotionStop, D, C, false, None},
     {Setup::kDamping, Ev::kWarning, D, C, true, None},
+    {Setup::kDamping, Ev::kTransient, O, H, false, None},
+    {Setup::kDamping, Ev::kDampingOnTransient, O, H, false, None},
+    // HOLD, its transient still present: damping_on is already satisfied, ack has nothing to do
+    {Setup::kHoldCauseActive, Ev::kNothing, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kDampingOn, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kDampingOnSensorsNotReady, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kDampingOff, S, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kAck, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kFault, F, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kCauseCleared, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kMotionStop, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kWarning, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kTransient, O, H, false, None},
+    {Setup::kHoldCauseActive, Ev::kDampingOnTransient, O, H, false, None},
+    // HOLD, the transient gone for less than the resume settle time
+    {Setup::kHoldSettling, Ev::kNothing, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kDampingOn, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kDampingOnSensorsNotReady, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kDampingOff, S, H, false, None},
+    {Setup::kHoldSettling, Ev::kAck, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kFault, F, H, false, None},
+    {Setup::kHoldSettling, Ev::kCauseCleared, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kMotionStop, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kWarning, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kTransient, O, H, false, None},
+    {Setup::kHoldSettling, Ev::kDampingOnTransient, O, H, false, None},
+    // HOLD, this tick completes the resume settle time: back to DAMPING without an ack, unless a
+    // sensor is not fresh or a condition is back
+    {Setup::kHoldSettled, Ev::kNothing, D, C, true, None},
+    {Setup::kHoldSettled, Ev::kDampingOn, D, C, true, None},
+    {Setup::kHoldSettled, Ev::kDampingOnSensorsNotReady, O, H, false, None},
+    {Setup::kHoldSettled, Ev::kDampingOff, S, H, false, None},
+    {Setup::kHoldSettled, Ev::kAck, D, C, true, None},
+    {Setup::kHoldSettled, Ev::kFault, F, H, false, None},
+    {Setup::kHoldSettled, Ev::kCauseCleared, D, C, true, None},
+    {Setup::kHoldSettled, Ev::kMotionStop, D, C, false, None},
+    {Setup::kHoldSettled, Ev::kWarning, D, C, true, None},
+    {Setup::kHoldSettled, Ev::kTransient, O, H, false, None},
+    {Setup::kHoldSettled, Ev::kDampingOnTransient, O, H, false, None},
     // FAULT, cause still present
     {Setup::kFaultCauseActive, Ev::kNothing, F, H, false, None},
     {Setup::kFaultCauseActive, Ev::kDampingOn, F, H, false, Refusal::kFaultActive},
@@ -199,6 +283,8 @@ const Row kTable[] = {
     {Setup::kFaultCauseActive, Ev::kCauseCleared, F, H, false, None},
     {Setup::kFaultCauseActive, Ev::kMotionStop, F, H, false, None},
     {Setup::kFaultCauseActive, Ev::kWarning, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kTransient, F, H, false, None},
+    {Setup::kFaultCauseActive, Ev::kDampingOnTransient, F, H, false, Refusal::kFaultActive},
     // FAULT, cause gone less than the settle time
     {Setup::kFaultSettling, Ev::kNothing, F, H, false, None},
     {Setup::kFaultSettling, Ev::kDampingOn, F, H, false, Refusal::kInFault},
@@ -209,6 +295,8 @@ const Row kTable[] = {
     {Setup::kFaultSettling, Ev::kCauseCleared, F, H, false, None},
     {Setup::kFaultSettling, Ev::kMotionStop, F, H, false, None},
     {Setup::kFaultSettling, Ev::kWarning, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kTransient, F, H, false, None},
+    {Setup::kFaultSettling, Ev::kDampingOnTransient, F, H, false, Refusal::kInFault},
     // FAULT, cause gone for the settle time
     {Setup::kFaultSettled, Ev::kNothing, F, H, false, None},
     {Setup::kFaultSettled, Ev::kDampingOn, F, H, false, Refusal::kInFault},
@@ -219,21 +307,24 @@ const Row kTable[] = {
     {Setup::kFaultSettled, Ev::kCauseCleared, F, H, false, None},
     {Setup::kFaultSettled, Ev::kMotionStop, F, H, false, None},
     {Setup::kFaultSettled, Ev::kWarning, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kTransient, F, H, false, None},
+    {Setup::kFaultSettled, Ev::kDampingOnTransient, F, H, false, Refusal::kInFault},
 };
 
 TEST(SupervisorTable, CoversEveryStateAndEvent) {
-  // 5 setups x 9 events, each exactly once.
-  int seen[5][9] = {};
+  // Every setup x every event, each exactly once.
+  int seen[kSetups][kEvents] = {};
   for (const Row& r : kTable) ++seen[static_cast<int>(r.setup)][static_cast<int>(r.event)];
-  for (int s = 0; s < 5; ++s) {
-    for (int e = 0; e < 9; ++e) EXPECT_EQ(seen[s][e], 1) << s << " x " << e;
+  for (int s = 0; s < kSetups; ++s) {
+    for (int e = 0; e < kEvents; ++e) EXPECT_EQ(seen[s][e], 1) << s << " x " << e;
   }
 }
 
 TEST(SupervisorTable, EveryStateTimesEveryEvent) {
   for (const Row& r : kTable) {
     SCOPED_TRACE(std::string(setup_name(r.setup)) + " x " + ev_name(r.event));
-    Supervisor s(kTickNs, SupervisorConfig{.cause_settle_ns = kSettleNs});
+    Supervisor s(kTickNs,
+                 SupervisorConfig{.cause_settle_ns = kSettleNs, .resume_settle_ns = kSettleNs});
     const FaultSet standing = arrange(s, r.setup);
     drain(s);
     const SupervisorOutput& out = s.step(apply(r.event, standing));
@@ -299,7 +390,7 @@ TEST(SupervisorPrecedence, OffBeatsOn) {
 TEST(SupervisorPrecedence, AckAndOnTogetherOnlyAcknowledge) {
   Supervisor s(kTickNs, {.cause_settle_ns = 0});
   SupervisorInputs in = ready();
-  in.conditions = {Fault::kLoopOverrun};
+  in.conditions = {Fault::kForceNoisy};
   s.step(in);
   in.conditions = {};
   s.step(in);
@@ -339,16 +430,17 @@ TEST(SupervisorLatch, FullCycleWithoutRestart) {
     SCOPED_TRACE(round);
     ASSERT_EQ(s.state(), State::kDamping);
     // Two faults start together: the lowest code is named first.
-    in.conditions = {Fault::kValveFault, Fault::kCylPressuresTimeout};
+    in.conditions = {Fault::kValveFault, Fault::kCylPressuresBadCounter};
     s.step(in);
     EXPECT_EQ(s.state(), State::kFault);
-    EXPECT_EQ(s.output().first_fault, Fault::kCylPressuresTimeout);
-    // A third fault later: latched too, but the first stays first.
-    in.conditions = {Fault::kValveFault, Fault::kLoopOverrun};
+    EXPECT_EQ(s.output().first_fault, Fault::kCylPressuresBadCounter);
+    // A third fault later: latched too, but the first stays first. A transient while in FAULT
+    // is reported but not latched: it did not cause the fault.
+    in.conditions = {Fault::kValveFault, Fault::kControllerOutputNonFinite, Fault::kLoopOverrun};
     s.step(in);
-    EXPECT_EQ(s.output().first_fault, Fault::kCylPressuresTimeout);
-    EXPECT_EQ(s.output().latched,
-              (FaultSet{Fault::kValveFault, Fault::kCylPressuresTimeout, Fault::kLoopOverrun}));
+    EXPECT_EQ(s.output().first_fault, Fault::kCylPressuresBadCounter);
+    EXPECT_EQ(s.output().latched, (FaultSet{Fault::kValveFault, Fault::kCylPressuresBadCounter,
+                                            Fault::kControllerOutputNonFinite}));
     // Ack while a cause is present: refused.
     in.ack = true;
     s.step(in);
@@ -392,11 +484,11 @@ TEST(SupervisorLatch, SettleTimeEdge) {
 TEST(SupervisorLatch, AFlickeringCauseRestartsTheSettleTime) {
   Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
   SupervisorInputs in = ready();
-  in.conditions = {Fault::kCylStateTimeout};
+  in.conditions = {Fault::kCylStateBadChecksum};
   s.step(in);
   in.conditions = {};
   for (std::uint64_t i = 0; i < kSettleTicks - 1; ++i) s.step(in);
-  in.conditions = {Fault::kCylStateTimeout};  // back for one tick
+  in.conditions = {Fault::kCylStateBadChecksum};  // back for one tick
   s.step(in);
   in.conditions = {};
   in.ack = true;
@@ -540,6 +632,181 @@ TEST(SupervisorEvents, QueueDropsTheNewestWhenNotDrained) {
   }
 }
 
+// ---- The transient hold (issue 19) ----------------------------------------------------------
+
+// Damping, then `cause` for `ticks` ticks.
+SupervisorInputs engaged(Supervisor& s) {
+  SupervisorInputs in = ready();
+  in.damping_on = true;
+  s.step(in);
+  in.damping_on = false;
+  EXPECT_EQ(s.state(), State::kDamping);
+  return in;
+}
+
+TEST(SupervisorHold, ATransientPausesDampingAndItResumesWithoutAnAck) {
+  // Default timing: resume after 200 ms = 100 ticks healthy.
+  Supervisor s(kTickNs);
+  SupervisorInputs in = engaged(s);
+  drain(s);
+  in.conditions = {Fault::kCylStateTimeout, Fault::kCylPressuresTimeout};
+  const SupervisorOutput& out = s.step(in);
+  EXPECT_EQ(out.state, State::kHold);
+  EXPECT_EQ(out.valve, ValveAction::kHold);  // in the tick it arrives
+  EXPECT_EQ(out.hold_cause, Fault::kCylStateTimeout);
+  EXPECT_EQ(out.holds, 1U);
+  EXPECT_TRUE(out.latched.none());
+  EXPECT_EQ(out.first_fault, Fault::kNone);  // DAEMON_FAULT_CODE: nothing latched
+  const std::vector<Event> ev = drain(s);
+  const Event* change = find(ev, EventKind::kStateChanged);
+  ASSERT_NE(change, nullptr);
+  EXPECT_EQ(change->from, State::kDamping);
+  EXPECT_EQ(change->to, State::kHold);
+  EXPECT_EQ(change->fault, Fault::kCylStateTimeout);
+  for (int i = 0; i < 5; ++i) ASSERT_EQ(s.step(in).state, State::kHold);
+  in.conditions = {};
+  // Healthy for 99 ticks: still holding, the cause still named.
+  for (int i = 1; i < 100; ++i) {
+    ASSERT_EQ(s.step(in).state, State::kHold) << i;
+    ASSERT_EQ(s.output().hold_cause, Fault::kCylStateTimeout);
+  }
+  EXPECT_EQ(s.step(in).state, State::kDamping);
+  EXPECT_EQ(s.output().valve, ValveAction::kControl);
+  EXPECT_EQ(s.output().hold_cause, Fault::kNone);
+  EXPECT_TRUE(refusals(drain(s)).empty());
+}
+
+TEST(SupervisorHold, ResumingNeedsFreshSensors) {
+  Supervisor s(kTickNs, {.resume_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kValveStatusTimeout};
+  s.step(in);
+  in.conditions = {};
+  in.sensors_ready = false;
+  for (int i = 0; i < 50; ++i) ASSERT_EQ(s.step(in).state, State::kHold);
+  in.sensors_ready = true;
+  EXPECT_EQ(s.step(in).state, State::kDamping);
+}
+
+TEST(SupervisorHold, AHoldLongerThanHoldMaxLatchesTheTransient) {
+  // resume 10 ms, hold_max 40 ms = 20 ticks.
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs,
+                         .resume_settle_ns = kSettleNs,
+                         .hold_max_ns = 40'000'000});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kCylStateTimeout};
+  ASSERT_EQ(s.step(in).state, State::kHold);  // episode tick 0
+  drain(s);
+  for (int i = 1; i < 20; ++i) ASSERT_EQ(s.step(in).state, State::kHold) << i;
+  const SupervisorOutput& out = s.step(in);  // 20 ticks = 40 ms into the episode
+  EXPECT_EQ(out.state, State::kFault);
+  EXPECT_EQ(out.first_fault, Fault::kCylStateTimeout);
+  EXPECT_EQ(out.latched, FaultSet{Fault::kCylStateTimeout});
+  const Event* change = find(drain(s), EventKind::kStateChanged);
+  ASSERT_NE(change, nullptr);
+  EXPECT_EQ(change->from, State::kHold);
+  EXPECT_EQ(change->fault, Fault::kCylStateTimeout);
+  // Latched now: the ack waits for the cause to be gone for the settle time, as for any fault.
+  in.ack = true;
+  s.step(in);
+  EXPECT_EQ(refusals(drain(s)), std::vector<Refusal>{Refusal::kCauseActive});
+  in.conditions = {};
+  for (std::uint64_t i = 1; i < kSettleTicks; ++i) ASSERT_EQ(s.step(in).state, State::kFault);
+  EXPECT_EQ(s.step(in).state, State::kStandby);
+}
+
+TEST(SupervisorHold, AFlickeringTransientKeepsTheHoldAndThenLatches) {
+  // A connector dropping out every 3 ticks never stays healthy for the 5-tick resume settle time:
+  // the hold is one episode and latches at hold_max.
+  Supervisor s(kTickNs, {.resume_settle_ns = kSettleNs, .hold_max_ns = 100'000'000});
+  SupervisorInputs in = engaged(s);
+  int ticks = 0;
+  while (s.state() != State::kFault && ticks < 1000) {
+    in.conditions = (ticks % 3 == 0) ? FaultSet{Fault::kCylStateTimeout} : FaultSet{};
+    s.step(in);
+    if (s.state() != State::kFault) {
+      ASSERT_EQ(s.state(), State::kHold) << ticks;
+    }
+    ++ticks;
+  }
+  EXPECT_EQ(s.state(), State::kFault);
+  EXPECT_GE(ticks, 50);  // not before 100 ms
+  EXPECT_LE(ticks, 53);  // at the first transient tick after it
+  EXPECT_EQ(s.output().holds, 1U);
+}
+
+TEST(SupervisorHold, OneHoldTooManyInTheWindowLatches) {
+  // At most 2 holds in 1 s: the third within the second latches, the one after the window holds.
+  Supervisor s(kTickNs, {.resume_settle_ns = kSettleNs,
+                         .hold_repeat_max = 2,
+                         .hold_repeat_window_ns = 1'000'000'000});
+  SupervisorInputs in = engaged(s);
+  auto one_hold = [&](State expected) {
+    in.conditions = {Fault::kLoopOverrun};
+    EXPECT_EQ(s.step(in).state, expected);
+    in.conditions = {};
+    for (std::uint64_t i = 0; i < kSettleTicks; ++i) s.step(in);
+  };
+  one_hold(State::kHold);
+  ASSERT_EQ(s.state(), State::kDamping);
+  for (int i = 0; i < 100; ++i) s.step(in);
+  one_hold(State::kHold);
+  ASSERT_EQ(s.state(), State::kDamping);
+  one_hold(State::kFault);
+  EXPECT_EQ(s.output().first_fault, Fault::kLoopOverrun);
+  EXPECT_EQ(s.output().holds, 2U);
+  // Acknowledged; a second later the window has moved on.
+  in.ack = true;
+  for (int i = 0; i < 300; ++i) s.step(in);
+  in.ack = false;
+  ASSERT_EQ(s.state(), State::kStandby);
+  in.damping_on = true;
+  s.step(in);
+  in.damping_on = false;
+  ASSERT_EQ(s.state(), State::kDamping);
+  for (int i = 0; i < 500; ++i) s.step(in);
+  one_hold(State::kHold);
+  EXPECT_EQ(s.output().holds, 3U);
+}
+
+TEST(SupervisorHold, ALatchingFaultDuringAHoldFaults) {
+  Supervisor s(kTickNs);
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kCylStatePeriodJitter};
+  ASSERT_EQ(s.step(in).state, State::kHold);
+  in.conditions = {Fault::kCylStatePeriodJitter, Fault::kForceFrozen};
+  EXPECT_EQ(s.step(in).state, State::kFault);
+  EXPECT_EQ(s.output().latched, FaultSet{Fault::kForceFrozen});  // the transient did not cause it
+  EXPECT_EQ(s.output().first_fault, Fault::kForceFrozen);
+  EXPECT_EQ(s.output().hold_cause, Fault::kNone);
+}
+
+TEST(SupervisorHold, InStandbyATransientRefusesDampingAndLatchesWhenItLasts) {
+  Supervisor s(kTickNs, {.resume_settle_ns = kSettleNs, .hold_max_ns = 40'000'000});
+  SupervisorInputs in = ready();
+  s.step(in);
+  in.conditions = {Fault::kValveStatusPeriodJitter};
+  for (int i = 0; i < 20; ++i) ASSERT_EQ(s.step(in).state, State::kStandby) << i;
+  EXPECT_EQ(s.step(in).state, State::kFault);
+  EXPECT_EQ(s.output().first_fault, Fault::kValveStatusPeriodJitter);
+  EXPECT_EQ(s.output().holds, 0U);
+}
+
+TEST(SupervisorHold, JogNeedsAReleaseAfterAHold) {
+  Supervisor s(kTickNs, {.resume_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.jog_requested = true;
+  ASSERT_TRUE(s.step(in).motion_allowed);
+  in.conditions = {Fault::kCylStateTimeout};
+  EXPECT_FALSE(s.step(in).motion_allowed);
+  in.conditions = {};
+  for (std::uint64_t i = 0; i < kSettleTicks; ++i) s.step(in);
+  ASSERT_EQ(s.state(), State::kDamping);
+  EXPECT_FALSE(s.output().motion_allowed);  // the jog held through the hold does not move
+  in.jog_requested = false;
+  EXPECT_TRUE(s.step(in).motion_allowed);
+}
+
 // ---- Configuration and names ---------------------------------------------------------------
 
 TEST(SupervisorConfig, Validate) {
@@ -549,6 +816,26 @@ TEST(SupervisorConfig, Validate) {
   EXPECT_STREQ(validate(SupervisorConfig{.cause_settle_ns = 10'000'000'001}, kTickNs),
                "cause_settle_ns");
   EXPECT_EQ(validate(SupervisorConfig{.cause_settle_ns = 10'000'000'000}, kTickNs), nullptr);
+  EXPECT_STREQ(validate(SupervisorConfig{.resume_settle_ns = 1'000'000}, kTickNs),
+               "resume_settle_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{.resume_settle_ns = 5'000'000'001}, kTickNs),
+               "resume_settle_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{.hold_max_ns = 9'000'000}, kTickNs), "hold_max_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{.hold_max_ns = 60'000'000'001}, kTickNs), "hold_max_ns");
+  // A hold must be able to end before it is too long.
+  EXPECT_STREQ(
+      validate(SupervisorConfig{.resume_settle_ns = 500'000'000, .hold_max_ns = 500'000'000},
+               kTickNs),
+      "hold_max_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{.hold_repeat_max = 0}, kTickNs), "hold_repeat_max");
+  EXPECT_STREQ(validate(SupervisorConfig{.hold_repeat_max = kHoldRepeatCapacity}, kTickNs),
+               "hold_repeat_max");
+  EXPECT_EQ(validate(SupervisorConfig{.hold_repeat_max = kHoldRepeatCapacity - 1}, kTickNs),
+            nullptr);
+  EXPECT_STREQ(validate(SupervisorConfig{.hold_repeat_window_ns = 999'999'999}, kTickNs),
+               "hold_repeat_window_ns");
+  EXPECT_STREQ(validate(SupervisorConfig{.hold_repeat_window_ns = 3'600'000'000'001}, kTickNs),
+               "hold_repeat_window_ns");
 }
 
 TEST(SupervisorConfig, InvalidMeansFaultForever) {
@@ -570,6 +857,7 @@ TEST(SupervisorNames, Stable) {
   EXPECT_STREQ(state_name(State::kStandby), "standby");
   EXPECT_STREQ(state_name(State::kDamping), "damping");
   EXPECT_STREQ(state_name(State::kFault), "fault");
+  EXPECT_STREQ(state_name(State::kHold), "hold");
   EXPECT_STREQ(state_name(static_cast<State>(9)), "unknown");
   EXPECT_STREQ(request_name(Request::kDampingOn), "damping_on");
   EXPECT_STREQ(request_name(Request::kDampingOff), "damping_off");
@@ -583,6 +871,7 @@ TEST(SupervisorNames, Stable) {
       {Refusal::kOffRequested, "off_requested"},
       {Refusal::kCauseActive, "cause_active"},
       {Refusal::kCauseSettling, "cause_settling"},
+      {Refusal::kTransientActive, "transient_active"},
       {static_cast<Refusal>(99), "unknown"},
   };
   for (const auto& [r, name] : refusals_) EXPECT_STREQ(refusal_name(r), name);
@@ -590,6 +879,7 @@ TEST(SupervisorNames, Stable) {
   EXPECT_EQ(static_cast<int>(State::kStandby), 0);
   EXPECT_EQ(static_cast<int>(State::kDamping), 1);
   EXPECT_EQ(static_cast<int>(State::kFault), 2);
+  EXPECT_EQ(static_cast<int>(State::kHold), 3);
 }
 
 TEST(SupervisorOutput, TicksInState) {

@@ -316,10 +316,12 @@ def check_decisions(frames, marks, events, dbc, stale, injected_crc, status, t0,
         ("damping", "fault", "cyl_state_bad_counter", marks[0x30], marks[0x31] + 0.05),
         ("fault", "standby", None, marks[0x40], marks[0x40] + 0.1),
         ("standby", "damping", None, marks[0x41], marks[0x41] + 0.1),
-        ("damping", "fault", "cyl_state_timeout", marks[0x50], marks[0x50] + 0.1),
-        ("fault", "standby", None, marks[0x60], marks[0x60] + 0.1),
-        ("standby", "damping", None, marks[0x61], marks[0x61] + 0.1),
-        ("damping", "fault", "cyl_state_timeout", marks[0x70], marks[0x70] + 0.1),
+        # vcan0 down for 1 s: a transient (issue 19). HOLD, and damping resumes by itself 200 ms
+        # after the frames are back; the ack and damping_on at 0x60/0x61 find nothing to do.
+        ("damping", "hold", "cyl_state_timeout", marks[0x50], marks[0x50] + 0.1),
+        ("hold", "damping", None, marks[0x51] + 0.15, marks[0x51] + 0.5),
+        # The sim stopped for good: HOLD; the session ends 1 s later, before the 3 s hold latches.
+        ("damping", "hold", "cyl_state_timeout", marks[0x70], marks[0x70] + 0.1),
     ]
     changes = [e for e in events if e["kind"] == "state_changed"]
     got = [(e["from"], e["to"], e.get("fault")) for e in changes]
@@ -412,7 +414,7 @@ def check_decisions(frames, marks, events, dbc, stale, injected_crc, status, t0,
         code = int(d["DAEMON_FAULT_CODE"].raw_value)
         for lo, hi, s in checks:
             if lo <= t < hi:
-                want_st = {"standby": 0, "damping": 1, "fault": 2}[s]
+                want_st = {"standby": 0, "damping": 1, "fault": 2, "hold": 3}[s]
                 if s == "fault":
                     first_fault = [e.get("fault") for e in changes
                                    if e["to"] == "fault" and log_t(e) <= t][-1]

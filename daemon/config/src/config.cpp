@@ -297,11 +297,30 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
     const double settle_ms = sv->get_double(
         "cause_settle_ms", static_cast<double>(cfg.supervisor.cause_settle_ns) / kNsPerMs, 0, 10e3);
     cfg.supervisor.cause_settle_ns = static_cast<std::uint64_t>(settle_ms * kNsPerMs);
+    const auto ms_key = [&](std::string_view key, std::uint64_t& ns, double lo_ms, double hi_ms) {
+      ns = static_cast<std::uint64_t>(
+          sv->get_double(key, static_cast<double>(ns) / kNsPerMs, lo_ms, hi_ms) * kNsPerMs);
+    };
+    ms_key("resume_settle_ms", cfg.supervisor.resume_settle_ns, 2, 5e3);
+    ms_key("hold_max_ms", cfg.supervisor.hold_max_ns, 10, 60e3);
+    cfg.supervisor.hold_repeat_max = static_cast<std::uint32_t>(
+        sv->get_int("hold_repeat_max", cfg.supervisor.hold_repeat_max, 1,
+                    safety::kHoldRepeatCapacity - 1));
+    cfg.supervisor.hold_repeat_window_ns = static_cast<std::uint64_t>(
+        sv->get_double("hold_repeat_window_s",
+                       static_cast<double>(cfg.supervisor.hold_repeat_window_ns) / 1e9, 1, 3600) *
+        1e9);
     sv->finish();
   }
   if (const char* bad =
           safety::validate(cfg.supervisor, static_cast<std::uint64_t>(1e9 / cfg.loop.rate_hz))) {
-    throw ConfigError(path + ": key 'supervisor." + std::string(bad) + "': out of range");
+    // The supervisor names its field; the config's key has the unit it is written in.
+    std::string key = bad;
+    if (key == "cause_settle_ns") key = "cause_settle_ms";
+    if (key == "resume_settle_ns") key = "resume_settle_ms";
+    if (key == "hold_max_ns") key = "hold_max_ms (must exceed resume_settle_ms)";
+    if (key == "hold_repeat_window_ns") key = "hold_repeat_window_s";
+    throw ConfigError(path + ": key 'supervisor." + key + "': out of range");
   }
   r.finish();
   return cfg;

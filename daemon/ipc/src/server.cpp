@@ -72,7 +72,8 @@ json fault_names(const std::array<std::uint64_t, 4>& words) {
 }
 
 // The active conditions as the cab display shows them: most important first (those that latch the
-// valve to neutral and block re-engaging, then those that stop motion, then warnings; by code
+// valve to neutral and block re-engaging, then the transients that pause damping, then those that
+// stop motion, then warnings; by code
 // within a class), each with its class and the operator's sentence. The first fault the
 // supervisor latched may be long cleared while another is active: this says which block now.
 json fault_details(const std::array<std::uint64_t, 4>& words) {
@@ -81,6 +82,8 @@ json fault_details(const std::array<std::uint64_t, 4>& words) {
     switch (c) {
       case safety::FaultClass::kLatching:
         return "latching";
+      case safety::FaultClass::kTransient:
+        return "transient";
       case safety::FaultClass::kMotionStop:
         return "motion_stop";
       case safety::FaultClass::kWarning:
@@ -88,8 +91,9 @@ json fault_details(const std::array<std::uint64_t, 4>& words) {
     }
     return "latching";
   };
-  for (const safety::FaultClass c : {safety::FaultClass::kLatching, safety::FaultClass::kMotionStop,
-                                     safety::FaultClass::kWarning}) {
+  for (const safety::FaultClass c :
+       {safety::FaultClass::kLatching, safety::FaultClass::kTransient,
+        safety::FaultClass::kMotionStop, safety::FaultClass::kWarning}) {
     for (const safety::FaultInfo& f : safety::kFaultTable) {
       const auto code = safety::fault_code(f.fault);
       if (f.fault_class != c || ((words[code / 64] >> (code % 64)) & 1U) == 0) continue;
@@ -476,6 +480,9 @@ void IpcServer::run() {
         {"state", state_text(status.state.load())},
         {"first_fault", safety::fault_name(st)},
         {"fault_action", safety::fault_action(st)},
+        {"hold_cause",
+         safety::fault_name(static_cast<safety::Fault>(status.hold_cause.load()))},
+        {"holds", status.holds.load()},
         {"faults", fault_names(im.faults)},
         {"fault_details", fault_details(im.faults)},
         {"sensors_ready", status.sensors_ready.load()},
@@ -1127,6 +1134,7 @@ void IpcServer::run() {
             {"fault_details", fault_details(h.faults)},
             {"first_fault", safety::fault_name(first)},
             {"fault_action", safety::fault_action(first)},
+            {"hold_cause", safety::fault_name(static_cast<safety::Fault>(s.hold_cause))},
             {"valve_fault_code", s.valve_fault_code},
             {"c_N_per_m", s.c_N_per_m},
             {"d_Ns_per_m", s.d_Ns_per_m},

@@ -229,6 +229,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     s.wake_latency_ns = wake_latency_ns;
     s.state = static_cast<std::uint8_t>(so.state);
     s.first_fault = safety::fault_code(so.first_fault);
+    s.hold_cause = safety::fault_code(so.hold_cause);
     s.valve_fault_code = status_.valve_fault_code.load(std::memory_order_relaxed);
     telemetry_.push(s);
   }
@@ -237,6 +238,8 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   if (overrun) status_.overruns.fetch_add(1, std::memory_order_relaxed);
   status_.state.store(static_cast<std::uint8_t>(so.state), std::memory_order_relaxed);
   status_.first_fault.store(safety::fault_code(so.first_fault), std::memory_order_relaxed);
+  status_.hold_cause.store(safety::fault_code(so.hold_cause), std::memory_order_relaxed);
+  status_.holds.store(so.holds, std::memory_order_relaxed);
   status_.sensors_ready.store(si.sensors_ready, std::memory_order_relaxed);
   status_.last_cycle_ns.store(now_ns, std::memory_order_release);
 }

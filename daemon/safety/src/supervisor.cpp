@@ -10,9 +10,17 @@ static_assert(static_cast<std::uint8_t>(State::kStandby) ==
 static_assert(static_cast<std::uint8_t>(State::kDamping) ==
               can::DaemonHeartbeat::kDaemonStateDamping);
 static_assert(static_cast<std::uint8_t>(State::kFault) == can::DaemonHeartbeat::kDaemonStateFault);
+static_assert(static_cast<std::uint8_t>(State::kHold) == can::DaemonHeartbeat::kDaemonStateHold);
 
 namespace {
 constexpr std::uint64_t kMaxSettleNs = 10'000'000'000;
+constexpr std::uint64_t kMaxResumeSettleNs = 5'000'000'000;
+constexpr std::uint64_t kMaxHoldNs = 60'000'000'000;
+constexpr std::uint64_t kMaxHoldWindowNs = 3'600'000'000'000;
+
+std::uint64_t ticks_ceil(std::uint64_t ns, std::uint64_t period_ns) noexcept {
+  return (ns + period_ns - 1) / period_ns;
+}
 constexpr std::uint64_t kMaxTickPeriodNs = 1'000'000'000;
 }  // namespace
 
@@ -24,6 +32,8 @@ const char* state_name(State s) noexcept {
       return "damping";
     case State::kFault:
       return "fault";
+    case State::kHold:
+      return "hold";
   }
   return "unknown";
 }
@@ -56,6 +66,8 @@ const char* refusal_name(Refusal r) noexcept {
       return "cause_active";
     case Refusal::kCauseSettling:
       return "cause_settling";
+    case Refusal::kTransientActive:
+      return "transient_active";
   }
   return "unknown";
 }
@@ -81,14 +93,31 @@ bool EventQueue::pop(Event& out) noexcept {
 const char* validate(const SupervisorConfig& config, std::uint64_t tick_period_ns) noexcept {
   if (tick_period_ns == 0 || tick_period_ns > kMaxTickPeriodNs) return "tick_period_ns";
   if (config.cause_settle_ns > kMaxSettleNs) return "cause_settle_ns";
+  if (config.resume_settle_ns < 2'000'000 || config.resume_settle_ns > kMaxResumeSettleNs) {
+    return "resume_settle_ns";
+  }
+  if (config.hold_max_ns < 10'000'000 || config.hold_max_ns > kMaxHoldNs ||
+      config.hold_max_ns <= config.resume_settle_ns) {
+    return "hold_max_ns";
+  }
+  if (config.hold_repeat_max < 1 || config.hold_repeat_max >= kHoldRepeatCapacity) {
+    return "hold_repeat_max";
+  }
+  if (config.hold_repeat_window_ns < 1'000'000'000 ||
+      config.hold_repeat_window_ns > kMaxHoldWindowNs) {
+    return "hold_repeat_window_ns";
+  }
   return nullptr;
 }
 
 Supervisor::Supervisor(std::uint64_t tick_period_ns, const SupervisorConfig& config) noexcept
     : config_valid_(validate(config, tick_period_ns) == nullptr),
       // Rounded up: the causes are gone for at least cause_settle_ns, never a tick less.
-      settle_ticks_(config_valid_ ? (config.cause_settle_ns + tick_period_ns - 1) / tick_period_ns
-                                  : 0) {}
+      settle_ticks_(config_valid_ ? ticks_ceil(config.cause_settle_ns, tick_period_ns) : 0),
+      resume_ticks_(config_valid_ ? ticks_ceil(config.resume_settle_ns, tick_period_ns) : 1),
+      hold_max_ticks_(config_valid_ ? ticks_ceil(config.hold_max_ns, tick_period_ns) : 1),
+      hold_starts_(config.hold_repeat_max,
+                   config_valid_ ? ticks_ceil(config.hold_repeat_window_ns, tick_period_ns) : 1) {}
 
 void Supervisor::push(Event e) noexcept {
   e.tick = out_.tick;
@@ -131,19 +160,47 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     push(e);
   }
 
-  const FaultSet latching = conditions.of_class(FaultClass::kLatching);
+  const FaultSet transient = conditions.of_class(FaultClass::kTransient);
+  // A transient that escalated is latched; while it is still present it blocks the ack like a
+  // latching fault.
+  const FaultSet latching =
+      conditions.of_class(FaultClass::kLatching) | (transient & out_.latched);
   const State start = out_.state;
 
-  if (latching.any()) {
+  // The transient episode: opened by a transient condition, closed once every condition has been
+  // healthy for the resume settle time.
+  if (transient.any()) {
+    if (!episode_) {
+      episode_ = true;
+      episode_start_tick_ = out_.tick;
+    }
+    last_transient_tick_ = out_.tick;
+  }
+  const bool healthy_settled = !transient.any() && !latching.any() &&
+                               out_.tick - last_transient_tick_ >= resume_ticks_;
+  if (episode_ && healthy_settled) episode_ = false;
+  const bool episode_too_long = episode_ && transient.any() &&
+                                (start == State::kHold || start == State::kStandby) &&
+                                out_.tick - episode_start_tick_ >= hold_max_ticks_;
+  // A hold that would start now but is one too many.
+  const bool would_hold =
+      start == State::kDamping && transient.any() && !latching.any() && !in.damping_off;
+  const bool too_many_holds = would_hold && hold_starts_.record(out_.tick);
+
+  FaultSet escalated;
+  if (episode_too_long || too_many_holds) escalated = transient;
+
+  if (latching.any() || escalated.any()) {
     // 1. A fault beats every request. The first fault is kept from the first tick of the episode;
     // among faults starting together the lowest code (FaultSet::first) is named.
+    const FaultSet causes = latching | escalated;
     last_cause_tick_ = out_.tick;
-    const FaultSet fresh = latching.without(out_.latched);
-    if (out_.first_fault == Fault::kNone) out_.first_fault = latching.first();
-    out_.latched |= latching;
+    const FaultSet fresh = causes.without(out_.latched);
+    if (out_.first_fault == Fault::kNone) out_.first_fault = causes.first();
+    out_.latched |= causes;
     if (in.damping_on) refuse(Request::kDampingOn, Refusal::kFaultActive);
     if (in.ack) refuse(Request::kAck, Refusal::kCauseActive);
-    enter(State::kFault, fresh.any() ? fresh.first() : latching.first());
+    enter(State::kFault, fresh.any() ? fresh.first() : causes.first());
   } else if (start == State::kFault) {
     // 2. Latched, causes gone: only an ack after the settle time leaves FAULT.
     if (in.ack) {
@@ -161,18 +218,28 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     }
     if (in.damping_on) refuse(Request::kDampingOn, Refusal::kInFault);
   } else if (in.damping_off) {
-    // 3. Off beats on.
+    // 3. Off beats on, and ends a hold.
     if (in.damping_on) refuse(Request::kDampingOn, Refusal::kOffRequested);
     enter(State::kStandby, Fault::kNone);
+  } else if (would_hold) {
+    // 4. A transient pauses damping; the request stands.
+    ++out_.holds;
+    out_.hold_cause = transient.first();
+    enter(State::kHold, out_.hold_cause);
+  } else if (start == State::kHold) {
+    if (healthy_settled && in.sensors_ready) enter(State::kDamping, Fault::kNone);
   } else if (in.damping_on && start == State::kStandby) {
-    // 4. The start-up condition.
-    if (in.sensors_ready) {
-      enter(State::kDamping, Fault::kNone);
-    } else {
+    // 5. The start-up condition.
+    if (!in.sensors_ready) {
       refuse(Request::kDampingOn, Refusal::kSensorsNotReady);
+    } else if (transient.any()) {
+      refuse(Request::kDampingOn, Refusal::kTransientActive);
+    } else {
+      enter(State::kDamping, Fault::kNone);
     }
   }
-  // 5. Any other ack or repeated request: nothing to do.
+  // 6. Any other ack or repeated request: nothing to do.
+  if (out_.state != State::kHold) out_.hold_cause = Fault::kNone;
 
   // Spring-base motion: a dead-man with re-arm on release.
   const bool motion_stop = conditions.of_class(FaultClass::kMotionStop).any();

@@ -163,12 +163,14 @@ kill -0 "$daemon_pid" 2>/dev/null || problem "the daemon died while vcan0 was do
 kill -0 "$sim_pid" 2>/dev/null || problem "the sim died while vcan0 was down"
 
 at 16.0
+# Damping resumed by itself after vcan0 came back (a HOLD, issue 19): the ack and the damping_on
+# that a FAULT would have needed are sent anyway and must change nothing.
 mark 60 "SIGUSR1 (ack)"
 kill -USR1 "$daemon_pid"
 at 16.5
 mark 61 "SIGUSR1 (damping on)"
 kill -USR1 "$daemon_pid"
-wait_for 2 "damping on a fourth time" events_with '"to":"damping"' 4 && log "damping on again"
+wait_for 2 "damping on a fourth time" events_with '"to":"damping"' 4 && log "damping on (resumed)"
 
 at 17.5
 # CPU used so far (clock ticks of 1/100 s of the guest's clock): how much of its vCPU the session

@@ -60,6 +60,7 @@ struct TelemetrySample {
   double c_N_per_m = 0, d_Ns_per_m = 0;
   std::uint64_t wake_latency_ns = 0;
   std::uint8_t state = 0, first_fault = 0;
+  std::uint8_t hold_cause = 0;        // in HOLD: the transient that paused damping
   std::uint8_t valve_fault_code = 0;  // the valve's own code from its last VALVE_STATUS
   bool valve_enable = false;
 };
@@ -81,6 +82,8 @@ struct LoopStatus {
   std::atomic<std::uint64_t> overruns{0};
   std::atomic<std::uint8_t> state{0};
   std::atomic<std::uint8_t> first_fault{0};
+  std::atomic<std::uint8_t> hold_cause{0};  // in HOLD: the transient that paused damping
+  std::atomic<std::uint32_t> holds{0};      // holds since start (state HOLD entered)
   std::atomic<bool> sensors_ready{false};
   std::atomic<std::uint64_t> last_cycle_ns{0};
   std::atomic<std::uint64_t> tx_frames{0}, tx_errors{0}, rx_frames{0};

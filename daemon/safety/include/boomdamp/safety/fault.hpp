@@ -78,6 +78,13 @@ enum class FaultClass : std::uint8_t {
   // Valve to neutral in the same tick, state FAULT, latched until the cause is gone and the
   // operator acknowledges. Everything that means "we cannot trust what we measure or command".
   kLatching,
+  // Timing, not content: a message late or silent for a moment, frames arriving irregularly, the
+  // loop missing deadlines. What did arrive can be trusted; there was just a gap. Valve to neutral
+  // in the same tick as for a latching fault, but state HOLD, and damping resumes by itself once
+  // everything has been healthy for a settle time (issue 19: a stalled sensor node or computer is
+  // not a broken machine). It latches after all, as FAULT, when one hold lasts too long or holds
+  // repeat too often (SupervisorConfig): then something is really broken.
+  kTransient,
   // Spring-base motion (operator jog) stops and needs the jog control released before it may
   // resume; damping itself continues, because holding the boom through the spring is no less safe
   // than holding it with a closed valve, and nothing we measure is in doubt.
@@ -95,9 +102,9 @@ struct FaultInfo {
 
 // The table, in ascending code order.
 inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
-    {Fault::kCylStateTimeout, FaultClass::kLatching, "cyl_state_timeout",
-     "Position/force sensor silent: check the C-cylinder sensor cable and its power, then "
-     "acknowledge."},
+    {Fault::kCylStateTimeout, FaultClass::kTransient, "cyl_state_timeout",
+     "Position/force sensor silent: damping paused, resumes by itself; if it lasts or repeats, "
+     "check the sensor cable and its power, then acknowledge."},
     {Fault::kCylStateBadChecksum, FaultClass::kLatching, "cyl_state_bad_checksum",
      "Position/force frames corrupted: check the sensor cable, connectors and bus termination, "
      "then acknowledge."},
@@ -106,11 +113,12 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
      "acknowledge."},
     {Fault::kCylStateWrongLength, FaultClass::kLatching, "cyl_state_wrong_length",
      "Position/force frames have the wrong length: sensor firmware does not match, call service."},
-    {Fault::kCylStatePeriodJitter, FaultClass::kLatching, "cyl_state_period_jitter",
-     "Position/force frames arrive irregularly: check the sensor node and the bus load, then "
-     "acknowledge."},
-    {Fault::kCylPressuresTimeout, FaultClass::kLatching, "cyl_pressures_timeout",
-     "Pressure sensors silent: check the pressure sensor cable and its power, then acknowledge."},
+    {Fault::kCylStatePeriodJitter, FaultClass::kTransient, "cyl_state_period_jitter",
+     "Position/force frames arrive irregularly: damping paused, resumes by itself; if it "
+     "repeats, check the sensor node and the bus load, then acknowledge."},
+    {Fault::kCylPressuresTimeout, FaultClass::kTransient, "cyl_pressures_timeout",
+     "Pressure sensors silent: damping paused, resumes by itself; if it lasts or repeats, check "
+     "the pressure sensor cable and its power, then acknowledge."},
     {Fault::kCylPressuresBadChecksum, FaultClass::kLatching, "cyl_pressures_bad_checksum",
      "Pressure frames corrupted: check the sensor cable, connectors and bus termination, then "
      "acknowledge."},
@@ -119,11 +127,12 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
      "acknowledge."},
     {Fault::kCylPressuresWrongLength, FaultClass::kLatching, "cyl_pressures_wrong_length",
      "Pressure frames have the wrong length: sensor firmware does not match, call service."},
-    {Fault::kCylPressuresPeriodJitter, FaultClass::kLatching, "cyl_pressures_period_jitter",
-     "Pressure frames arrive irregularly: check the sensor node and the bus load, then "
-     "acknowledge."},
-    {Fault::kValveStatusTimeout, FaultClass::kLatching, "valve_status_timeout",
-     "Valve silent: check the valve cable and its power, then acknowledge."},
+    {Fault::kCylPressuresPeriodJitter, FaultClass::kTransient, "cyl_pressures_period_jitter",
+     "Pressure frames arrive irregularly: damping paused, resumes by itself; if it repeats, "
+     "check the sensor node and the bus load, then acknowledge."},
+    {Fault::kValveStatusTimeout, FaultClass::kTransient, "valve_status_timeout",
+     "Valve silent: damping paused, resumes by itself; if it lasts or repeats, check the valve "
+     "cable and its power, then acknowledge."},
     {Fault::kValveStatusBadChecksum, FaultClass::kLatching, "valve_status_bad_checksum",
      "Valve frames corrupted: check the valve cable, connectors and bus termination, then "
      "acknowledge."},
@@ -132,9 +141,9 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
      "acknowledge."},
     {Fault::kValveStatusWrongLength, FaultClass::kLatching, "valve_status_wrong_length",
      "Valve frames have the wrong length: valve firmware does not match, call service."},
-    {Fault::kValveStatusPeriodJitter, FaultClass::kLatching, "valve_status_period_jitter",
-     "Valve frames arrive irregularly: check the valve electronics and the bus load, then "
-     "acknowledge."},
+    {Fault::kValveStatusPeriodJitter, FaultClass::kTransient, "valve_status_period_jitter",
+     "Valve frames arrive irregularly: damping paused, resumes by itself; if it repeats, check "
+     "the valve electronics and the bus load, then acknowledge."},
     {Fault::kPositionOutOfRange, FaultClass::kLatching, "position_out_of_range",
      "Piston position outside the stroke: check the encoder and its reference, then "
      "acknowledge."},
@@ -182,8 +191,9 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
     {Fault::kValveNotResponding, FaultClass::kLatching, "valve_not_responding",
      "Valve does not follow the enable command: check the valve's power and cable, then "
      "acknowledge."},
-    {Fault::kLoopOverrun, FaultClass::kLatching, "loop_overrun",
-     "Control computer missed its deadlines: acknowledge, and call service if it repeats."},
+    {Fault::kLoopOverrun, FaultClass::kTransient, "loop_overrun",
+     "Control computer missed its deadlines: damping paused, resumes by itself; acknowledge and "
+     "call service if it repeats."},
     {Fault::kConfigInvalid, FaultClass::kLatching, "config_invalid",
      "Parameters invalid: load a valid configuration, then acknowledge."},
     {Fault::kLoopOscillation, FaultClass::kLatching, "loop_oscillation",

@@ -5,6 +5,11 @@
 // States (the values are DAEMON_STATE on CAN):
 //   STANDBY  valve held (enable 0, spool neutral), everything monitored; damping may be started.
 //   DAMPING  the controller drives the valve.
+//   HOLD     damping paused by a transient (FaultClass::kTransient: a sensor late or silent for a
+//            moment, irregular frames, missed deadlines): valve held exactly as in FAULT, the
+//            operator's request for damping still standing. Back to DAMPING by itself, bumpless
+//            (the controller engages afresh), once every condition has been healthy for
+//            resume_settle_ns. Nothing to acknowledge.
 //   FAULT    valve neutral; latched until every latched cause is gone (for cause_settle_ns) AND
 //            the operator acknowledges. Then STANDBY: damping needs a new damping_on.
 //
@@ -12,15 +17,24 @@
 // against the state at the start of the tick; at most one transition happens per tick.
 //   1. A latching condition is active -> FAULT, valve neutral in this very tick, whatever else
 //      was asked. damping_on is refused (kFaultActive), ack is refused (kCauseActive).
+//      A transient escalates to the same (it is latched like a latching fault, and named): when
+//      the transient episode - from the first tick with a transient condition until every
+//      condition has been healthy for resume_settle_ns - lasts longer than hold_max_ns, in HOLD
+//      or in STANDBY; or when a hold starts and more than hold_repeat_max holds have started
+//      within hold_repeat_window_ns (that one does not hold: it latches).
 //   2. In FAULT: ack -> STANDBY if the latched causes have been gone for cause_settle_ns, else
 //      refused (kCauseSettling). damping_on is refused (kInFault) even together with an ack: the
 //      operator acknowledges, sees STANDBY, then starts damping deliberately. damping_off is
-//      already satisfied.
-//   3. damping_off -> STANDBY (from DAMPING). A damping_on in the same tick is refused
+//      already satisfied. A transient that is not latched does not block the ack.
+//   3. damping_off -> STANDBY (from DAMPING or HOLD). A damping_on in the same tick is refused
 //      (kOffRequested): "off" is the safe reading of a contradiction.
-//   4. damping_on in STANDBY -> DAMPING if every sensor message is fresh, else refused
-//      (kSensorsNotReady): the start-up condition. In DAMPING it is already satisfied.
-//   5. ack outside FAULT: nothing to acknowledge, ignored.
+//   4. A transient condition in DAMPING -> HOLD in this very tick, the cause in the event.
+//      In HOLD: -> DAMPING once the episode is over (healthy for resume_settle_ns, and every
+//      sensor message fresh). damping_on in HOLD is already satisfied.
+//   5. damping_on in STANDBY -> DAMPING if every sensor message is fresh and no transient is
+//      active, else refused (kSensorsNotReady, kTransientActive): the start-up condition. In
+//      DAMPING it is already satisfied.
+//   6. ack outside FAULT: nothing to acknowledge, ignored.
 // Independently, spring-base motion (the operator's jog) is allowed only in DAMPING, with no
 // motion-stop condition (hmi_heartbeat_lost) active, and after a stop only once the jog control
 // has been released: a dead-man's re-arm, so a stale jog held across a link loss or across the
@@ -28,18 +42,19 @@
 //
 // What the caller does with the output: valve == kHold -> send enable 0 and u 0, and disengage the
 // controller (or step it with damping_on = false); kControl -> send the controller's command. Jog
-// rate = motion_allowed ? operator's rate : 0.
+// rate = motion_allowed ? operator's rate : 0. HOLD holds the valve like STANDBY and FAULT.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
 
+#include "boomdamp/safety/event_budget.hpp"
 #include "boomdamp/safety/fault.hpp"
 
 namespace boomdamp::safety {
 
-enum class State : std::uint8_t { kStandby = 0, kDamping = 1, kFault = 2 };
+enum class State : std::uint8_t { kStandby = 0, kDamping = 1, kFault = 2, kHold = 3 };
 enum class ValveAction : std::uint8_t {
   kHold,     // VALVE_ENABLE 0: spool to neutral, the boom held by its counterbalance valves
   kControl,  // the controller's command goes out
@@ -53,9 +68,10 @@ enum class Refusal : std::uint8_t {
   kOffRequested,     // damping_on together with damping_off: off wins
   kCauseActive,      // ack while a latched cause is still present
   kCauseSettling,    // ack before the causes have been gone for cause_settle_ns
+  kTransientActive,  // damping_on in STANDBY while a transient condition is active
 };
 
-const char* state_name(State s) noexcept;      // "standby", "damping", "fault"
+const char* state_name(State s) noexcept;      // "standby", "damping", "fault", "hold"
 const char* request_name(Request r) noexcept;  // "damping_on", "damping_off", "ack"
 const char* refusal_name(Refusal r) noexcept;  // "none", "fault_active", ...
 
@@ -99,10 +115,30 @@ class EventQueue {
   std::uint32_t dropped_ = 0;
 };
 
+inline constexpr std::uint32_t kHoldRepeatCapacity = 64;
+
 struct SupervisorConfig {
   // An ack is accepted only once every latched cause has been gone for this long, so a loose
   // connector that flickers cannot be acknowledged between two drop-outs. [0, 10 s]
   std::uint64_t cause_settle_ns = 500'000'000;
+
+  // HOLD -> DAMPING once every condition has been healthy for this long: long enough that a
+  // connector dropping out every few tens of ms is not re-engaged between two drop-outs (the hold
+  // then runs into hold_max_ns and latches), short against the boom's ~1.5 s first period, so that
+  // damping is back within a fraction of an oscillation. [2 ms, 5 s]
+  std::uint64_t resume_settle_ns = 200'000'000;
+  // One transient episode longer than this latches FAULT: a sensor silent for seconds is a broken
+  // cable, not a stall. A jitter or overrun budget stays exceeded until its events have aged out
+  // of their window (1 s by default), so one burst already holds for about window + settle: 3 s
+  // leaves room for a burst of up to ~1.5 s. The valve is held either way; the difference is
+  // whether the operator must acknowledge. [10 ms, 60 s], > resume_settle_ns.
+  std::uint64_t hold_max_ns = 3'000'000'000;
+  // At most hold_repeat_max holds start within any hold_repeat_window_ns: one more latches FAULT
+  // instead of holding. A link that drops out every ten seconds is broken, and an operator
+  // must hear of it; the stalls of a loaded computer (issue 19: two in 48 s of scripts/demo on a
+  // 2-core machine) stay below. [1, 63], [1 s, 1 h]
+  std::uint32_t hold_repeat_max = 5;
+  std::uint64_t hold_repeat_window_ns = 60'000'000'000;
 };
 
 // nullptr if valid, else the name of the offending field (a static string).
@@ -126,6 +162,8 @@ struct SupervisorOutput {
   FaultSet active;                   // every active condition of this tick, all classes
   std::uint64_t tick = 0;            // ticks stepped so far
   std::uint64_t ticks_in_state = 0;  // 0 in the tick of a transition
+  Fault hold_cause = Fault::kNone;   // in HOLD: the transient that started it; else kNone
+  std::uint32_t holds = 0;           // holds started since construction
 };
 
 class Supervisor {
@@ -153,6 +191,14 @@ class Supervisor {
   SupervisorOutput out_;
   std::uint64_t entered_tick_ = 0;
   std::uint64_t last_cause_tick_ = 0;  // last tick with a latching condition active
+  std::uint64_t resume_ticks_ = 1;
+  std::uint64_t hold_max_ticks_ = 1;
+  // The transient episode: from the first tick with a transient condition until every condition
+  // has been healthy for resume_ticks_.
+  bool episode_ = false;
+  std::uint64_t episode_start_tick_ = 0;
+  std::uint64_t last_transient_tick_ = 0;
+  EventBudget<kHoldRepeatCapacity> hold_starts_;
   FaultSet previous_;                  // conditions of the previous tick, for raised/cleared
   bool armed_ = false;                 // jog released since the last motion stop
   EventQueue events_;

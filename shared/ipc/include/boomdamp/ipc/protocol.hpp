@@ -105,10 +105,11 @@
 // ---- Messages the daemon sends unasked (after subscribe) ----------------------------------------
 // {"v":1,"type":"telemetry","t_s":x, "rod_force_N","piston_position_m","piston_velocity_m_s",
 //  "v_set_m_s","valve_command","valve_enable":bool,"supply_pressure_Pa","pressure_A_Pa",
-//  "pressure_B_Pa","spring_base_m","state":"standby"|"damping"|"fault","faults":[active names],
-//  "first_fault":name|"none","fault_action":sentence|"",
-//  "fault_details":[{"name","class":"latching"|"motion_stop"|"warning","action"}] (the active
-//  faults, most important first: first_fault is the one that tripped FAULT, perhaps long cleared;
+//  "pressure_B_Pa","spring_base_m","state":"standby"|"damping"|"hold"|"fault",
+//  "faults":[active names],"first_fault":name|"none","fault_action":sentence|"",
+//  "hold_cause":name|"none" (in "hold": the transient that paused damping; it resumes by itself),
+//  "fault_details":[{"name","class":"latching"|"transient"|"motion_stop"|"warning","action"}]
+//  (the active faults, most important first: first_fault is the one that tripped FAULT, perhaps long cleared;
 //  these are what blocks re-engaging now), "valve_fault_code":n (the valve's own code
 //  from its VALVE_STATUS, 0 = none),"c_N_per_m","d_Ns_per_m",
 //  "limits":{"c_min_N_per_m","c_max_N_per_m","d_min_Ns_per_m","d_max_Ns_per_m"},
@@ -133,8 +134,8 @@
 //   "who": {"uid","gid","pid" (null on TCP),"role","client" (the hello's name)}.
 //
 // ---- Status ----------------------------------------------------------------------------------
-// {"version","state","first_fault","fault_action","faults":[...],"fault_details":[...] (as in
-//  telemetry),"sensors_ready",
+// {"version","state","first_fault","fault_action","hold_cause","holds" (since start),
+//  "faults":[...],"fault_details":[...] (as in telemetry),"sensors_ready",
 //  "valve":{"state":0 neutral|1 active|2 fault,"fault_code":n (the valve's own)},"cycles",
 //  "overruns","uptime_s","role" (the caller's),"params":{"c_N_per_m",...every name: value},
 //  "jog_rate_m_s","clients","telemetry_rate_hz",
