@@ -56,12 +56,16 @@ void DrawAlarmsPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const float row_h = ctx.fonts.body->FontSize + ctx.Px(8);
   dl->PushClipRect(ImVec2(c.x, c.y), ImVec2(right, by - ctx.Px(4)), true);
   if (order.empty()) TextAt(dl, ctx.fonts.body, ImVec2(c.x, y), p.text_dim, "no alarms");
+  // A transient that only pauses damping is amber; in FAULT it may be what latched: red.
+  const auto paused = [&m](const Alarm* a) {
+    return a->transient && m.state() != DampingState::kFault;
+  };
   for (const Alarm* a : order) {
     if (y + row_h > by) break;
     const float dot_r = ctx.Px(8);
     dl->AddCircleFilled(ImVec2(c.x + dot_r, y + row_h * 0.5f - ctx.Px(2)), dot_r,
-                        a->Active() && !a->transient ? p.fault : p.warning);
-    const char* tag = !a->Active() ? "cleared" : a->transient ? "paused" : "active";
+                        a->Active() && !paused(a) ? p.fault : p.warning);
+    const char* tag = !a->Active() ? "cleared" : paused(a) ? "paused" : "active";
     const ImVec2 ts = TextSize(ctx.fonts.small, tag);
     const float name_x = c.x + 2 * dot_r + ctx.Px(8);
     // The name whole: in the body font if it fits, else the small one; its tag only where there

@@ -36,7 +36,7 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
     hint = "refused: " + fb->text;
     hint_col = p.fault;
   } else if (paused) {
-    hint = "paused, resumes by itself; tap to switch off";
+    hint = "paused; tap to switch off";
     hint_col = p.text;
   } else {
     hint = on ? "tap to switch damping off" : "tap to switch damping on";
