@@ -194,7 +194,8 @@ const FaultDetail* AppModel::BlockingFault() const {
     // is the first fault of the episode.
     for (const FaultDetail& d : fault_details_) {
       if (d.fault_class == "latching" ||
-          (d.fault_class == "transient" && state_ == DampingState::kFault && d.name == first_fault_)) {
+          (d.fault_class == "transient" && state_ == DampingState::kFault &&
+           d.name == first_fault_)) {
         return &d;
       }
     }

@@ -48,8 +48,8 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   const char* label =
       !ctx.link_live ? "DAMPING  \xE2\x80\x94" : (on ? "DAMPING  ON" : "DAMPING  OFF");
   const ButtonColours colours = !(on && ctx.link_live) ? DefaultButton(ctx)
-                                : paused                ? ButtonColours{p.warning, p.text, p.panel_border}
-                                                        : StateButton(ctx, p.damping);
+                                : paused ? ButtonColours{p.warning, p.text, p.panel_border}
+                                         : StateButton(ctx, p.damping);
   if (TouchButton(ctx, "damping_toggle", label, size, colours, enabled, ctx.fonts.value)) {
     m.RequestDamping(!on, ctx.now_s);
   }

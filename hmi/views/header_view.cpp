@@ -75,9 +75,9 @@ Banner BannerFor(const AppModel& m, const ViewContext& ctx) {
       // Amber, not red: nothing is broken that the operator must deal with; the valve is held and
       // damping comes back by itself.
       const std::string& cause = m.hold_cause();
-      const bool still = !cause.empty() && std::find(m.active_faults().begin(),
-                                                     m.active_faults().end(),
-                                                     cause) != m.active_faults().end();
+      const bool still =
+          !cause.empty() && std::find(m.active_faults().begin(), m.active_faults().end(), cause) !=
+                                m.active_faults().end();
       Banner b{p.warning, "PAUSED",
                "Damping paused: " + (cause.empty() ? std::string("transient") : cause), ""};
       if (still) {
@@ -134,8 +134,8 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
   const float wrap = text_right - text_x;
   if (wrap >= ctx.Px(380)) {
     // Wide: the word on the left, title and detail beside it.
-    TextAt(dl, ctx.fonts.huge, ImVec2(b0.x + pad, b0.y + (r.size.y - word_size.y) * 0.5f),
-           ink, banner.word.c_str());
+    TextAt(dl, ctx.fonts.huge, ImVec2(b0.x + pad, b0.y + (r.size.y - word_size.y) * 0.5f), ink,
+           banner.word.c_str());
     const ImVec2 title_size = TextSize(ctx.fonts.bold, banner.title.c_str(), wrap);
     const ImVec2 detail_size = TextSize(ctx.fonts.body, banner.detail.c_str(), wrap);
     float y = b0.y + (r.size.y - title_size.y - detail_size.y - ctx.Px(4)) * 0.5f;
@@ -144,8 +144,8 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
     dl->AddText(ctx.fonts.bold, ctx.fonts.bold->FontSize, ImVec2(text_x, y), ink,
                 banner.title.c_str(), nullptr, wrap);
     dl->AddText(ctx.fonts.body, ctx.fonts.body->FontSize,
-                ImVec2(text_x, y + title_size.y + ctx.Px(4)), ink,
-                banner.detail.c_str(), nullptr, wrap);
+                ImVec2(text_x, y + title_size.y + ctx.Px(4)), ink, banner.detail.c_str(), nullptr,
+                wrap);
     dl->PopClipRect();
   } else {
     // Narrow: the word and the title on one line, the detail under both at full width, in the
@@ -159,8 +159,8 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
     const float detail_wrap = text_right - b0.x - pad;
     dl->PushClipRect(b0, b1, true);
     dl->AddText(ctx.fonts.small, ctx.fonts.small->FontSize,
-                ImVec2(b0.x + pad, y0 + word_size.y - ctx.Px(4)), ink,
-                banner.detail.c_str(), nullptr, detail_wrap);
+                ImVec2(b0.x + pad, y0 + word_size.y - ctx.Px(4)), ink, banner.detail.c_str(),
+                nullptr, detail_wrap);
     dl->PopClipRect();
   }
   if (ctx.drawn) {

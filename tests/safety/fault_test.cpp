@@ -103,9 +103,9 @@ TEST(FaultTable, OnlyTimingHeartbeatAndStrokeEndAreNotLatching) {
   // Transient (issue 19): a message late or irregular, the loop missing deadlines - timing, not
   // content. Everything about what a frame says (CRC, counter, length, range, freeze, steps,
   // plausibility) and the valve latch at once.
-  const FaultSet transient{Fault::kCylStateTimeout,       Fault::kCylStatePeriodJitter,
-                           Fault::kCylPressuresTimeout,   Fault::kCylPressuresPeriodJitter,
-                           Fault::kValveStatusTimeout,    Fault::kValveStatusPeriodJitter,
+  const FaultSet transient{Fault::kCylStateTimeout,     Fault::kCylStatePeriodJitter,
+                           Fault::kCylPressuresTimeout, Fault::kCylPressuresPeriodJitter,
+                           Fault::kValveStatusTimeout,  Fault::kValveStatusPeriodJitter,
                            Fault::kLoopOverrun};
   for (const FaultInfo& info : kFaultTable) {
     FaultClass expected = FaultClass::kLatching;

@@ -63,11 +63,11 @@ enum class Ev {
   kDampingOnSensorsNotReady,
   kDampingOff,
   kAck,
-  kFault,         // a (further) latching condition
-  kCauseCleared,  // every condition gone
-  kMotionStop,    // hmi_heartbeat_lost
-  kWarning,       // stroke_end
-  kTransient,     // a (further) transient condition: cyl_pressures_timeout
+  kFault,               // a (further) latching condition
+  kCauseCleared,        // every condition gone
+  kMotionStop,          // hmi_heartbeat_lost
+  kWarning,             // stroke_end
+  kTransient,           // a (further) transient condition: cyl_pressures_timeout
   kDampingOnTransient,  // damping_on while a transient condition is active
 };
 constexpr int kEvents = 11;
@@ -690,9 +690,9 @@ TEST(SupervisorHold, ResumingNeedsFreshSensors) {
 
 TEST(SupervisorHold, AHoldLongerThanHoldMaxLatchesTheTransient) {
   // resume 10 ms, hold_max 40 ms = 20 ticks.
-  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs,
-                         .resume_settle_ns = kSettleNs,
-                         .hold_max_ns = 40'000'000});
+  Supervisor s(
+      kTickNs,
+      {.cause_settle_ns = kSettleNs, .resume_settle_ns = kSettleNs, .hold_max_ns = 40'000'000});
   SupervisorInputs in = engaged(s);
   in.conditions = {Fault::kCylStateTimeout};
   ASSERT_EQ(s.step(in).state, State::kHold);  // episode tick 0

@@ -303,9 +303,8 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
     };
     ms_key("resume_settle_ms", cfg.supervisor.resume_settle_ns, 2, 5e3);
     ms_key("hold_max_ms", cfg.supervisor.hold_max_ns, 10, 60e3);
-    cfg.supervisor.hold_repeat_max = static_cast<std::uint32_t>(
-        sv->get_int("hold_repeat_max", cfg.supervisor.hold_repeat_max, 1,
-                    safety::kHoldRepeatCapacity - 1));
+    cfg.supervisor.hold_repeat_max = static_cast<std::uint32_t>(sv->get_int(
+        "hold_repeat_max", cfg.supervisor.hold_repeat_max, 1, safety::kHoldRepeatCapacity - 1));
     cfg.supervisor.hold_repeat_window_ns = static_cast<std::uint64_t>(
         sv->get_double("hold_repeat_window_s",
                        static_cast<double>(cfg.supervisor.hold_repeat_window_ns) / 1e9, 1, 3600) *

@@ -163,8 +163,7 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
   const FaultSet transient = conditions.of_class(FaultClass::kTransient);
   // A transient that escalated is latched; while it is still present it blocks the ack like a
   // latching fault.
-  const FaultSet latching =
-      conditions.of_class(FaultClass::kLatching) | (transient & out_.latched);
+  const FaultSet latching = conditions.of_class(FaultClass::kLatching) | (transient & out_.latched);
   const State start = out_.state;
 
   // The transient episode: opened by a transient condition, closed once every condition has been
@@ -176,8 +175,8 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     }
     last_transient_tick_ = out_.tick;
   }
-  const bool healthy_settled = !transient.any() && !latching.any() &&
-                               out_.tick - last_transient_tick_ >= resume_ticks_;
+  const bool healthy_settled =
+      !transient.any() && !latching.any() && out_.tick - last_transient_tick_ >= resume_ticks_;
   if (episode_ && healthy_settled) episode_ = false;
   const bool episode_too_long = episode_ && transient.any() &&
                                 (start == State::kHold || start == State::kStandby) &&

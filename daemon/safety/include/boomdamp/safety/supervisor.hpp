@@ -199,8 +199,8 @@ class Supervisor {
   std::uint64_t episode_start_tick_ = 0;
   std::uint64_t last_transient_tick_ = 0;
   EventBudget<kHoldRepeatCapacity> hold_starts_;
-  FaultSet previous_;                  // conditions of the previous tick, for raised/cleared
-  bool armed_ = false;                 // jog released since the last motion stop
+  FaultSet previous_;   // conditions of the previous tick, for raised/cleared
+  bool armed_ = false;  // jog released since the last motion stop
   EventQueue events_;
 };
 

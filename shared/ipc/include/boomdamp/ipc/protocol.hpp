@@ -109,8 +109,8 @@
 //  "faults":[active names],"first_fault":name|"none","fault_action":sentence|"",
 //  "hold_cause":name|"none" (in "hold": the transient that paused damping; it resumes by itself),
 //  "fault_details":[{"name","class":"latching"|"transient"|"motion_stop"|"warning","action"}]
-//  (the active faults, most important first: first_fault is the one that tripped FAULT, perhaps long cleared;
-//  these are what blocks re-engaging now), "valve_fault_code":n (the valve's own code
+//  (the active faults, most important first: first_fault is the one that tripped FAULT, perhaps
+//  long cleared; these are what blocks re-engaging now), "valve_fault_code":n (the valve's own code
 //  from its VALVE_STATUS, 0 = none),"c_N_per_m","d_Ns_per_m",
 //  "limits":{"c_min_N_per_m","c_max_N_per_m","d_min_Ns_per_m","d_max_Ns_per_m"},
 //  "loop":{"cycles","overruns","wake_p50_us","wake_p99_us"},
