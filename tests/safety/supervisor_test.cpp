@@ -702,7 +702,8 @@ TEST(SupervisorHold, AHoldLongerThanHoldMaxLatchesTheTransient) {
   EXPECT_EQ(out.state, State::kFault);
   EXPECT_EQ(out.first_fault, Fault::kCylStateTimeout);
   EXPECT_EQ(out.latched, FaultSet{Fault::kCylStateTimeout});
-  const Event* change = find(drain(s), EventKind::kStateChanged);
+  const std::vector<Event> ev = drain(s);
+  const Event* change = find(ev, EventKind::kStateChanged);
   ASSERT_NE(change, nullptr);
   EXPECT_EQ(change->from, State::kHold);
   EXPECT_EQ(change->fault, Fault::kCylStateTimeout);
