@@ -181,13 +181,6 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   Touch();
 }
 
-std::string AppModel::ActionFor(const std::string& fault) const {
-  for (const FaultDetail& d : fault_details_) {
-    if (d.name == fault) return d.action;
-  }
-  return fault == first_fault_ ? fault_action_ : std::string();
-}
-
 const FaultDetail* AppModel::BlockingFault() const {
   if (have_fault_details_) {
     // A transient blocks only once it has latched, i.e. it lasted or repeated too long: then it

@@ -196,8 +196,6 @@ class AppModel {
   const std::string& fault_action() const { return fault_action_; }
   // In HOLD: the transient that paused damping ("" otherwise).
   const std::string& hold_cause() const { return hold_cause_; }
-  // The operator's sentence for an active fault, from fault_details ("" if not there).
-  std::string ActionFor(const std::string& fault) const;
   const std::vector<std::string>& active_faults() const { return faults_; }
   const std::vector<FaultDetail>& fault_details() const { return fault_details_; }
   // The most important active fault that holds the valve and blocks re-engaging (the daemon's

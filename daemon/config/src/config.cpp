@@ -294,13 +294,11 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
     wd->finish();
   }
   if (auto sv = r.get_table("supervisor")) {
-    const double settle_ms = sv->get_double(
-        "cause_settle_ms", static_cast<double>(cfg.supervisor.cause_settle_ns) / kNsPerMs, 0, 10e3);
-    cfg.supervisor.cause_settle_ns = static_cast<std::uint64_t>(settle_ms * kNsPerMs);
     const auto ms_key = [&](std::string_view key, std::uint64_t& ns, double lo_ms, double hi_ms) {
       ns = static_cast<std::uint64_t>(
           sv->get_double(key, static_cast<double>(ns) / kNsPerMs, lo_ms, hi_ms) * kNsPerMs);
     };
+    ms_key("cause_settle_ms", cfg.supervisor.cause_settle_ns, 0, 10e3);
     ms_key("resume_settle_ms", cfg.supervisor.resume_settle_ns, 2, 5e3);
     ms_key("hold_max_ms", cfg.supervisor.hold_max_ns, 10, 60e3);
     cfg.supervisor.hold_repeat_max = static_cast<std::uint32_t>(sv->get_int(
