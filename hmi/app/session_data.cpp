@@ -93,4 +93,20 @@ const Episode* LongestEpisode(const std::vector<Episode>& episodes, bool damping
   return best;
 }
 
+EpisodeComparison CompareLongestEpisodes(const std::vector<SessionSample>& samples,
+                                         const std::vector<Episode>& episodes) {
+  EpisodeComparison c;
+  c.off = LongestEpisode(episodes, false);
+  c.on = LongestEpisode(episodes, true);
+  if (c.off) c.off_kpis = AnalyseEpisode(samples, *c.off);
+  if (c.on) c.on_kpis = AnalyseEpisode(samples, *c.on);
+  if (c.off && c.on) {
+    if (c.on_kpis.amplitude_N > 0)
+      c.amplitude_off_on = c.off_kpis.amplitude_N / c.on_kpis.amplitude_N;
+    if (c.on_kpis.settle_time_s > 0)
+      c.settle_off_on = c.off_kpis.settle_time_s / c.on_kpis.settle_time_s;
+  }
+  return c;
+}
+
 }  // namespace boomdamp::hmi

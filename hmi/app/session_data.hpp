@@ -81,4 +81,17 @@ EpisodeKpis AnalyseEpisode(const std::vector<SessionSample>& samples, const Epis
 // The longest episode with damping on / off; nullptr if there is none.
 const Episode* LongestEpisode(const std::vector<Episode>& episodes, bool damping_on);
 
+// The report's comparison: the longest episode off beside the longest on, and their ratios (NaN
+// unless both exist and the on figures are positive). `off` and `on` point into `episodes`.
+struct EpisodeComparison {
+  const Episode* off = nullptr;
+  const Episode* on = nullptr;
+  EpisodeKpis off_kpis;
+  EpisodeKpis on_kpis;
+  double amplitude_off_on = std::numeric_limits<double>::quiet_NaN();
+  double settle_off_on = std::numeric_limits<double>::quiet_NaN();
+};
+EpisodeComparison CompareLongestEpisodes(const std::vector<SessionSample>& samples,
+                                         const std::vector<Episode>& episodes);
+
 }  // namespace boomdamp::hmi

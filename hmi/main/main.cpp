@@ -4,6 +4,7 @@
 //   boomdamp-hmi --headless --snapshot F.png      off-screen (EGL surfaceless), live
 //   boomdamp-hmi --scene NAME [--headless --snapshot F.png]   a fixture state, no daemon
 //   boomdamp-hmi report --db FILE --session N --out F.png     a session's report page
+//   boomdamp-hmi report --db FILE --session N --json F.json   its figures (- for stdout)
 //
 // One binary; the backend is chosen at start. Time is the monotonic clock when live and fixed in
 // scenes (with a fixed frame delta), so that snapshots are reproducible.
@@ -14,6 +15,7 @@
 #include <boomdamp/ipc/protocol.hpp>
 #include <chrono>
 #include <climits>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -70,6 +72,7 @@ struct Options {
   std::string db;
   long long session = -1;
   std::string out;
+  std::string json_out;
 };
 
 bool ParseSize(const std::string& s, int* w, int* h) {
@@ -126,6 +129,44 @@ std::unique_ptr<Backend> MakeBackend(bool headless, int w, int h, std::string* e
   return headless ? MakeEglBackend(bo, error) : MakeGlfwBackend(bo, error);
 }
 
+// The report page's figures as JSON, for scripts (scripts/availability): the longest episode off
+// and on, their KPIs and ratios, computed by the same code that draws the page. NaN is null.
+bool WriteReportJson(const SessionData& session, long long id, const std::string& path) {
+  const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
+  const std::vector<Episode> eps = FindEpisodes(session.samples);
+  const EpisodeComparison cmp = CompareLongestEpisodes(session.samples, eps);
+  const auto episode = [&](const Episode* e, const EpisodeKpis& k) {
+    if (e == nullptr) return nlohmann::json();
+    return nlohmann::json{{"t0_s", e->t0_s},
+                          {"t1_s", e->t1_s},
+                          {"static_force_N", num(k.static_force_N)},
+                          {"amplitude_N", num(k.amplitude_N)},
+                          {"settle_time_s", num(k.settle_time_s)},
+                          {"damping_ratio", num(k.damping_ratio)}};
+  };
+  std::size_t on_episodes = 0;
+  for (const Episode& e : eps) on_episodes += e.damping_on ? 1 : 0;
+  const nlohmann::json j{{"session", id},
+                         {"samples", session.samples.size()},
+                         {"episodes_on", on_episodes},
+                         {"episodes_off", eps.size() - on_episodes},
+                         {"off", episode(cmp.off, cmp.off_kpis)},
+                         {"on", episode(cmp.on, cmp.on_kpis)},
+                         {"amplitude_off_on", num(cmp.amplitude_off_on)},
+                         {"settle_off_on", num(cmp.settle_off_on)}};
+  if (path == "-") {
+    std::printf("%s\n", j.dump(2).c_str());
+    return true;
+  }
+  std::ofstream f(path);
+  f << j.dump(2) << "\n";
+  if (!f) {
+    std::fprintf(stderr, "boomdamp-hmi report: cannot write %s\n", path.c_str());
+    return false;
+  }
+  return true;
+}
+
 int RunReport(const Options& o) {
   int w = 1600, h = 1000;
   if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
@@ -138,6 +179,8 @@ int RunReport(const Options& o) {
     std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
     return 1;
   }
+  if (!o.json_out.empty() && !WriteReportJson(session, o.session, o.json_out)) return 1;
+  if (o.out.empty()) return 0;
   Ui ui;
   if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
     std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
@@ -374,7 +417,8 @@ int main(int argc, char** argv) {
   CLI::App* report = app.add_subcommand("report", "Render a session's report page to a PNG");
   report->add_option("--db", o.db, "The daemon's SQLite session store")->required();
   report->add_option("--session", o.session, "Session id")->required();
-  report->add_option("--out", o.out, "Output PNG")->required();
+  report->add_option("--out", o.out, "Output PNG");
+  report->add_option("--json", o.json_out, "Write the report's figures as JSON (- for stdout)");
   report->add_option("--size", o.size, "Page size WxH (default 1600x1000)");
   report->add_option("--theme", o.theme, "day | night")->check(CLI::IsMember({"day", "night"}));
   report->add_option("--font-dir", o.font_dir, "Font directory");
@@ -390,7 +434,13 @@ int main(int argc, char** argv) {
     }
     return 0;
   }
-  if (report->parsed()) return RunReport(o);
+  if (report->parsed()) {
+    if (o.out.empty() && o.json_out.empty()) {
+      std::fprintf(stderr, "boomdamp-hmi report: --out F.png and/or --json F.json is required\n");
+      return 2;
+    }
+    return RunReport(o);
+  }
   if (o.headless && o.scene.empty() && o.snapshot.empty() && o.script.empty() && o.frames == 0 &&
       o.duration_s == 0) {
     std::fprintf(stderr,

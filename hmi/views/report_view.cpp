@@ -82,16 +82,17 @@ void DrawReport(const SessionData& s, ViewContext& ctx, ImVec2 d) {
 
   // Off and on side by side over a common duration.
   const std::vector<Episode> eps = FindEpisodes(s.samples);
-  const Episode* off = LongestEpisode(eps, false);
-  const Episode* on = LongestEpisode(eps, true);
+  const EpisodeComparison cmp = CompareLongestEpisodes(s.samples, eps);
+  const Episode* off = cmp.off;
+  const Episode* on = cmp.on;
   double span = 0;
   if (off) span = std::max(span, off->Duration_s());
   if (on) span = std::max(span, on->Duration_s());
   span = std::min(span, 60.0);
   const float col_w = (d.x - 2 * m - ctx.Px(40)) * 0.5f;
   const float plot_h = d.y * 0.27f;
-  const EpisodeKpis k_off = off ? AnalyseEpisode(s.samples, *off) : EpisodeKpis{};
-  const EpisodeKpis k_on = on ? AnalyseEpisode(s.samples, *on) : EpisodeKpis{};
+  const EpisodeKpis& k_off = cmp.off_kpis;
+  const EpisodeKpis& k_on = cmp.on_kpis;
   float kpi_bottom = y;
   for (int i = 0; i < 2; ++i) {
     const Episode* e = i == 0 ? off : on;
@@ -114,9 +115,9 @@ void DrawReport(const SessionData& s, ViewContext& ctx, ImVec2 d) {
   }
   // The comparison, and what the daemon itself recorded.
   float by = kpi_bottom + ctx.Px(16);
-  if (off && on && k_on.amplitude_N > 0 && k_on.settle_time_s > 0) {
+  if (std::isfinite(cmp.amplitude_off_on) && std::isfinite(cmp.settle_off_on)) {
     std::snprintf(buf, sizeof buf, "amplitude off/on %.1f\xC3\x97   settle off/on %.1f\xC3\x97",
-                  k_off.amplitude_N / k_on.amplitude_N, k_off.settle_time_s / k_on.settle_time_s);
+                  cmp.amplitude_off_on, cmp.settle_off_on);
     TextAt(dl, ctx.fonts.bold, ImVec2(m, by), p.text, buf);
   }
   by += ctx.fonts.bold->FontSize + ctx.Px(8);

@@ -8,6 +8,8 @@
 #include <boomdamp/store/store.hpp>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "app/scenes.hpp"
@@ -123,6 +125,32 @@ TEST_F(ReportTest, RendersTheReportPage) {
   const std::string bad = std::string("'") + BOOMDAMP_HMI_BIN + "' report --db '" + db_ +
                           "' --session 42 --out '" + out + "' 2>/dev/null";
   EXPECT_NE(std::system(bad.c_str()), 0) << "a missing session is an error";
+}
+
+TEST_F(ReportTest, JsonHasThePagesFigures) {
+  const std::string out = (dir_ / "report.json").string();
+  const std::string cmd = std::string("'") + BOOMDAMP_HMI_BIN + "' report --db '" + db_ +
+                          "' --session 3 --json '" + out + "'";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "report.png")) << "no --out: no page rendered";
+  std::ifstream f(out);
+  const nlohmann::json j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["session"], 3);
+  EXPECT_EQ(j["episodes_off"], 1);
+  EXPECT_EQ(j["episodes_on"], 1);
+  // The same figures as the page's (the fixture: +-60 kN undamped, on within 3 s).
+  const std::vector<Episode> eps = FindEpisodes(fixture_.samples);
+  const EpisodeComparison c = CompareLongestEpisodes(fixture_.samples, eps);
+  EXPECT_NEAR(j["off"]["amplitude_N"].get<double>(), 60e3, 3e3);
+  EXPECT_NEAR(j["off"]["amplitude_N"].get<double>(), c.off_kpis.amplitude_N, 1e-6);
+  EXPECT_LT(j["on"]["settle_time_s"].get<double>(), 3);
+  EXPECT_NEAR(j["on"]["t0_s"].get<double>(), 78, 0.05);
+  EXPECT_NEAR(j["amplitude_off_on"].get<double>(), c.amplitude_off_on, 1e-9);
+  EXPECT_GT(j["amplitude_off_on"].get<double>(), 1);
+  EXPECT_NEAR(j["settle_off_on"].get<double>(), c.settle_off_on, 1e-9);
+  const std::string neither =
+      std::string("'") + BOOMDAMP_HMI_BIN + "' report --db '" + db_ + "' --session 3 2>/dev/null";
+  EXPECT_NE(std::system(neither.c_str()), 0) << "neither --out nor --json is a usage error";
 }
 
 }  // namespace
