@@ -444,6 +444,8 @@ int main(int argc, char** argv) try {
         {"hold_cause",
          safety::fault_name(static_cast<safety::Fault>(loop->status().hold_cause.load()))},
         {"holds", loop->status().holds.load()},
+        {"sensor_lost", safety::sensor_group_name(
+                            static_cast<safety::SensorGroup>(loop->status().sensor_lost.load()))},
         {"fault_episodes", faults},
         {"tx_frames", loop->status().tx_frames.load()},
         {"tx_errors", loop->status().tx_errors.load()},

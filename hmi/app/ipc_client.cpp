@@ -72,6 +72,10 @@ Telemetry ParseTelemetry(const json& m) {
     const std::string f = it->get<std::string>();
     t.hold_cause = f == "none" ? "" : f;
   }
+  if (const auto it = m.find("sensor_lost"); it != m.end() && it->is_string()) {
+    const std::string g = it->get<std::string>();
+    t.sensor_lost = g == "none" ? "" : g;
+  }
   if (const auto it = m.find("fault_details"); it != m.end() && it->is_array()) {
     std::vector<FaultDetail> details;
     for (const json& x : *it) {

@@ -17,6 +17,8 @@ const char* DampingStateName(DampingState s) {
       return "FAULT";
     case DampingState::kHold:
       return "HOLD";
+    case DampingState::kDegraded:
+      return "DEGRADED";
     case DampingState::kUnknown:
       break;
   }
@@ -30,6 +32,7 @@ DampingState ParseDampingState(const std::string& s) {
   if (u == "DAMPING") return DampingState::kDamping;
   if (u == "FAULT") return DampingState::kFault;
   if (u == "HOLD") return DampingState::kHold;
+  if (u == "DEGRADED") return DampingState::kDegraded;
   return DampingState::kUnknown;
 }
 
@@ -129,6 +132,7 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   if (t.fault_action) fault_action_ = *t.fault_action;
   if (t.hold_cause) hold_cause_ = *t.hold_cause;
   if (t.state && *t.state != DampingState::kHold) hold_cause_.clear();
+  if (t.sensor_lost) sensor_lost_ = *t.sensor_lost;
   first_fault_detail_ = {first_fault_, "latching", fault_action_};
   if (t.fault_details) {
     fault_details_ = *t.fault_details;

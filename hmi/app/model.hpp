@@ -92,6 +92,7 @@ struct Telemetry {
   std::optional<std::string> first_fault;          // "" = none
   std::optional<std::string> fault_action;
   std::optional<std::string> hold_cause;                  // "" = none
+  std::optional<std::string> sensor_lost;  // "" = none, "strain_gauges", "pressures" (DEGRADED)
   std::optional<std::vector<FaultDetail>> fault_details;  // absent from an older daemon
   std::optional<double> c_N_per_m;
   std::optional<double> d_Ns_per_m;
@@ -196,6 +197,8 @@ class AppModel {
   const std::string& fault_action() const { return fault_action_; }
   // In HOLD: the transient that paused damping ("" otherwise).
   const std::string& hold_cause() const { return hold_cause_; }
+  // In DEGRADED (and a STANDBY that would start it): "strain_gauges" or "pressures"; else "".
+  const std::string& sensor_lost() const { return sensor_lost_; }
   const std::vector<std::string>& active_faults() const { return faults_; }
   const std::vector<FaultDetail>& fault_details() const { return fault_details_; }
   // The most important active fault that holds the valve and blocks re-engaging (the daemon's
@@ -287,6 +290,7 @@ class AppModel {
   DampingState state_ = DampingState::kUnknown;
   std::string first_fault_;
   std::string hold_cause_;
+  std::string sensor_lost_;
   std::string fault_action_;
   std::vector<std::string> faults_;
   std::vector<FaultDetail> fault_details_;

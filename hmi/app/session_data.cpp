@@ -19,7 +19,7 @@ std::string FormatUnixTime(double unix_s) {
 std::vector<Episode> FindEpisodes(const std::vector<SessionSample>& samples) {
   std::vector<Episode> out;
   for (std::size_t i = 0; i < samples.size(); ++i) {
-    const bool on = samples[i].state == DampingState::kDamping;
+    const bool on = DampingActs(samples[i].state);
     if (out.empty() || out.back().damping_on != on) {
       out.push_back({samples[i].t_s, samples[i].t_s, on, i, i});
     } else {

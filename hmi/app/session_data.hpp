@@ -9,8 +9,14 @@
 
 namespace boomdamp::hmi {
 
-// kHold: damping paused by a transient (valve held); it resumes by itself.
-enum class DampingState : std::uint8_t { kUnknown, kStandby, kDamping, kFault, kHold };
+// kHold: damping paused by a transient (valve held); it resumes by itself. kDegraded: damping on
+// with one force source lost (the strain gauges or the pressures).
+enum class DampingState : std::uint8_t { kUnknown, kStandby, kDamping, kFault, kHold, kDegraded };
+
+// Damping acts on the boom: DAMPING or DEGRADED.
+constexpr bool DampingActs(DampingState s) {
+  return s == DampingState::kDamping || s == DampingState::kDegraded;
+}
 
 struct SessionSummary {
   std::int64_t id = 0;
@@ -48,7 +54,7 @@ struct SessionEvent {
   std::string detail;
 };
 
-// A maximal run of samples with damping on (state DAMPING) or off (anything else).
+// A maximal run of samples with damping on (DAMPING or DEGRADED) or off (anything else).
 struct Episode {
   double t0_s;
   double t1_s;

@@ -13,7 +13,8 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   const float pad = ctx.Px(10);
   // HOLD is damping asked for and paused: the button says ON (amber) and a tap switches it off.
   const bool paused = m.state() == DampingState::kHold;
-  const bool on = m.state() == DampingState::kDamping || paused;
+  const bool degraded = m.state() == DampingState::kDegraded;  // on, amber: one sensor lost
+  const bool on = DampingActs(m.state()) || paused;
   const bool fault = m.state() == DampingState::kFault;
   const bool pending = m.Pending("damping");
   // Switching off needs only a live link; switching on also needs live sensor data and no fault
@@ -38,6 +39,9 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   } else if (paused) {
     hint = "paused; tap to switch off";
     hint_col = p.text;
+  } else if (degraded) {
+    hint = "degraded (one sensor lost); tap to switch off";
+    hint_col = p.text;
   } else {
     hint = on ? "tap to switch damping off" : "tap to switch damping on";
   }
@@ -48,7 +52,8 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   const char* label =
       !ctx.link_live ? "DAMPING  \xE2\x80\x94" : (on ? "DAMPING  ON" : "DAMPING  OFF");
   const ButtonColours colours = !(on && ctx.link_live) ? DefaultButton(ctx)
-                                : paused ? ButtonColours{p.warning, p.text, p.panel_border}
+                                : paused || degraded
+                                    ? ButtonColours{p.warning, p.text, p.panel_border}
                                          : StateButton(ctx, p.damping);
   if (TouchButton(ctx, "damping_toggle", label, size, colours, enabled, ctx.fonts.value)) {
     m.RequestDamping(!on, ctx.now_s);

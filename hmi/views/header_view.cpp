@@ -71,6 +71,21 @@ Banner BannerFor(const AppModel& m, const ViewContext& ctx) {
               (m.first_fault().empty() ? std::string("fault") : m.first_fault()) + " cleared",
               "The cause is gone. Acknowledge to return to STANDBY, then engage again."};
     }
+    case DampingState::kDegraded: {
+      // Amber: damping works, on one force source; a sensor needs service.
+      Banner b{p.warning, "DEGRADED",
+               m.sensor_lost() == "pressures" ? "Damping on, without the pressure sensors"
+                                              : "Damping on, force from the pressures",
+               ""};
+      const std::string cause = m.first_fault().empty() ? std::string("a sensor fault")
+                                                        : m.first_fault();
+      const bool still = std::find(m.active_faults().begin(), m.active_faults().end(), cause) !=
+                         m.active_faults().end();
+      b.detail = still ? "Because of " + cause + ". Have the sensor checked; damping goes on."
+                       : cause + " cleared. Acknowledge to damp on both sensors again.";
+      b.ink = p.text;
+      return b;
+    }
     case DampingState::kHold: {
       // Amber, not red: nothing is broken that the operator must deal with; the valve is held and
       // damping comes back by itself.

@@ -17,7 +17,7 @@ void DrawJogPanel(AppModel& m, ViewContext& ctx, Rect r) {
   // The spring base moves the boom only through the spring: only while damping (the daemon refuses
   // a jog otherwise). A button already held stays pressable, so that the model sees its release;
   // still pressable while blocked for the same reason.
-  const bool damping = m.state() == DampingState::kDamping;
+  const bool damping = DampingActs(m.state());
   const bool enabled = ctx.live && (damping || m.jog_direction() != 0);
 
   char buf[128];

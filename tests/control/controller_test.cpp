@@ -416,5 +416,60 @@ TEST(SafeOutputs, NonFiniteOutputBecomesZero) {
   EXPECT_FALSE(o.valve_enable);
 }
 
+// DEGRADED sensing: the force from the pressures, or p_A from the gauges (issue 19 §3).
+TEST(DegradedMeasurements, ForceFromThePressuresLessSealFriction) {
+  ControllerParams p = default_params();
+  p.piston_area_m2 = 0.02;
+  p.area_ratio = 2.0;
+  p.seal_friction_N = 1000;
+  Measurements m;
+  m.rod_force_N = 5e3;  // the gauges' stuck value: not used
+  m.pressure_A_Pa = 10e6;
+  m.pressure_B_Pa = 3e6;
+  m.supply_pressure_Pa = 30e6;
+  TrustedPressures t;
+  // 10 MPa * 0.02 - 3 MPa * 0.01 = 170 kN; the seals take 1 kN against the motion.
+  EXPECT_NEAR(degraded_measurements(m, Sensing::kNoGauge, p, 0.05, t).rod_force_N, 169e3, 1);
+  EXPECT_NEAR(degraded_measurements(m, Sensing::kNoGauge, p, -0.05, t).rod_force_N, 171e3, 1);
+  EXPECT_NEAR(degraded_measurements(m, Sensing::kNoGauge, p, 0.0, t).rod_force_N, 170e3, 1);
+  EXPECT_DOUBLE_EQ(degraded_measurements(m, Sensing::kNoGauge, p, 0.0, t).pressure_A_Pa, 10e6);
+  const Measurements both = degraded_measurements(m, Sensing::kBoth, p, 0.0, t);
+  EXPECT_DOUBLE_EQ(both.rod_force_N, 5e3);
+}
+
+TEST(DegradedMeasurements, PressuresFromTheGaugesWithTheLastTrustedOnes) {
+  ControllerParams p = default_params();
+  p.piston_area_m2 = 0.02;
+  p.area_ratio = 2.0;
+  Measurements m;
+  m.rod_force_N = 170e3;
+  m.supply_pressure_Pa = 30e6;
+  m.pressure_B_Pa = 3e6;
+  m.pressure_A_Pa = 10e6;
+  TrustedPressures t;
+  // Nothing trusted yet: p_B = tank, p0 a margin above p_A.
+  Measurements g = degraded_measurements(m, Sensing::kNoPressures, p, 0.0, t);
+  EXPECT_DOUBLE_EQ(g.pressure_B_Pa, p.tank_pressure_Pa);
+  EXPECT_NEAR(g.pressure_A_Pa, (170e3 + p.tank_pressure_Pa * 0.01) / 0.02, 1);
+  EXPECT_NEAR(g.supply_pressure_Pa, g.pressure_A_Pa + 2 * p.min_pressure_drop_Pa, 1);
+  // Two cycles with both sources: the first sample becomes trusted in the second.
+  degraded_measurements(m, Sensing::kBoth, p, 0.0, t);
+  EXPECT_FALSE(t.valid);
+  degraded_measurements(m, Sensing::kBoth, p, 0.0, t);
+  EXPECT_TRUE(t.valid);
+  // The sample that made the supervisor drop the pressures is never kept: it arrives in the
+  // last kBoth cycle, and the next cycle is already kNoPressures.
+  Measurements bad = m;
+  bad.supply_pressure_Pa = 65e6;
+  bad.pressure_B_Pa = 0;
+  degraded_measurements(bad, Sensing::kBoth, p, 0.0, t);
+  g = degraded_measurements(bad, Sensing::kNoPressures, p, 0.0, t);
+  EXPECT_DOUBLE_EQ(g.supply_pressure_Pa, 30e6);
+  EXPECT_DOUBLE_EQ(g.pressure_B_Pa, 3e6);
+  EXPECT_NEAR(g.pressure_A_Pa, (170e3 + 3e6 * 0.01) / 0.02, 1);  // = 10 MPa, as measured
+  EXPECT_DOUBLE_EQ(g.rod_force_N, 170e3);
+  EXPECT_GT(opening_for_velocity(p, 0.01, g), 0);
+}
+
 }  // namespace
 }  // namespace boomdamp::control

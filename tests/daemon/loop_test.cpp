@@ -167,16 +167,31 @@ TEST(DaemonLoop, AStalledLoopReadsTheBacklogAndSeesNoSilentSensor) {
   EXPECT_EQ(b.queue.size(), 3000U - 64U - 16U * 64U);
 }
 
-TEST(DaemonLoop, ImplausibleForceFaults) {
+// Issue 19 §3: the gauges disagree with the pressures - damping goes on with the force from the
+// pressures (DEGRADED), one cycle held while the controller re-engages on it.
+TEST(DaemonLoop, ImplausibleForceDegradesToTheForceFromThePressures) {
   LoopRig r("implausible");
   r.ticks(20);
   r.loop().requests().damping_on.store(true);
   r.ticks(5);
   ASSERT_EQ(state(r), State::kDamping);
   r.force_N = 100e3;  // the gauges say 100 kN while the pressures say ~170 kN
-  r.ticks(100);
-  EXPECT_EQ(state(r), State::kFault);
-  EXPECT_FALSE(r.last_enable);
+  int held = 0;
+  for (int i = 0; i < 100; ++i) {
+    r.tick();
+    held += r.last_enable ? 0 : 1;
+  }
+  EXPECT_EQ(state(r), State::kDegraded);
+  EXPECT_TRUE(r.last_enable) << "damping goes on";
+  EXPECT_EQ(held, 1) << "one cycle held at the change of source";
+  EXPECT_EQ(r.loop().status().sensor_lost.load(),
+            static_cast<std::uint8_t>(safety::SensorGroup::kForceGauge));
+  // What damping acts on: p_A*A_A - p_B*A_B = 10.05 MPa * 0.0201 - 3 MPa * 0.0201 / 1.9
+  // = 170.3 kN, less at most the 1 kN seal friction; not the gauges' 100 kN.
+  loop::TelemetrySample s, last;
+  while (r.loop().telemetry().pop(s)) last = s;
+  EXPECT_NEAR(last.rod_force_N, 170.3e3, 1.5e3);
+  EXPECT_EQ(last.state, static_cast<std::uint8_t>(State::kDegraded));
 }
 
 TEST(DaemonLoop, EventsAndTelemetryReachTheRings) {

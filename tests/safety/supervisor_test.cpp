@@ -41,6 +41,7 @@ const Event* find(const std::vector<Event>& events, EventKind kind) {
 SupervisorInputs ready() {
   SupervisorInputs in;
   in.sensors_ready = true;
+  in.ready_without_pressures = true;
   return in;
 }
 
@@ -347,7 +348,7 @@ TEST(SupervisorPrecedence, FaultBeatsEveryRequestInTheSameTick) {
   Supervisor s(kTickNs);
   s.step(ready());
   SupervisorInputs in = ready();
-  in.conditions = {Fault::kForceNoisy};
+  in.conditions = {Fault::kPositionNoisy};
   in.damping_on = true;
   in.ack = true;
   const SupervisorOutput& out = s.step(in);
@@ -390,7 +391,7 @@ TEST(SupervisorPrecedence, OffBeatsOn) {
 TEST(SupervisorPrecedence, AckAndOnTogetherOnlyAcknowledge) {
   Supervisor s(kTickNs, {.cause_settle_ns = 0});
   SupervisorInputs in = ready();
-  in.conditions = {Fault::kForceNoisy};
+  in.conditions = {Fault::kPositionNoisy};
   s.step(in);
   in.conditions = {};
   s.step(in);
@@ -467,7 +468,7 @@ TEST(SupervisorLatch, FullCycleWithoutRestart) {
 TEST(SupervisorLatch, SettleTimeEdge) {
   Supervisor s(kTickNs);  // 250 ticks
   SupervisorInputs in = ready();
-  in.conditions = {Fault::kForceFrozen};
+  in.conditions = {Fault::kPositionFrozen};
   s.step(in);  // the last tick with the cause
   in.conditions = {};
   for (std::uint64_t i = 1; i < 249; ++i) s.step(in);
@@ -544,37 +545,37 @@ TEST(SupervisorEvents, WhatALogSees) {
   EXPECT_EQ(e[0].tick, 1U);
 
   in.damping_on = false;
-  in.conditions = {Fault::kForceImplausible, Fault::kStrokeEnd};
+  in.conditions = {Fault::kValveNotResponding, Fault::kStrokeEnd};
   s.step(in);  // tick 2
   e = drain(s);
   ASSERT_EQ(e.size(), 3U);
   EXPECT_EQ(e[0].kind, EventKind::kFaultRaised);
-  EXPECT_EQ(e[0].fault, Fault::kForceImplausible);
+  EXPECT_EQ(e[0].fault, Fault::kValveNotResponding);
   EXPECT_EQ(e[1].kind, EventKind::kFaultRaised);
   EXPECT_EQ(e[1].fault, Fault::kStrokeEnd);
   EXPECT_EQ(e[2].kind, EventKind::kStateChanged);
   EXPECT_EQ(e[2].to, State::kFault);
-  EXPECT_EQ(e[2].fault, Fault::kForceImplausible);  // the cause
+  EXPECT_EQ(e[2].fault, Fault::kValveNotResponding);  // the cause
   EXPECT_EQ(e[2].tick, 2U);
 
   s.step(in);  // nothing changed: nothing logged
   EXPECT_TRUE(drain(s).empty());
 
-  in.conditions = {Fault::kStrokeEnd, Fault::kValveFault};  // one clears, another starts
+  in.conditions = {Fault::kStrokeEnd, Fault::kLoopOscillation};  // one clears, another starts
   s.step(in);
   e = drain(s);
   ASSERT_EQ(e.size(), 2U);
   EXPECT_EQ(e[0].kind, EventKind::kFaultCleared);
-  EXPECT_EQ(e[0].fault, Fault::kForceImplausible);
+  EXPECT_EQ(e[0].fault, Fault::kValveNotResponding);
   EXPECT_EQ(e[1].kind, EventKind::kFaultRaised);
-  EXPECT_EQ(e[1].fault, Fault::kValveFault);
+  EXPECT_EQ(e[1].fault, Fault::kLoopOscillation);
 
   in.conditions = {};
   in.ack = true;
   s.step(in);
   e = drain(s);
   ASSERT_NE(find(e, EventKind::kAcknowledged), nullptr);
-  EXPECT_EQ(find(e, EventKind::kAcknowledged)->fault, Fault::kForceImplausible);
+  EXPECT_EQ(find(e, EventKind::kAcknowledged)->fault, Fault::kValveNotResponding);
   const Event* change = find(e, EventKind::kStateChanged);
   ASSERT_NE(change, nullptr);
   EXPECT_EQ(change->from, State::kFault);
@@ -775,10 +776,10 @@ TEST(SupervisorHold, ALatchingFaultDuringAHoldFaults) {
   SupervisorInputs in = engaged(s);
   in.conditions = {Fault::kCylStatePeriodJitter};
   ASSERT_EQ(s.step(in).state, State::kHold);
-  in.conditions = {Fault::kCylStatePeriodJitter, Fault::kForceFrozen};
+  in.conditions = {Fault::kCylStatePeriodJitter, Fault::kPositionFrozen};
   EXPECT_EQ(s.step(in).state, State::kFault);
-  EXPECT_EQ(s.output().latched, FaultSet{Fault::kForceFrozen});  // the transient did not cause it
-  EXPECT_EQ(s.output().first_fault, Fault::kForceFrozen);
+  EXPECT_EQ(s.output().latched, FaultSet{Fault::kPositionFrozen});  // the transient did not cause it
+  EXPECT_EQ(s.output().first_fault, Fault::kPositionFrozen);
   EXPECT_EQ(s.output().hold_cause, Fault::kNone);
 }
 
@@ -894,6 +895,189 @@ TEST(SupervisorOutput, TicksInState) {
   EXPECT_EQ(s.step(in).ticks_in_state, 0U);
   in.damping_on = false;
   EXPECT_EQ(s.step(in).ticks_in_state, 1U);
+}
+
+
+// ---- DEGRADED: one force source lost (issue 19 §3) -------------------------------------------
+
+namespace degraded {
+
+std::vector<Event> state_changes(const std::vector<Event>& events) {
+  std::vector<Event> out;
+  for (const Event& e : events) {
+    if (e.kind == EventKind::kStateChanged) out.push_back(e);
+  }
+  return out;
+}
+
+}  // namespace degraded
+
+TEST(SupervisorDegraded, GaugesLostWhileDampingGoOnFromThePressures) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  drain(s);
+  in.conditions = {Fault::kForceFrozen};
+  const SupervisorOutput& out = s.step(in);
+  EXPECT_EQ(out.state, State::kDegraded);
+  EXPECT_EQ(out.valve, ValveAction::kControl) << "damping goes on in the same tick";
+  EXPECT_TRUE(out.motion_allowed) << "the operator can still move the boom";
+  EXPECT_EQ(out.lost, SensorGroup::kForceGauge);
+  EXPECT_EQ(out.first_fault, Fault::kForceFrozen);
+  const std::vector<Event> c = degraded::state_changes(drain(s));
+  ASSERT_EQ(c.size(), 1U);
+  EXPECT_EQ(c[0].from, State::kDamping);
+  EXPECT_EQ(c[0].to, State::kDegraded);
+  EXPECT_EQ(c[0].fault, Fault::kForceFrozen);
+  // Every gauge fault is the same loss.
+  in.conditions = {Fault::kForceFrozen, Fault::kForceNoisy, Fault::kForceOutOfRange};
+  EXPECT_EQ(s.step(in).state, State::kDegraded);
+  EXPECT_TRUE(degraded::state_changes(drain(s)).empty());
+}
+
+TEST(SupervisorDegraded, PressuresLostGoOnOnTheGaugesAndImplausibleIsTheirs) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  // A chamber pressure that jumps makes the force look implausible too: both point at the
+  // pressures, and damping goes on with the gauges.
+  in.conditions = {Fault::kPressureANoisy, Fault::kForceImplausible};
+  EXPECT_EQ(s.step(in).state, State::kDegraded);
+  EXPECT_EQ(s.output().lost, SensorGroup::kPressures);
+  // Implausible first, then the pressure fault that explains it: from the pressures to the gauges.
+  Supervisor t(kTickNs, {.cause_settle_ns = kSettleNs});
+  in = engaged(t);
+  in.conditions = {Fault::kForceImplausible};
+  EXPECT_EQ(t.step(in).lost, SensorGroup::kForceGauge);
+  in.conditions = {Fault::kForceImplausible, Fault::kSupplyPressureFrozen};
+  EXPECT_EQ(t.step(in).state, State::kDegraded);
+  EXPECT_EQ(t.output().lost, SensorGroup::kPressures);
+}
+
+TEST(SupervisorDegraded, BothSourcesOrAnyOtherFaultWithThemIsAFault) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kForceFrozen};
+  ASSERT_EQ(s.step(in).state, State::kDegraded);
+  in.conditions = {Fault::kForceFrozen, Fault::kPressureBFrozen};
+  EXPECT_EQ(s.step(in).state, State::kFault);
+  EXPECT_EQ(s.output().valve, ValveAction::kHold);
+  Supervisor t(kTickNs, {.cause_settle_ns = kSettleNs});
+  in = engaged(t);
+  in.conditions = {Fault::kForceFrozen};
+  ASSERT_EQ(t.step(in).state, State::kDegraded);
+  in.conditions = {Fault::kPositionNoisy};  // the position has no second source
+  EXPECT_EQ(t.step(in).state, State::kFault);
+  EXPECT_EQ(t.output().first_fault, Fault::kForceFrozen) << "the episode's first stays named";
+}
+
+TEST(SupervisorDegraded, OnlyAnAckAfterTheSettleTimeReturnsToBothSources) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kForceNoisy};
+  ASSERT_EQ(s.step(in).state, State::kDegraded);
+  drain(s);
+  in.ack = true;
+  EXPECT_EQ(s.step(in).state, State::kDegraded);
+  EXPECT_EQ(refusals(drain(s)), std::vector<Refusal>{Refusal::kCauseActive});
+  in.conditions = {};
+  EXPECT_EQ(s.step(in).state, State::kDegraded) << "a sensor that lied is not trusted by itself";
+  EXPECT_EQ(refusals(drain(s)), std::vector<Refusal>{Refusal::kCauseSettling});
+  in.ack = false;
+  for (std::uint64_t i = 0; i < kSettleTicks; ++i) ASSERT_EQ(s.step(in).state, State::kDegraded);
+  in.ack = true;
+  EXPECT_EQ(s.step(in).state, State::kDamping);
+  EXPECT_EQ(s.output().lost, SensorGroup::kNone);
+  EXPECT_EQ(s.output().first_fault, Fault::kNone);
+  const std::vector<Event> e = drain(s);
+  EXPECT_NE(find(e, EventKind::kAcknowledged), nullptr);
+  EXPECT_EQ(degraded::state_changes(e).size(), 1U);
+}
+
+TEST(SupervisorDegraded, OffThenOnStartsDegradedAgain) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kPressureAFrozen};
+  ASSERT_EQ(s.step(in).state, State::kDegraded);
+  in.damping_off = true;
+  EXPECT_EQ(s.step(in).state, State::kStandby);
+  EXPECT_EQ(s.output().valve, ValveAction::kHold);
+  EXPECT_EQ(s.output().lost, SensorGroup::kPressures) << "the latch stays: the operator is told";
+  in.damping_off = false;
+  in.damping_on = true;
+  in.sensors_ready = false;  // without the pressures the gauges and the valve are enough
+  EXPECT_EQ(s.step(in).state, State::kDegraded);
+  // Gauges lost while in STANDBY: STANDBY stays, damping_on starts DEGRADED.
+  Supervisor t(kTickNs, {.cause_settle_ns = kSettleNs});
+  in = ready();
+  in.conditions = {Fault::kForceOutOfRange};
+  EXPECT_EQ(t.step(in).state, State::kStandby);
+  in.damping_on = true;
+  EXPECT_EQ(t.step(in).state, State::kDegraded);
+  in.sensors_ready = false;  // ... but the force from the pressures needs CYL_PRESSURES
+  in.damping_on = false;
+  in.damping_off = true;
+  t.step(in);
+  in.damping_off = false;
+  in.damping_on = true;
+  EXPECT_EQ(t.step(in).state, State::kStandby);
+  EXPECT_EQ(refusals(drain(t)).back(), Refusal::kSensorsNotReady);
+}
+
+TEST(SupervisorDegraded, PressuresSilentTooLongDegradeInsteadOfFaulting) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs,
+                         .resume_settle_ns = kSettleNs,
+                         .hold_max_ns = 40'000'000});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kCylPressuresTimeout};
+  in.sensors_ready = false;
+  ASSERT_EQ(s.step(in).state, State::kHold) << "a short silence holds, as any transient";
+  int ticks = 0;
+  while (s.state() == State::kHold && ticks < 200) {
+    s.step(in);
+    ++ticks;
+  }
+  EXPECT_EQ(s.state(), State::kDegraded) << "after hold_max + resume settle, not FAULT";
+  EXPECT_GE(ticks, 20);
+  EXPECT_LE(ticks, 20 + 2 * static_cast<int>(kSettleTicks));
+  EXPECT_EQ(s.output().lost, SensorGroup::kPressures);
+  EXPECT_EQ(s.output().valve, ValveAction::kControl);
+  EXPECT_TRUE(s.output().latched.test(Fault::kCylPressuresTimeout));
+  // The latched silence is no reason to hold again.
+  for (int i = 0; i < 100; ++i) ASSERT_EQ(s.step(in).state, State::kDegraded) << i;
+  // Without the gauge and the valve frames there is nothing to damp on.
+  in.ready_without_pressures = false;
+  in.conditions = {Fault::kCylPressuresTimeout, Fault::kCylStateTimeout};
+  EXPECT_EQ(s.step(in).state, State::kHold);
+}
+
+TEST(SupervisorDegraded, ATransientHoldsDegradedDampingAndResumesDegraded) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs, .resume_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kForceFrozen};
+  ASSERT_EQ(s.step(in).state, State::kDegraded);
+  in.conditions = {Fault::kForceFrozen, Fault::kLoopOverrun};
+  EXPECT_EQ(s.step(in).state, State::kHold);
+  EXPECT_EQ(s.output().valve, ValveAction::kHold);
+  in.conditions = {Fault::kForceFrozen};
+  for (std::uint64_t i = 0; i + 1 < kSettleTicks; ++i) ASSERT_EQ(s.step(in).state, State::kHold);
+  EXPECT_EQ(s.step(in).state, State::kDegraded);
+  EXPECT_EQ(s.output().lost, SensorGroup::kForceGauge);
+}
+
+TEST(SupervisorDegraded, AFaultAckedWhileAGaugeIsStillBadLeavesTheDegradation) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kValveNotResponding, Fault::kForceFrozen};
+  ASSERT_EQ(s.step(in).state, State::kFault);
+  in.conditions = {Fault::kForceFrozen};  // the valve is fine again, the gauge is not
+  for (std::uint64_t i = 0; i < kSettleTicks; ++i) ASSERT_EQ(s.step(in).state, State::kFault);
+  in.ack = true;
+  EXPECT_EQ(s.step(in).state, State::kStandby) << "the gauge does not block the ack";
+  in.ack = false;
+  s.step(in);
+  EXPECT_EQ(s.output().lost, SensorGroup::kForceGauge) << "latched again, as a degradation";
+  EXPECT_EQ(s.output().first_fault, Fault::kForceFrozen);
+  in.damping_on = true;
+  EXPECT_EQ(s.step(in).state, State::kDegraded);
 }
 
 }  // namespace

@@ -42,6 +42,40 @@ double opening_for_velocity(const ControllerParams& p, double v, const Measureme
   return area * v / (B * std::sqrt(std::max(dp, floor)));
 }
 
+Measurements degraded_measurements(const Measurements& m, Sensing sensing,
+                                   const ControllerParams& p, double v_est_m_s,
+                                   TrustedPressures& trusted) noexcept {
+  Measurements out = m;
+  const double A_A = p.piston_area_m2, A_B = p.piston_area_m2 / p.area_ratio;
+  switch (sensing) {
+    case Sensing::kBoth:
+      if (trusted.candidate) {
+        trusted.supply_pressure_Pa = trusted.candidate_supply_Pa;
+        trusted.pressure_B_Pa = trusted.candidate_B_Pa;
+        trusted.valid = true;
+      }
+      trusted.candidate_supply_Pa = m.supply_pressure_Pa;
+      trusted.candidate_B_Pa = m.pressure_B_Pa;
+      trusted.candidate = std::isfinite(m.supply_pressure_Pa) && std::isfinite(m.pressure_B_Pa);
+      break;
+    case Sensing::kNoGauge:
+      out.rod_force_N = m.pressure_A_Pa * A_A - m.pressure_B_Pa * A_B -
+                        p.seal_friction_N * std::tanh(v_est_m_s / kFrictionSmoothing_m_s);
+      break;
+    case Sensing::kNoPressures: {
+      const double p_B = trusted.valid ? trusted.pressure_B_Pa : p.tank_pressure_Pa;
+      out.pressure_B_Pa = p_B;
+      out.pressure_A_Pa = (m.rod_force_N + p_B * A_B) / A_A;
+      out.supply_pressure_Pa =
+          trusted.valid ? trusted.supply_pressure_Pa
+                        : std::max(out.pressure_A_Pa, p_B) + 2 * p.min_pressure_drop_Pa;
+      break;
+    }
+  }
+  if (sensing != Sensing::kBoth) trusted.candidate = false;
+  return out;
+}
+
 DampingController::DampingController(const ControllerParams& params) : p_(params) {
   c_ = p_.c_N_per_m;
   d_ = p_.d_Ns_per_m;

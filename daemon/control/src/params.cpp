@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 27> kParamSpecs = {{
+const std::array<ParamSpec, 28> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -43,6 +43,10 @@ const std::array<ParamSpec, 27> kParamSpecs = {{
      &P::piston_area_m2},
     {"cylinder", "area_ratio", 1.90, 1.0001, 20, "", kTech, "phi = A_A / A_B", &P::area_ratio},
     {"cylinder", "stroke_m", 1.5, 0.05, 10, "m", kTech, "cylinder stroke", &P::stroke_m},
+    {"cylinder", "seal_friction_N", 1000, 0, 50e3, "N", kTech,
+     "seal friction (data sheet): subtracted from p_A*A_A - p_B*A_B against the motion when the "
+     "force comes from the pressures (strain gauges lost)",
+     &P::seal_friction_N},
     {"valve", "valve_flow_coefficient", 1.8e-6, 1e-10, 1e-2, "m^3/(s*sqrt(Pa))", kTech,
      "B_V per metering edge (data sheet)", &P::valve_flow_coefficient},
     {"valve", "tank_pressure_Pa", 0.3e6, 0, 5e6, "Pa", kTech, "return line pressure",

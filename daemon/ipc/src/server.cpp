@@ -59,6 +59,9 @@ std::uint64_t mono_ns() {
 std::string errno_text() { return std::strerror(errno); }
 
 const char* state_text(std::uint8_t s) { return safety::state_name(static_cast<safety::State>(s)); }
+const char* sensor_lost_text(std::uint8_t g) {
+  return safety::sensor_group_name(static_cast<safety::SensorGroup>(g));
+}
 
 json finite_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
@@ -482,6 +485,7 @@ void IpcServer::run() {
         {"fault_action", safety::fault_action(st)},
         {"hold_cause", safety::fault_name(static_cast<safety::Fault>(status.hold_cause.load()))},
         {"holds", status.holds.load()},
+        {"sensor_lost", sensor_lost_text(status.sensor_lost.load())},
         {"faults", fault_names(im.faults)},
         {"fault_details", fault_details(im.faults)},
         {"sensors_ready", status.sensors_ready.load()},
@@ -1134,6 +1138,7 @@ void IpcServer::run() {
             {"first_fault", safety::fault_name(first)},
             {"fault_action", safety::fault_action(first)},
             {"hold_cause", safety::fault_name(static_cast<safety::Fault>(s.hold_cause))},
+            {"sensor_lost", sensor_lost_text(s.sensor_lost)},
             {"valve_fault_code", s.valve_fault_code},
             {"c_N_per_m", s.c_N_per_m},
             {"d_Ns_per_m", s.d_Ns_per_m},

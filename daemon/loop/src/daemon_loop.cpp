@@ -120,12 +120,22 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   const double jog = requests_.jog_rate_m_s.load(std::memory_order_relaxed);
   const bool motion = supervisor_.output().motion_allowed;
   control::Commands cmd;
-  cmd.damping_on = supervisor_.state() == safety::State::kDamping;
+  const safety::State run = supervisor_.state();
+  cmd.damping_on = run == safety::State::kDamping || run == safety::State::kDegraded;
   cmd.jog_rate_m_s = motion ? jog : 0.0;
   // Taken every cycle, so that a stop from a panel that left is not kept for a later jog.
   const bool panel_gone = requests_.jog_stop.exchange(false, std::memory_order_acq_rel);
   cmd.stop_motion = !motion || panel_gone;
-  const control::Output out = controller_.step(meas_, cmd, period_s_);
+  // DEGRADED: the controller gets the force (or p_A) from the source that is left.
+  control::Sensing sensing = control::Sensing::kBoth;
+  if (supervisor_.output().lost == safety::SensorGroup::kForceGauge) {
+    sensing = control::Sensing::kNoGauge;
+  } else if (supervisor_.output().lost == safety::SensorGroup::kPressures) {
+    sensing = control::Sensing::kNoPressures;
+  }
+  const control::Measurements used = control::degraded_measurements(
+      meas_, sensing, params_, last_output_.v_est_m_s, trusted_pressures_);
+  const control::Output out = controller_.step(used, cmd, period_s_);
   last_output_ = out;
 
   safety::CycleInputs ci;
@@ -139,6 +149,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   safety::SupervisorInputs si;
   si.conditions = faults;
   si.sensors_ready = watchdog_.sensors_ready();
+  si.ready_without_pressures = watchdog_.ready_without_pressures();
   si.damping_on = requests_.damping_on.exchange(false, std::memory_order_acq_rel);
   si.damping_off = requests_.damping_off.exchange(false, std::memory_order_acq_rel);
   si.ack = requests_.ack.exchange(false, std::memory_order_acq_rel);
@@ -163,8 +174,15 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   // Output check: only the supervisor's kControl with a finite, in-range command drives the valve.
   // coverage: output-check begin (scripts/coverage holds these lines at 100 %)
   can::ValveCmd vc{};
+  // A change of force source (DEGRADED begins or ends) holds the valve for this one cycle and
+  // re-engages the controller in the next from the source now used: the command of this cycle
+  // was computed from the sample that made the supervisor drop its sensor, and the controller's
+  // filters hold it.
+  const bool source_changed = so.lost != lost_used_;
+  lost_used_ = so.lost;
   const bool drive = so.valve == safety::ValveAction::kControl && out.valve_enable &&
-                     std::isfinite(out.valve_command) && std::abs(out.valve_command) <= 1.0;
+                     !source_changed && std::isfinite(out.valve_command) &&
+                     std::abs(out.valve_command) <= 1.0;
   if (drive) {
     vc.valve_enable = 1;
     vc.valve_command = out.valve_command;
@@ -214,7 +232,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   if (cycle_index_ % telemetry_every_ == 0) {
     TelemetrySample s;
     s.t_ns = now_ns;
-    s.rod_force_N = meas_.rod_force_N;
+    s.rod_force_N = used.rod_force_N;  // what damping acts on: from the pressures if DEGRADED
     s.piston_position_m = meas_.piston_position_m;
     s.piston_velocity_m_s = out.v_est_m_s;
     s.v_set_m_s = out.v_set_m_s;
@@ -230,6 +248,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     s.state = static_cast<std::uint8_t>(so.state);
     s.first_fault = safety::fault_code(so.first_fault);
     s.hold_cause = safety::fault_code(so.hold_cause);
+    s.sensor_lost = static_cast<std::uint8_t>(so.lost);
     s.valve_fault_code = status_.valve_fault_code.load(std::memory_order_relaxed);
     telemetry_.push(s);
   }
@@ -240,6 +259,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   status_.first_fault.store(safety::fault_code(so.first_fault), std::memory_order_relaxed);
   status_.hold_cause.store(safety::fault_code(so.hold_cause), std::memory_order_relaxed);
   status_.holds.store(so.holds, std::memory_order_relaxed);
+  status_.sensor_lost.store(static_cast<std::uint8_t>(so.lost), std::memory_order_relaxed);
   status_.sensors_ready.store(si.sensors_ready, std::memory_order_relaxed);
   status_.last_cycle_ns.store(now_ns, std::memory_order_release);
 }

@@ -11,6 +11,8 @@ static_assert(static_cast<std::uint8_t>(State::kDamping) ==
               can::DaemonHeartbeat::kDaemonStateDamping);
 static_assert(static_cast<std::uint8_t>(State::kFault) == can::DaemonHeartbeat::kDaemonStateFault);
 static_assert(static_cast<std::uint8_t>(State::kHold) == can::DaemonHeartbeat::kDaemonStateHold);
+static_assert(static_cast<std::uint8_t>(State::kDegraded) ==
+              can::DaemonHeartbeat::kDaemonStateDegraded);
 
 namespace {
 constexpr std::uint64_t kMaxSettleNs = 10'000'000'000;
@@ -22,6 +24,38 @@ std::uint64_t ticks_ceil(std::uint64_t ns, std::uint64_t period_ns) noexcept {
   return (ns + period_ns - 1) / period_ns;
 }
 constexpr std::uint64_t kMaxTickPeriodNs = 1'000'000'000;
+
+FaultSet group_members(SensorGroup g) noexcept {
+  FaultSet out;
+  for (const FaultInfo& info : kFaultTable) {
+    if (info.group == g) out.set(info.fault);
+  }
+  return out;
+}
+const FaultSet kGaugeFaults = group_members(SensorGroup::kForceGauge);
+const FaultSet kPressureFaults = group_members(SensorGroup::kPressures);
+
+// The faults of `latched` that a degraded mode covers, and that mode: all of one group (with the
+// pressures lost, force_implausible is theirs as well: the check compares against them).
+struct Coverage {
+  SensorGroup lost = SensorGroup::kNone;
+  FaultSet covered;
+};
+Coverage coverage(const FaultSet& latched) noexcept {
+  const bool pressures = (latched & kPressureFaults).any();
+  FaultSet gauge = latched & kGaugeFaults;
+  if (pressures) gauge.reset(Fault::kForceImplausible);
+  Coverage c;
+  if (pressures && !gauge.any()) {
+    c.lost = SensorGroup::kPressures;
+    c.covered = kPressureFaults;
+    c.covered.set(Fault::kForceImplausible);
+  } else if (gauge.any() && !pressures) {
+    c.lost = SensorGroup::kForceGauge;
+    c.covered = kGaugeFaults;
+  }
+  return c;
+}
 }  // namespace
 
 const char* state_name(State s) noexcept {
@@ -34,6 +68,8 @@ const char* state_name(State s) noexcept {
       return "fault";
     case State::kHold:
       return "hold";
+    case State::kDegraded:
+      return "degraded";
   }
   return "unknown";
 }
@@ -160,11 +196,14 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     push(e);
   }
 
-  const FaultSet transient = conditions.of_class(FaultClass::kTransient);
-  // A transient that escalated is latched; while it is still present it blocks the ack like a
-  // latching fault.
-  const FaultSet latching = conditions.of_class(FaultClass::kLatching) | (transient & out_.latched);
+  const FaultSet transient_all = conditions.of_class(FaultClass::kTransient);
+  // A transient that escalated is latched; while it is still present it is a cause like a
+  // latching fault (it blocks the ack), and no longer a reason to hold.
+  const FaultSet transient = transient_all.without(out_.latched);
+  const FaultSet latching =
+      conditions.of_class(FaultClass::kLatching) | (transient_all & out_.latched);
   const State start = out_.state;
+  const bool running = start == State::kDamping || start == State::kDegraded;
 
   // The transient episode: opened by a transient condition, closed once every condition has been
   // healthy for the resume settle time.
@@ -175,35 +214,52 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     }
     last_transient_tick_ = out_.tick;
   }
+  // What a degraded mode covers is no reason to hold or to stay held.
+  const FaultSet uncovered = latching.without(coverage(out_.latched | latching).covered);
   const bool healthy_settled =
-      !transient.any() && !latching.any() && out_.tick - last_transient_tick_ >= resume_ticks_;
+      !transient.any() && !uncovered.any() && out_.tick - last_transient_tick_ >= resume_ticks_;
   if (episode_ && healthy_settled) episode_ = false;
   const bool episode_too_long = episode_ && transient.any() &&
                                 (start == State::kHold || start == State::kStandby) &&
                                 out_.tick - episode_start_tick_ >= hold_max_ticks_;
   // A hold that would start now but is one too many.
-  const bool would_hold =
-      start == State::kDamping && transient.any() && !latching.any() && !in.damping_off;
+  const bool would_hold = running && transient.any() && !uncovered.any() && !in.damping_off;
   const bool too_many_holds = would_hold && hold_starts_.record(out_.tick);
 
   FaultSet escalated;
   if (episode_too_long || too_many_holds) escalated = transient;
-
-  if (latching.any() || escalated.any()) {
-    // 1. A fault beats every request. The first fault is kept from the first tick of the episode;
-    // among faults starting together the lowest code (FaultSet::first) is named.
-    const FaultSet causes = latching | escalated;
+  const FaultSet causes = latching | escalated;
+  const Coverage cover = coverage(out_.latched | causes);
+  const FaultSet fault_causes = causes.without(cover.covered);
+  if (causes.any()) {
+    // The first fault is kept from the first tick of the episode; among faults starting together
+    // the lowest code (FaultSet::first) is named.
     last_cause_tick_ = out_.tick;
-    const FaultSet fresh = causes.without(out_.latched);
     if (out_.first_fault == Fault::kNone) out_.first_fault = causes.first();
-    out_.latched |= causes;
+  }
+  const FaultSet fresh = causes.without(out_.latched);
+  out_.latched |= causes;
+  // Where damping goes once it runs: on both sources, or on the one left.
+  const State run_state = out_.latched.any() ? State::kDegraded : State::kDamping;
+  const bool ready =
+      in.sensors_ready || (cover.lost == SensorGroup::kPressures && in.ready_without_pressures);
+  // A hold whose transients all just escalated into a degraded latch does not start: damping
+  // goes on degraded instead.
+  const bool hold_now = would_hold && transient.without(out_.latched).any();
+
+  if (fault_causes.any()) {
+    // 1. A fault beats every request.
+    last_fault_tick_ = out_.tick;
     if (in.damping_on) refuse(Request::kDampingOn, Refusal::kFaultActive);
     if (in.ack) refuse(Request::kAck, Refusal::kCauseActive);
-    enter(State::kFault, fresh.any() ? fresh.first() : causes.first());
+    const FaultSet fresh_faults = fresh & fault_causes;
+    enter(State::kFault, fresh_faults.any() ? fresh_faults.first() : fault_causes.first());
   } else if (start == State::kFault) {
-    // 2. Latched, causes gone: only an ack after the settle time leaves FAULT.
+    // 2. Latched, causes gone: only an ack after the settle time leaves FAULT. A cause that a
+    // degraded mode covers does not keep it: the ack clears everything, and what is still active
+    // latches again in the next tick, as a degraded latch of STANDBY.
     if (in.ack) {
-      if (out_.tick - last_cause_tick_ >= settle_ticks_) {
+      if (out_.tick - last_fault_tick_ >= settle_ticks_) {
         Event e;
         e.kind = EventKind::kAcknowledged;
         e.fault = out_.first_fault;
@@ -220,31 +276,53 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     // 3. Off beats on, and ends a hold.
     if (in.damping_on) refuse(Request::kDampingOn, Refusal::kOffRequested);
     enter(State::kStandby, Fault::kNone);
-  } else if (would_hold) {
+  } else if (hold_now) {
     // 4. A transient pauses damping; the request stands.
     ++out_.holds;
     out_.hold_cause = transient.first();
     enter(State::kHold, out_.hold_cause);
   } else if (start == State::kHold) {
-    if (healthy_settled && in.sensors_ready) enter(State::kDamping, Fault::kNone);
+    if (healthy_settled && ready) enter(run_state, fresh.any() ? fresh.first() : Fault::kNone);
   } else if (in.damping_on && start == State::kStandby) {
     // 5. The start-up condition.
-    if (!in.sensors_ready) {
+    if (!ready) {
       refuse(Request::kDampingOn, Refusal::kSensorsNotReady);
     } else if (transient.any()) {
       refuse(Request::kDampingOn, Refusal::kTransientActive);
     } else {
-      enter(State::kDamping, Fault::kNone);
+      enter(run_state, Fault::kNone);
+    }
+  } else if (start == State::kDamping && run_state == State::kDegraded) {
+    // A sensor group lost while damping: damping goes on without it, the cause named.
+    enter(State::kDegraded, fresh.any() ? fresh.first() : out_.latched.first());
+  }
+  // 6. An ack outside FAULT clears degraded latches whose causes have settled.
+  if (in.ack && start != State::kFault && !fault_causes.any() && out_.latched.any()) {
+    if (causes.any()) {
+      refuse(Request::kAck, Refusal::kCauseActive);
+    } else if (out_.tick - last_cause_tick_ < settle_ticks_) {
+      refuse(Request::kAck, Refusal::kCauseSettling);
+    } else {
+      Event e;
+      e.kind = EventKind::kAcknowledged;
+      e.fault = out_.first_fault;
+      push(e);
+      out_.latched.clear();
+      out_.first_fault = Fault::kNone;
+      if (out_.state == State::kDegraded && start == State::kDegraded) {
+        enter(State::kDamping, Fault::kNone);
+      }
     }
   }
-  // 6. Any other ack or repeated request: nothing to do.
   if (out_.state != State::kHold) out_.hold_cause = Fault::kNone;
+  out_.lost = coverage(out_.latched).lost;
 
   // Spring-base motion: a dead-man with re-arm on release.
   const bool motion_stop = conditions.of_class(FaultClass::kMotionStop).any();
-  armed_ = out_.state == State::kDamping && !motion_stop && (armed_ || !in.jog_requested);
+  const bool runs = out_.state == State::kDamping || out_.state == State::kDegraded;
+  armed_ = runs && !motion_stop && (armed_ || !in.jog_requested);
 
-  out_.valve = out_.state == State::kDamping ? ValveAction::kControl : ValveAction::kHold;
+  out_.valve = runs ? ValveAction::kControl : ValveAction::kHold;
   out_.motion_allowed = armed_;
   out_.active = conditions;
   out_.ticks_in_state = out_.tick - entered_tick_;

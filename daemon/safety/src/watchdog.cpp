@@ -363,6 +363,7 @@ const FaultSet& Watchdog::update(std::uint64_t now_ns, const CycleInputs& in) no
   const bool pressures_fresh = cyl_pressures_.monitor.health(now_ns) == can::RxHealth::kFresh;
   const bool valve_fresh = valve_status_.monitor.health(now_ns) == can::RxHealth::kFresh;
   sensors_ready_ = state_fresh && pressures_fresh && valve_fresh;
+  ready_without_pressures_ = state_fresh && valve_fresh;
   // Frames after a silence are not neighbours of the last one before it.
   if (!state_fresh) {
     break_step(position_);

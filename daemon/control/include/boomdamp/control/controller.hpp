@@ -101,6 +101,36 @@ class DampingController {
   bool hold_was_on_ = false;  // position_hold_s > 0 in the last active cycle
 };
 
+// DEGRADED sensing (issue 19): the rod force has two sources, and damping can go on with one.
+enum class Sensing : std::uint8_t {
+  kBoth,         // strain gauges and pressures
+  kNoGauge,      // the gauges are lost: F = p_A*A_A - p_B*A_B - seal friction against the motion
+  kNoPressures,  // the pressures are lost: p_A = (F + p_B*A_B) / A_A for eqs. 14-17, with the
+                 // last trusted p0 and p_B (they follow the pump and the counterbalance valve,
+                 // slowly); without a trusted one yet, p_B = the tank pressure and p0 = p_A + 2 *
+                 // min_pressure_drop (a guess that keeps the inversion finite; the integral
+                 // corrects the rest)
+};
+
+// The pressures last seen while they were trusted, for kNoPressures. A sample is trusted one
+// cycle late - once the cycle after it is still kBoth - so that the frame whose content made the
+// supervisor drop the pressures (out of range, a jump) is never the one kept.
+struct TrustedPressures {
+  double supply_pressure_Pa = 0;
+  double pressure_B_Pa = 0;
+  bool valid = false;
+  double candidate_supply_Pa = 0, candidate_B_Pa = 0;
+  bool candidate = false;
+};
+
+// What the controller is given in `sensing`. Pure. `v_est_m_s`: the controller's last velocity
+// estimate (the friction's direction, smoothed over friction_smoothing_m_s). Updates `trusted`
+// while sensing == kBoth.
+Measurements degraded_measurements(const Measurements& m, Sensing sensing,
+                                   const ControllerParams& p, double v_est_m_s,
+                                   TrustedPressures& trusted) noexcept;
+inline constexpr double kFrictionSmoothing_m_s = 2e-3;
+
 // The static inverse of the cylinder (eqs. 14-17): valve opening for a piston velocity given p0,
 // p_A, p_B (before the valve curve is compensated).
 double opening_for_velocity(const ControllerParams& p, double v_m_s, const Measurements& m);

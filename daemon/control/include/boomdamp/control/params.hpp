@@ -43,6 +43,9 @@ struct ControllerParams {
   double piston_area_m2;  // A_P = A_A
   double area_ratio;      // phi = A_A / A_B
   double stroke_m;
+  // Seal friction (Coulomb): the rod force is the hydraulic force less this, against the motion.
+  // Only used while the strain gauges are lost (DEGRADED): force from the pressures.
+  double seal_friction_N;
   double valve_flow_coefficient;  // B_V, m^3/(s*sqrt(Pa)) per edge
   double tank_pressure_Pa;
   double min_pressure_drop_Pa;  // floor under the sqrt of eqs. 14-17
@@ -72,7 +75,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 27> kParamSpecs;
+extern const std::array<ParamSpec, 28> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();

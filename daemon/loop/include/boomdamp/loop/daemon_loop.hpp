@@ -61,6 +61,7 @@ struct TelemetrySample {
   std::uint64_t wake_latency_ns = 0;
   std::uint8_t state = 0, first_fault = 0;
   std::uint8_t hold_cause = 0;        // in HOLD: the transient that paused damping
+  std::uint8_t sensor_lost = 0;       // safety::SensorGroup damping does without (DEGRADED)
   std::uint8_t valve_fault_code = 0;  // the valve's own code from its last VALVE_STATUS
   bool valve_enable = false;
 };
@@ -83,6 +84,7 @@ struct LoopStatus {
   std::atomic<std::uint8_t> state{0};
   std::atomic<std::uint8_t> first_fault{0};
   std::atomic<std::uint8_t> hold_cause{0};  // in HOLD: the transient that paused damping
+  std::atomic<std::uint8_t> sensor_lost{0};  // safety::SensorGroup damping does without
   std::atomic<std::uint32_t> holds{0};      // holds since start (state HOLD entered)
   std::atomic<bool> sensors_ready{false};
   std::atomic<std::uint64_t> last_cycle_ns{0};
@@ -152,6 +154,8 @@ class DaemonLoop {
   std::uint64_t last_cycle_ns_ = 0;  // the previous cycle's wake time: the receive budget
 
   control::Measurements meas_{};
+  control::TrustedPressures trusted_pressures_{};
+  safety::SensorGroup lost_used_ = safety::SensorGroup::kNone;  // the supervisor's last `lost`
   control::Output last_output_{};
   LatencyHistogram e2e_;
   std::uint64_t newest_sensor_rx_ns_ = 0;  // bus stamp of this cycle's newest CYL_STATE

@@ -93,11 +93,36 @@ enum class FaultClass : std::uint8_t {
   kWarning,
 };
 
+// Which measurement a fault takes away, where damping can go on without it (issue 19, DEGRADED):
+// the rod force has two sources, the strain gauges and the chamber pressures (p_A*A_A - p_B*A_B
+// less seal friction), and the valve-flow inversion of eqs. 14-17 can run on p_A computed from
+// the gauges with the last good p0 and p_B. The piston position has no second source, and a
+// corrupt CYL_STATE frame takes position and force at once: those stay FAULT.
+enum class SensorGroup : std::uint8_t {
+  kNone,        // no second source: a latching fault of this kind is a FAULT
+  kForceGauge,  // the strain gauges: damping goes on with the force from the pressures
+  kPressures,   // CYL_PRESSURES (p0, p_A, p_B): damping goes on with the gauges alone
+};
+
+// "none", "strain_gauges", "pressures" (IPC's "sensor_lost").
+constexpr const char* sensor_group_name(SensorGroup g) noexcept {
+  switch (g) {
+    case SensorGroup::kForceGauge:
+      return "strain_gauges";
+    case SensorGroup::kPressures:
+      return "pressures";
+    case SensorGroup::kNone:
+      break;
+  }
+  return "none";
+}
+
 struct FaultInfo {
   Fault fault;
   FaultClass fault_class;
   const char* name;    // stable snake_case, for logs, SQLite and the HMI
   const char* action;  // one sentence for the operator: what to do
+  SensorGroup group = SensorGroup::kNone;
 };
 
 // The table, in ascending code order.
@@ -117,19 +142,25 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
      "Position/force frames arrive irregularly: damping paused, resumes by itself; if it "
      "repeats, check the sensor node and the bus load, then acknowledge."},
     {Fault::kCylPressuresTimeout, FaultClass::kTransient, "cyl_pressures_timeout",
-     "Pressure sensors silent: damping paused, resumes by itself; if it lasts or repeats, check "
-     "the pressure sensor cable and its power, then acknowledge."},
+     "Pressure sensors silent: damping paused, resumes by itself, and goes on without them if "
+     "it lasts. Check the sensor cable and power, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kCylPressuresBadChecksum, FaultClass::kLatching, "cyl_pressures_bad_checksum",
-     "Pressure frames corrupted: check the sensor cable, connectors and bus termination, then "
-     "acknowledge."},
+     "Pressure frames corrupted: damping goes on without the pressures. Check the sensor "
+     "cable, connectors and bus termination, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kCylPressuresBadCounter, FaultClass::kLatching, "cyl_pressures_bad_counter",
-     "Pressure frames lost or repeated: check the sensor node and the bus load, then "
-     "acknowledge."},
+     "Pressure frames lost or repeated: damping goes on without the pressures. Check the "
+     "sensor node and the bus load, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kCylPressuresWrongLength, FaultClass::kLatching, "cyl_pressures_wrong_length",
-     "Pressure frames have the wrong length: sensor firmware does not match, call service."},
+     "Pressure frames have the wrong length: damping goes on without the pressures; sensor "
+     "firmware does not match, call service.",
+     SensorGroup::kPressures},
     {Fault::kCylPressuresPeriodJitter, FaultClass::kTransient, "cyl_pressures_period_jitter",
      "Pressure frames arrive irregularly: damping paused, resumes by itself; if it repeats, "
-     "check the sensor node and the bus load, then acknowledge."},
+     "check the sensor node and the bus load, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kValveStatusTimeout, FaultClass::kTransient, "valve_status_timeout",
      "Valve silent: damping paused, resumes by itself; if it lasts or repeats, check the valve "
      "cable and its power, then acknowledge."},
@@ -153,33 +184,57 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
     {Fault::kPositionNoisy, FaultClass::kLatching, "position_noisy",
      "Piston position jumped: check the encoder cable and its shielding, then acknowledge."},
     {Fault::kForceOutOfRange, FaultClass::kLatching, "force_out_of_range",
-     "Rod force at the sensor's limit: check the strain-gauge cable and bridge, then "
-     "acknowledge."},
+     "Rod force at the sensor's limit: damping goes on with the force from the pressures. Check "
+     "the strain-gauge cable and bridge, then acknowledge.",
+     SensorGroup::kForceGauge},
     {Fault::kForceFrozen, FaultClass::kLatching, "force_frozen",
-     "Rod force reading stuck: check the strain-gauge amplifier, then acknowledge."},
+     "Rod force reading stuck: damping goes on with the force from the pressures. Check the "
+     "strain-gauge amplifier, then acknowledge.",
+     SensorGroup::kForceGauge},
     {Fault::kForceNoisy, FaultClass::kLatching, "force_noisy",
-     "Rod force reading jumps: check the strain-gauge cable and its shielding, then acknowledge."},
+     "Rod force reading jumps: damping goes on with the force from the pressures. Check the "
+     "strain-gauge cable and its shielding, then acknowledge.",
+     SensorGroup::kForceGauge},
     {Fault::kForceImplausible, FaultClass::kLatching, "force_implausible",
-     "Rod force and cylinder pressures disagree: check the strain gauges and the pressure "
-     "sensors, call service if it repeats."},
+     "Rod force and cylinder pressures disagree: damping goes on with the force from the "
+     "pressures. Check the strain gauges and pressure sensors, then acknowledge.",
+     SensorGroup::kForceGauge},
     {Fault::kSupplyPressureOutOfRange, FaultClass::kLatching, "supply_pressure_out_of_range",
-     "Supply pressure reading out of range: check the p0 sensor, then acknowledge."},
+     "Supply pressure reading out of range: damping goes on without the pressures. Check the "
+     "p0 sensor, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kSupplyPressureFrozen, FaultClass::kLatching, "supply_pressure_frozen",
-     "Supply pressure reading stuck: check the p0 sensor, then acknowledge."},
+     "Supply pressure reading stuck: damping goes on without the pressures. Check the p0 "
+     "sensor, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kSupplyPressureNoisy, FaultClass::kLatching, "supply_pressure_noisy",
-     "Supply pressure reading jumps: check the p0 sensor cable, then acknowledge."},
+     "Supply pressure reading jumps: damping goes on without the pressures. Check the p0 "
+     "sensor cable, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kPressureAOutOfRange, FaultClass::kLatching, "pressure_a_out_of_range",
-     "Piston-side pressure reading out of range: check the pA sensor, then acknowledge."},
+     "Piston-side pressure reading out of range: damping goes on without the pressures. Check "
+     "the pA sensor, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kPressureAFrozen, FaultClass::kLatching, "pressure_a_frozen",
-     "Piston-side pressure reading stuck: check the pA sensor, then acknowledge."},
+     "Piston-side pressure reading stuck: damping goes on without the pressures. Check the pA "
+     "sensor, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kPressureANoisy, FaultClass::kLatching, "pressure_a_noisy",
-     "Piston-side pressure reading jumps: check the pA sensor cable, then acknowledge."},
+     "Piston-side pressure reading jumps: damping goes on without the pressures. Check the pA "
+     "sensor cable, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kPressureBOutOfRange, FaultClass::kLatching, "pressure_b_out_of_range",
-     "Rod-side pressure reading out of range: check the pB sensor, then acknowledge."},
+     "Rod-side pressure reading out of range: damping goes on without the pressures. Check the "
+     "pB sensor, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kPressureBFrozen, FaultClass::kLatching, "pressure_b_frozen",
-     "Rod-side pressure reading stuck: check the pB sensor, then acknowledge."},
+     "Rod-side pressure reading stuck: damping goes on without the pressures. Check the pB "
+     "sensor, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kPressureBNoisy, FaultClass::kLatching, "pressure_b_noisy",
-     "Rod-side pressure reading jumps: check the pB sensor cable, then acknowledge."},
+     "Rod-side pressure reading jumps: damping goes on without the pressures. Check the pB "
+     "sensor cable, then acknowledge.",
+     SensorGroup::kPressures},
     {Fault::kMeasurementNonFinite, FaultClass::kLatching, "measurement_non_finite",
      "A sensor value is not a number: check the sensor node firmware, then acknowledge."},
     {Fault::kControllerOutputNonFinite, FaultClass::kLatching, "controller_output_non_finite",

@@ -12,6 +12,15 @@
 //            resume_settle_ns. Nothing to acknowledge.
 //   FAULT    valve neutral; latched until every latched cause is gone (for cause_settle_ns) AND
 //            the operator acknowledges. Then STANDBY: damping needs a new damping_on.
+//   DEGRADED damping goes on without one of the two force sources (issue 19): the latched faults
+//            all take away the same SensorGroup (fault.hpp) - the strain gauges (the loop uses
+//            the force from the pressures) or the pressures (it uses the gauges alone, without
+//            the plausibility check: force_implausible is then put down to the pressures too).
+//            It behaves as DAMPING in every other respect (transients hold it, jog allowed).
+//            Latched like a fault: back to DAMPING only by an ack once the causes have been gone
+//            for cause_settle_ns - a sensor that lied is not trusted again by itself. Both groups
+//            lost, or any other latching fault with them, is FAULT. In STANDBY such a latch keeps
+//            STANDBY (the operator is told) and a damping_on starts DEGRADED.
 //
 // Precedence, highest first. Requests are one-shot (true in the tick they arrive) and are judged
 // against the state at the start of the tick; at most one transition happens per tick.
@@ -34,7 +43,8 @@
 //   5. damping_on in STANDBY -> DAMPING if every sensor message is fresh and no transient is
 //      active, else refused (kSensorsNotReady, kTransientActive): the start-up condition. In
 //      DAMPING it is already satisfied.
-//   6. ack outside FAULT: nothing to acknowledge, ignored.
+//   6. ack outside FAULT: with degraded latches (their causes gone for cause_settle_ns) it
+//      clears them, DEGRADED -> DAMPING; else refused as in FAULT; with nothing latched ignored.
 // Independently, spring-base motion (the operator's jog) is allowed only in DAMPING, with no
 // motion-stop condition (hmi_heartbeat_lost) active, and after a stop only once the jog control
 // has been released: a dead-man's re-arm, so a stale jog held across a link loss or across the
@@ -54,7 +64,13 @@
 
 namespace boomdamp::safety {
 
-enum class State : std::uint8_t { kStandby = 0, kDamping = 1, kFault = 2, kHold = 3 };
+enum class State : std::uint8_t {
+  kStandby = 0,
+  kDamping = 1,
+  kFault = 2,
+  kHold = 3,
+  kDegraded = 4,
+};
 enum class ValveAction : std::uint8_t {
   kHold,     // VALVE_ENABLE 0: spool to neutral, the boom held by its counterbalance valves
   kControl,  // the controller's command goes out
@@ -71,7 +87,7 @@ enum class Refusal : std::uint8_t {
   kTransientActive,  // damping_on in STANDBY while a transient condition is active
 };
 
-const char* state_name(State s) noexcept;      // "standby", "damping", "fault", "hold"
+const char* state_name(State s) noexcept;  // "standby", "damping", "fault", "hold", "degraded"
 const char* request_name(Request r) noexcept;  // "damping_on", "damping_off", "ack"
 const char* refusal_name(Refusal r) noexcept;  // "none", "fault_active", ...
 
@@ -147,6 +163,8 @@ const char* validate(const SupervisorConfig& config, std::uint64_t tick_period_n
 struct SupervisorInputs {
   FaultSet conditions;         // Watchdog::update()
   bool sensors_ready = false;  // Watchdog::sensors_ready()
+  // CYL_STATE and VALVE_STATUS fresh: enough to damp once the pressures are lost (DEGRADED).
+  bool ready_without_pressures = false;
   bool damping_on = false;     // one-shot requests of this tick
   bool damping_off = false;
   bool ack = false;
@@ -164,6 +182,9 @@ struct SupervisorOutput {
   std::uint64_t ticks_in_state = 0;  // 0 in the tick of a transition
   Fault hold_cause = Fault::kNone;   // in HOLD: the transient that started it; else kNone
   std::uint32_t holds = 0;           // holds started since construction
+  // The measurement the loop must do without (DEGRADED, and the STANDBY that would start it):
+  // the group of the latched faults when they all share one, else kNone.
+  SensorGroup lost = SensorGroup::kNone;
 };
 
 class Supervisor {
@@ -191,6 +212,7 @@ class Supervisor {
   SupervisorOutput out_;
   std::uint64_t entered_tick_ = 0;
   std::uint64_t last_cause_tick_ = 0;  // last tick with a latching condition active
+  std::uint64_t last_fault_tick_ = 0;  // ... one that is a FAULT (not covered by a degraded mode)
   std::uint64_t resume_ticks_ = 1;
   std::uint64_t hold_max_ticks_ = 1;
   // The transient episode: from the first tick with a transient condition until every condition

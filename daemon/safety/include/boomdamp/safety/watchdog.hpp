@@ -204,6 +204,8 @@ class Watchdog {
   // At the last update(): every supervised message fresh (received and not timed out). The
   // supervisor refuses to start damping without it.
   bool sensors_ready() const noexcept { return sensors_ready_; }
+  // ... all but CYL_PRESSURES: enough for damping once the pressures are lost (DEGRADED).
+  bool ready_without_pressures() const noexcept { return ready_without_pressures_; }
   // At the last update(): a heartbeat younger than hmi_heartbeat_timeout_ns.
   bool hmi_heartbeat_fresh() const noexcept { return hmi_fresh_; }
 
@@ -304,6 +306,7 @@ class Watchdog {
   FaultSet pending_;  // raised by frames since the last update()
   FaultSet active_;
   bool sensors_ready_ = false;
+  bool ready_without_pressures_ = false;
   std::array<std::uint32_t, 256> episodes_{};
 };
 

@@ -105,9 +105,11 @@
 // ---- Messages the daemon sends unasked (after subscribe) ----------------------------------------
 // {"v":1,"type":"telemetry","t_s":x, "rod_force_N","piston_position_m","piston_velocity_m_s",
 //  "v_set_m_s","valve_command","valve_enable":bool,"supply_pressure_Pa","pressure_A_Pa",
-//  "pressure_B_Pa","spring_base_m","state":"standby"|"damping"|"hold"|"fault",
+//  "pressure_B_Pa","spring_base_m","state":"standby"|"damping"|"hold"|"degraded"|"fault",
 //  "faults":[active names],"first_fault":name|"none","fault_action":sentence|"",
 //  "hold_cause":name|"none" (in "hold": the transient that paused damping; it resumes by itself),
+//  "sensor_lost":"none"|"strain_gauges"|"pressures" (what "degraded" damps without: the force
+//  then comes from the pressures, or the gauges are used alone; rod_force_N is the force used),
 //  "fault_details":[{"name","class":"latching"|"transient"|"motion_stop"|"warning","action"}]
 //  (the active faults, most important first: first_fault is the one that tripped FAULT, perhaps
 //  long cleared; these are what blocks re-engaging now), "valve_fault_code":n (the valve's own code
@@ -134,7 +136,7 @@
 //   "who": {"uid","gid","pid" (null on TCP),"role","client" (the hello's name)}.
 //
 // ---- Status ----------------------------------------------------------------------------------
-// {"version","state","first_fault","fault_action","hold_cause","holds" (since start),
+// {"version","state","first_fault","fault_action","hold_cause","holds" (since start),"sensor_lost",
 //  "faults":[...],"fault_details":[...] (as in telemetry),"sensors_ready",
 //  "valve":{"state":0 neutral|1 active|2 fault,"fault_code":n (the valve's own)},"cycles",
 //  "overruns","uptime_s","role" (the caller's),"params":{"c_N_per_m",...every name: value},
