@@ -91,7 +91,7 @@ struct Telemetry {
   std::optional<std::vector<std::string>> faults;  // active conditions, by name
   std::optional<std::string> first_fault;          // "" = none
   std::optional<std::string> fault_action;
-  std::optional<std::string> hold_cause;                  // "" = none
+  std::optional<std::string> hold_cause;   // "" = none
   std::optional<std::string> sensor_lost;  // "" = none, "strain_gauges", "pressures" (DEGRADED)
   std::optional<std::vector<FaultDetail>> fault_details;  // absent from an older daemon
   std::optional<double> c_N_per_m;

@@ -54,7 +54,7 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   const ButtonColours colours = !(on && ctx.link_live) ? DefaultButton(ctx)
                                 : paused || degraded
                                     ? ButtonColours{p.warning, p.text, p.panel_border}
-                                         : StateButton(ctx, p.damping);
+                                    : StateButton(ctx, p.damping);
   if (TouchButton(ctx, "damping_toggle", label, size, colours, enabled, ctx.fonts.value)) {
     m.RequestDamping(!on, ctx.now_s);
   }

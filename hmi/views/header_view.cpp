@@ -77,8 +77,8 @@ Banner BannerFor(const AppModel& m, const ViewContext& ctx) {
                m.sensor_lost() == "pressures" ? "Damping on, without the pressure sensors"
                                               : "Damping on, force from the pressures",
                ""};
-      const std::string cause = m.first_fault().empty() ? std::string("a sensor fault")
-                                                        : m.first_fault();
+      const std::string cause =
+          m.first_fault().empty() ? std::string("a sensor fault") : m.first_fault();
       const bool still = std::find(m.active_faults().begin(), m.active_faults().end(), cause) !=
                          m.active_faults().end();
       b.detail = still ? "Because of " + cause + ". Have the sensor checked; damping goes on."

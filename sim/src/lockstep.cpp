@@ -103,7 +103,8 @@ class TruckLoop {
     const auto state = static_cast<safety::State>(loop_.status().state.load());
     if (want_damping && state == safety::State::kStandby) {
       loop_.request_queue().push({next_id_++, safety::Request::kDampingOn});
-    } else if (!want_damping && state == safety::State::kDamping) {
+    } else if (!want_damping &&
+               (state == safety::State::kDamping || state == safety::State::kDegraded)) {
       loop_.request_queue().push({next_id_++, safety::Request::kDampingOff});
     }
     loop::Requests& r = loop_.requests();

@@ -154,9 +154,26 @@ TRANSIENT_FAULTS = {"cyl_state_timeout", "cyl_pressures_timeout", "valve_status_
                     "valve_status_period_jitter", "loop_overrun"}
 
 
+# Where damping goes on without the lost sensor (issue 19 §3, DEGRADED): the sensor the daemon
+# then does without (its "sensor_lost"). As in daemon/safety's fault table (SensorGroup).
+_PRESSURES = ["cyl_pressures_" + k for k in ("timeout", "bad_checksum", "bad_counter",
+                                             "wrong_length", "period_jitter")] + \
+    ["%s_%s" % (p, k) for p in ("supply_pressure", "pressure_a", "pressure_b")
+     for k in ("out_of_range", "frozen", "noisy")]
+DEGRADED_FAULTS = dict([(f, "pressures") for f in _PRESSURES] +
+                       [(f, "strain_gauges") for f in ("force_out_of_range", "force_frozen",
+                                                       "force_noisy", "force_implausible")])
+SOURCE_LEFT = {"pressures": "on the gauges alone", "strain_gauges": "on the force from the pressures"}
+
+
 def reaction(fault):
-    return ("HOLD, resumes by itself; FAULT after %.0f s" % HOLD_MAX_S
-            if fault in TRANSIENT_FAULTS else "FAULT (latched)")
+    degraded = DEGRADED_FAULTS.get(fault)
+    if fault in TRANSIENT_FAULTS:
+        return "HOLD, resumes by itself; %s after %.0f s" % (
+            "DEGRADED (damping %s)" % SOURCE_LEFT[degraded] if degraded else "FAULT", HOLD_MAX_S)
+    if degraded:
+        return "DEGRADED: damping goes on %s; ack once repaired" % SOURCE_LEFT[degraded]
+    return "FAULT (latched)"
 
 
 def check_hold(sub, mark, fault, timeout_s):
@@ -171,6 +188,37 @@ def check_hold(sub, mark, fault, timeout_s):
     if fault in d:
         check(d[fault]["class"] == "transient", "fault_details %r" % m["fault_details"])
     return m
+
+
+def check_sql_degraded(rig, session, fault):
+    """The fault, the way into DEGRADED (from damping, or from the hold a silence began with) and
+    back to DAMPING after the IPC ack, in SQLite."""
+    ev = rig.sql_events(session)
+    check(any(e["kind"] == "fault_raised" and e["fault"] == fault for e in ev),
+          "no fault_raised %s in SQLite: %r" % (fault, [(e["kind"], e["fault"]) for e in ev]))
+    i_deg = next((i for i, e in enumerate(ev) if e["kind"] == "state_changed" and
+                  e["to"] == "degraded" and e["from"] in ("damping", "hold")), None)
+    check(i_deg is not None, "no damping (or hold) -> degraded in SQLite")
+    check(not any(e["kind"] == "state_changed" and e["to"] == "fault" for e in ev[i_deg:]),
+          "a FAULT after the degradation in SQLite")
+    i_ack = next((i for i, e in enumerate(ev) if i > i_deg and e["kind"] == "command"
+                  and e["name"] == "ack"), None)
+    check(i_ack is not None, "the IPC ack is not in SQLite")
+    check(any(e["kind"] == "state_changed" and e["from"] == "degraded" and e["to"] == "damping"
+              for e in ev[i_ack:]), "no degraded -> damping after the ack in SQLite")
+
+
+def first_held_command_ms(rig, inject_mono_ns, wait_s=3.0):
+    """The first VALVE_CMD with enable 0 after the injection, in ms after it: in DEGRADED the one
+    cycle the daemon holds the valve while it changes the force source."""
+    t_inj = inject_mono_ns * 1e-9
+
+    def held():
+        return next(((t - t_inj) * 1e3 for t, en, _u in rig.valve_commands()
+                     if t >= t_inj - 0.002 and en == 0), None)
+
+    wait_for(lambda: held() is not None, wait_s, "the VALVE_CMD held at the change of source")
+    return max(0.0, held())
 
 
 def check_sql_fault(rig, session, fault):
@@ -226,6 +274,49 @@ SENSOR_FAULTS = [
 ]
 
 
+def degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s, inj_ns, session):
+    """DEGRADED: damping goes on with the sensor that is left; the valve is held for one cycle at
+    the change of source, never longer; the boom stays where it was; after the cause is gone an
+    ack returns to DAMPING on both sources."""
+    lost = DEGRADED_FAULTS[fault]
+    transient = fault in TRANSIENT_FAULTS
+    named = lambda m: fault in m["faults"] or m["first_fault"] == fault  # noqa: E731
+    tel = wait_for(lambda: [m for m in sub.telemetry(mark) if m["state"] == "degraded" and named(m)],
+                   3 + (HOLD_MAX_S + 1 if transient else 0),
+                   "telemetry in state degraded naming %s" % fault)
+    check(tel[0]["first_fault"] == fault, "first fault %s, expected %s" % (tel[0]["first_fault"], fault))
+    check(tel[0].get("sensor_lost") == lost, "sensor_lost %r, expected %s" % (tel[0].get("sensor_lost"), lost))
+    held_ms = first_held_command_ms(rig, inj_ns)
+    if not transient:
+        check(held_ms <= budget_ms + MARGIN_MS, "degraded %.1f ms after the fault, allowed %d + %d ms"
+              % (held_ms, budget_ms, MARGIN_MS))
+    time.sleep(1.0)
+    after = [m for m in sub.telemetry(mark) if m["t_s"] > tel[0]["t_s"]]
+    check(after and all(m["state"] == "degraded" and m["valve_enable"] for m in after),
+          "damping did not go on degraded: %r" % sorted({(m["state"], m["valve_enable"]) for m in after}))
+    end_s = rig.sim_status()["sim_time_s"]
+    tip, pos = tip_excursion_mm(rig, start_s, end_s)
+    check(tip <= TIP_BOUND_MM and pos <= PISTON_BOUND_MM,
+          "the boom moved: tip %.2f mm, piston %.2f mm" % (tip, pos))
+    st = rig.status()
+    # An injected pressure value stays constant: 0.2 s after the implausibility pressure_x_frozen
+    # says which source lied, and damping moves on to the gauges.
+    final = "pressures" if spec.startswith("value:pressure") else lost
+    check(st["state"] == "degraded" and st.get("sensor_lost") == final,
+          "status %s %r, expected degraded %s" % (st["state"], st.get("sensor_lost"), final))
+    rig.simc("clear")
+    time.sleep(0.55)  # cause_settle_ms
+    rec_s = ack_and_engage(rig, sub)
+    sub.close()
+    check(rig.stop_daemon() == 0, "exit code")
+    check_sql_degraded(rig, session, fault)
+    summary(kind, fault, held_ms, tip,
+            "%s; spec %s; valve held %s; budget %d ms (%s); piston %.2f mm; back to both sources "
+            "%.1f s after clear+ack" % (reaction(fault), spec,
+                                        "for the %.0f s hold" % HOLD_MAX_S if transient else "one cycle",
+                                        budget_ms, why, pos, rec_s + 0.55))
+
+
 def sensor_case(kind, spec, fault, budget_ms, why):
     rig = new_rig(kind)
     if fault.endswith("_timeout"):
@@ -246,6 +337,9 @@ def sensor_case(kind, spec, fault, budget_ms, why):
         if transient:
             # First a HOLD (the injection stays on, so it then latches after HOLD_MAX_S).
             check_hold(sub, mark, fault, budget_ms / 1e3 + 3)
+        if fault in DEGRADED_FAULTS:
+            return degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s,
+                                 inj_ns, session)
         # Telemetry's "faults" are the conditions active now: a step (X_noisy) is gone one frame
         # later, but stays the first fault until acknowledged.
         named = lambda m: fault in m["faults"] or m["first_fault"] == fault  # noqa: E731

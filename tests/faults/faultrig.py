@@ -158,7 +158,9 @@ class FaultRig(ipc.Rig):
             st = self.status()["state"]
             if st == "damping":
                 return
-            last = self.command("ack" if st == "fault" else "damping", **({} if st == "fault" else {"on": True}))
+            # FAULT, and DEGRADED back to both sources: an ack; STANDBY (or an ack's result): on.
+            ack = st in ("fault", "degraded")
+            last = self.command("ack" if ack else "damping", **({} if ack else {"on": True}))
             time.sleep(0.05 if last.get("ok") else 0.2)
         raise Fail("not back to damping within %.0f s; last reply %r, status %r"
                    % (timeout_s, last, self.status()))

@@ -778,7 +778,8 @@ TEST(SupervisorHold, ALatchingFaultDuringAHoldFaults) {
   ASSERT_EQ(s.step(in).state, State::kHold);
   in.conditions = {Fault::kCylStatePeriodJitter, Fault::kPositionFrozen};
   EXPECT_EQ(s.step(in).state, State::kFault);
-  EXPECT_EQ(s.output().latched, FaultSet{Fault::kPositionFrozen});  // the transient did not cause it
+  EXPECT_EQ(s.output().latched,
+            FaultSet{Fault::kPositionFrozen});  // the transient did not cause it
   EXPECT_EQ(s.output().first_fault, Fault::kPositionFrozen);
   EXPECT_EQ(s.output().hold_cause, Fault::kNone);
 }
@@ -896,7 +897,6 @@ TEST(SupervisorOutput, TicksInState) {
   in.damping_on = false;
   EXPECT_EQ(s.step(in).ticks_in_state, 1U);
 }
-
 
 // ---- DEGRADED: one force source lost (issue 19 §3) -------------------------------------------
 
@@ -1023,9 +1023,9 @@ TEST(SupervisorDegraded, OffThenOnStartsDegradedAgain) {
 }
 
 TEST(SupervisorDegraded, PressuresSilentTooLongDegradeInsteadOfFaulting) {
-  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs,
-                         .resume_settle_ns = kSettleNs,
-                         .hold_max_ns = 40'000'000});
+  Supervisor s(
+      kTickNs,
+      {.cause_settle_ns = kSettleNs, .resume_settle_ns = kSettleNs, .hold_max_ns = 40'000'000});
   SupervisorInputs in = engaged(s);
   in.conditions = {Fault::kCylPressuresTimeout};
   in.sensors_ready = false;
@@ -1078,6 +1078,20 @@ TEST(SupervisorDegraded, AFaultAckedWhileAGaugeIsStillBadLeavesTheDegradation) {
   EXPECT_EQ(s.output().first_fault, Fault::kForceFrozen);
   in.damping_on = true;
   EXPECT_EQ(s.step(in).state, State::kDegraded);
+}
+
+TEST(SupervisorDegraded, TheLostSensorsOwnSilenceDoesNotHold) {
+  Supervisor s(kTickNs, {.cause_settle_ns = kSettleNs});
+  SupervisorInputs in = engaged(s);
+  in.conditions = {Fault::kCylPressuresBadChecksum};
+  ASSERT_EQ(s.step(in).state, State::kDegraded);
+  // Corrupt frames are not used: the message then times out. Damping does without it already.
+  in.conditions = {Fault::kCylPressuresBadChecksum, Fault::kCylPressuresTimeout};
+  in.sensors_ready = false;
+  for (int i = 0; i < 2000; ++i) ASSERT_EQ(s.step(in).state, State::kDegraded) << i;
+  EXPECT_EQ(s.output().holds, 0U);
+  in.conditions = {Fault::kCylPressuresTimeout};
+  for (int i = 0; i < 100; ++i) ASSERT_EQ(s.step(in).state, State::kDegraded) << i;
 }
 
 }  // namespace

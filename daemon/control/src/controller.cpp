@@ -66,9 +66,9 @@ Measurements degraded_measurements(const Measurements& m, Sensing sensing,
       const double p_B = trusted.valid ? trusted.pressure_B_Pa : p.tank_pressure_Pa;
       out.pressure_B_Pa = p_B;
       out.pressure_A_Pa = (m.rod_force_N + p_B * A_B) / A_A;
-      out.supply_pressure_Pa =
-          trusted.valid ? trusted.supply_pressure_Pa
-                        : std::max(out.pressure_A_Pa, p_B) + 2 * p.min_pressure_drop_Pa;
+      out.supply_pressure_Pa = trusted.valid
+                                   ? trusted.supply_pressure_Pa
+                                   : std::max(out.pressure_A_Pa, p_B) + 2 * p.min_pressure_drop_Pa;
       break;
     }
   }

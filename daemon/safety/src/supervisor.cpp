@@ -198,8 +198,11 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
 
   const FaultSet transient_all = conditions.of_class(FaultClass::kTransient);
   // A transient that escalated is latched; while it is still present it is a cause like a
-  // latching fault (it blocks the ack), and no longer a reason to hold.
-  const FaultSet transient = transient_all.without(out_.latched);
+  // latching fault (it blocks the ack), and no longer a reason to hold. Nor is a transient of a
+  // sensor that damping already does without (the pressure frames' timeout once their content
+  // was found corrupt).
+  const FaultSet transient =
+      transient_all.without(out_.latched).without(coverage(out_.latched).covered);
   const FaultSet latching =
       conditions.of_class(FaultClass::kLatching) | (transient_all & out_.latched);
   const State start = out_.state;

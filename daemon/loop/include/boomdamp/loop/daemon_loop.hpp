@@ -83,9 +83,9 @@ struct LoopStatus {
   std::atomic<std::uint64_t> overruns{0};
   std::atomic<std::uint8_t> state{0};
   std::atomic<std::uint8_t> first_fault{0};
-  std::atomic<std::uint8_t> hold_cause{0};  // in HOLD: the transient that paused damping
+  std::atomic<std::uint8_t> hold_cause{0};   // in HOLD: the transient that paused damping
   std::atomic<std::uint8_t> sensor_lost{0};  // safety::SensorGroup damping does without
-  std::atomic<std::uint32_t> holds{0};      // holds since start (state HOLD entered)
+  std::atomic<std::uint32_t> holds{0};       // holds since start (state HOLD entered)
   std::atomic<bool> sensors_ready{false};
   std::atomic<std::uint64_t> last_cycle_ns{0};
   std::atomic<std::uint64_t> tx_frames{0}, tx_errors{0}, rx_frames{0};

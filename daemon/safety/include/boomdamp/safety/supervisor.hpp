@@ -87,7 +87,7 @@ enum class Refusal : std::uint8_t {
   kTransientActive,  // damping_on in STANDBY while a transient condition is active
 };
 
-const char* state_name(State s) noexcept;  // "standby", "damping", "fault", "hold", "degraded"
+const char* state_name(State s) noexcept;      // "standby", "damping", "fault", "hold", "degraded"
 const char* request_name(Request r) noexcept;  // "damping_on", "damping_off", "ack"
 const char* refusal_name(Refusal r) noexcept;  // "none", "fault_active", ...
 
@@ -165,7 +165,7 @@ struct SupervisorInputs {
   bool sensors_ready = false;  // Watchdog::sensors_ready()
   // CYL_STATE and VALVE_STATUS fresh: enough to damp once the pressures are lost (DEGRADED).
   bool ready_without_pressures = false;
-  bool damping_on = false;     // one-shot requests of this tick
+  bool damping_on = false;  // one-shot requests of this tick
   bool damping_off = false;
   bool ack = false;
   bool jog_requested = false;  // the operator's spring-base rate is not zero
