@@ -65,7 +65,8 @@ struct FeedOptions {
   std::vector<std::string> second_faults;
   std::vector<FaultDetail> second_details;
   bool force_stops_at_fault = false;  // a sensor timeout: no new force values
-  bool hold = false;  // from t_fault_s on the daemon is in HOLD (a transient), not FAULT
+  bool hold = false;     // from t_fault_s on the daemon is in HOLD (a transient), not FAULT
+  std::string degraded;  // from t_fault_s on DEGRADED without this sensor, damping going on
   Kpis kpi;
 };
 
@@ -76,7 +77,8 @@ void Feed(AppModel* m, const FeedOptions& o) {
   for (long i = 0; i < n; ++i) {
     const double t = o.t_from_s + static_cast<double>(i) * dt;
     const bool faulted = t >= o.t_fault_s;
-    const bool damping = t >= o.swing.t_on_s && !faulted;
+    const bool degraded = faulted && !o.degraded.empty();
+    const bool damping = t >= o.swing.t_on_s && (!faulted || degraded);
     Telemetry tm;
     if (!(faulted && o.force_stops_at_fault)) {
       // Strain-gauge noise, 3 sigma ~ 900 N (README).
@@ -91,8 +93,10 @@ void Feed(AppModel* m, const FeedOptions& o) {
       // The daemon keeps reporting; its newest sensor sample grows old.
       tm.data_age_ms = (t - o.t_fault_s) * 1e3 + 100;
     }
-    tm.state = faulted ? (o.hold ? DampingState::kHold : DampingState::kFault)
-                       : (damping ? DampingState::kDamping : DampingState::kStandby);
+    tm.state = degraded  ? DampingState::kDegraded
+               : faulted ? (o.hold ? DampingState::kHold : DampingState::kFault)
+                         : (damping ? DampingState::kDamping : DampingState::kStandby);
+    tm.sensor_lost = degraded ? o.degraded : "";
     tm.hold_cause = faulted && o.hold && !o.faults.empty() ? o.faults.front() : "";
     const bool second = faulted && t >= o.t_second_s;
     tm.faults = second ? o.second_faults : faulted ? o.faults : std::vector<std::string>{};
@@ -207,8 +211,10 @@ const std::vector<SceneSpec>& Scenes() {
       {"fault_sensor_timeout",
        "position/force sensor silent for longer than the 3 s hold: FAULT, sensor data greyed", 1280,
        800, false, Role::kOperator},
-      {"fault_force_implausible", "gauges and pressures disagree: FAULT while swinging", 1280, 800,
-       false, Role::kOperator},
+      {"degraded_gauges",
+       "gauges and pressures disagree: DEGRADED, damping goes on with the force from the "
+       "pressures",
+       1280, 800, false, Role::kOperator},
       {"fault_valve", "valve reports a fault (and stops responding)", 1280, 800, false,
        Role::kOperator},
       {"fault_superseded",
@@ -272,15 +278,20 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     o.hold = true;
     o.force_stops_at_fault = true;
     Feed(m, o);
-  } else if (name == "fault_force_implausible") {
-    // Damping was on; the valve went to neutral at the fault and the boom swings on undamped.
-    o.swing = {kNow - 12, 40e3, INFINITY};
+  } else if (name == "degraded_gauges") {
+    // Damping on a swinging boom; 6 s ago the gauges began to disagree with the pressures:
+    // damping went on with the force from the pressures, and the swing still decays.
+    o.swing = {kNow - 12, 40e3, kNow - 10};
+    o.kpi = damped;
     o.t_fault_s = kNow - 6;
     o.faults = {"force_implausible"};
+    o.fault_details = {{"force_implausible", "latching",
+                        "Rod force and cylinder pressures disagree: damping goes on with the force "
+                        "from the pressures. Check the strain gauges and pressure sensors, then "
+                        "acknowledge."}};
     o.first_fault = "force_implausible";
-    o.fault_action =
-        "Rod force and cylinder pressures disagree: check the strain gauges and the pressure "
-        "sensors, call service if it repeats.";
+    o.fault_action = o.fault_details[0].action;
+    o.degraded = "strain_gauges";
     Feed(m, o);
   } else if (name == "fault_valve") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

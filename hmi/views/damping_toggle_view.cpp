@@ -40,7 +40,7 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
     hint = "paused; tap to switch off";
     hint_col = p.text;
   } else if (degraded) {
-    hint = "degraded (one sensor lost); tap to switch off";
+    hint = "degraded; tap to switch off";
     hint_col = p.text;
   } else {
     hint = on ? "tap to switch damping off" : "tap to switch damping on";

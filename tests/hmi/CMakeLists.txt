@@ -22,7 +22,7 @@ target_link_libraries(hmi_golden_check PRIVATE boomdamp_hmi_backend nlohmann_jso
 
 # Every scene of `boomdamp-hmi --list-scenes`, each against its golden.
 set(HMI_SCENES
-  standby damping hold_sensor_timeout compact_hold fault_sensor_timeout fault_force_implausible
+  standby damping hold_sensor_timeout compact_hold fault_sensor_timeout degraded_gauges
   fault_valve fault_superseded stale_link refused technician compact_damping compact_fault
   night_damping)
 list(JOIN HMI_SCENES "," HMI_SCENES_CSV)

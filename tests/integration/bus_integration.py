@@ -125,6 +125,13 @@ FAULTS = [
 ]
 
 
+# Where damping goes on without the lost sensor (issue 19 §3): DEGRADED, not FAULT. The pressure
+# frames' silence first holds for 3 s (a transient), then degrades.
+DEGRADES = {"cyl_pressures_timeout", "force_frozen", "pressure_a_frozen", "force_out_of_range",
+            "pressure_b_out_of_range", "force_noisy", "force_implausible",
+            "cyl_pressures_bad_checksum"}
+
+
 def press_until(rig, state, timeout_s=8):
     deadline = time.time() + timeout_s
     while time.time() < deadline:
@@ -138,7 +145,8 @@ def press_until(rig, state, timeout_s=8):
 
 
 def test_faults(bin_dir, assets, _):
-    """Each injected fault: FAULT with its name, valve to hold; cleared + acknowledged: damping again."""
+    """Each injected fault: FAULT with its name, valve to hold (or DEGRADED, damping going on);
+    cleared + acknowledged: damping again."""
     rig = Rig(bin_dir, assets, daemon_args=["--engage"])
     report = []
     try:
@@ -147,8 +155,10 @@ def test_faults(bin_dir, assets, _):
             n_before = len(rig.event_list())
             t_inject = time.time()
             rig.ctl(spec)
-            rig.wait(lambda: any(e["kind"] == "state_changed" and e["to"] == "fault"
-                                 for e in rig.event_list()[n_before:]), 5, f"FAULT after {spec}")
+            to = "degraded" if name in DEGRADES else "fault"
+            rig.wait(lambda: any(e["kind"] == "state_changed" and e["to"] == to
+                                 for e in rig.event_list()[n_before:]), 5,
+                     f"{to.upper()} after {spec}")
             t_fault = time.time() - t_inject
             # A condition with a persistence time (force_implausible: 100 ms) may come after a
             # faster one the same fault also trips (a 110 kN step is force_noisy at once).
@@ -156,9 +166,16 @@ def test_faults(bin_dir, assets, _):
             raised = [e["fault"] for e in rig.event_list()[n_before:] if e["kind"] == "fault_raised"]
             assert name in raised, f"{spec}: expected {name}, got {raised}"
             v = rig.sim_status()["valve"]
-            assert v["command_enable"] == 0 or v["state"] != "active", f"{spec}: valve still driven: {v}"
+            if to == "fault":
+                assert v["command_enable"] == 0 or v["state"] != "active", f"{spec}: valve still driven: {v}"
+            else:
+                assert v["command_enable"] == 1, f"{spec}: damping did not go on degraded: {v}"
             rig.ctl("clear")
             time.sleep(0.8)  # the cause must have been gone for 500 ms before an ack counts
+            if to == "degraded":  # the ack returns to both sources
+                press_until(rig, "damping")
+                report.append((spec, name, t_fault))
+                continue
             # SIGUSR1 = acknowledge + damping on. The supervisor refuses damping_on in the tick
             # that leaves FAULT (an ack is not an engage), so the operator presses twice; and
             # presses again if the ack came too early (on this shared VM the simulator itself
@@ -169,7 +186,8 @@ def test_faults(bin_dir, assets, _):
     finally:
         rig.close()
     for spec, name, t in report:
-        print("%-28s -> %-28s FAULT after %.0f ms" % (spec, name, t * 1e3))
+        print("%-28s -> %-28s %s after %.0f ms" % (spec, name,
+                                                   "DEGRADED" if name in DEGRADES else "FAULT", t * 1e3))
 
 
 def parse_commands(log_text):
