@@ -177,7 +177,7 @@ std::string corner_settings(const sim::UncertaintySet& set, const sim::Corner& c
 
 int corners_main(const std::string& plant_path, const std::string& uncertainty_path,
                  const std::string& config_path, std::vector<std::string> scenario_args, int jobs,
-                 bool as_json, bool as_table) {
+                 bool as_json, bool as_table, const std::vector<std::string>& faults) {
   const auto wall0 = std::chrono::steady_clock::now();
   const sim::PlantConfig nominal = sim::load_plant(plant_path);
   const sim::UncertaintySet set = sim::load_uncertainty(uncertainty_path);
@@ -193,6 +193,7 @@ int corners_main(const std::string& plant_path, const std::string& uncertainty_p
   }
   sim::CornersOptions co;
   co.config_path = config_path;
+  co.faults = faults;
   co.jobs = jobs > 0 ? jobs : std::max(1U, std::thread::hardware_concurrency());
 
   std::vector<sim::Corner> design = sim::corner_design(set);
@@ -636,6 +637,7 @@ int main(int argc, char** argv) {
 
   std::string uncertainty_path;
   std::vector<std::string> corner_scenarios;
+  std::vector<std::string> corner_faults;
   int jobs = 0;
   bool as_table = false;
   CLI::App* corners = app.add_subcommand(
@@ -649,6 +651,9 @@ int main(int argc, char** argv) {
   corners->add_option("--scenario", corner_scenarios,
                       "Scenario file, or a name in the scenarios directory beside the plant's; "
                       "repeatable (default: tip-impulse and tip-shake)");
+  corners->add_option("--fault", corner_faults,
+                      "A fault of the machine's CAN node in the runs with damping on, as `serve "
+                      "--fault` (freeze:force@0.5: the strain gauges lost); repeatable");
   corners->add_option("--jobs", jobs, "Runs in parallel (threads; default: all cores)")
       ->check(CLI::NonNegativeNumber);
   corners->add_flag("--json", as_json, "Print JSON");
@@ -701,7 +706,7 @@ int main(int argc, char** argv) {
     }
     if (corners->parsed()) {
       return corners_main(plant_path, uncertainty_path, config_path, corner_scenarios, jobs,
-                          as_json, as_table);
+                          as_json, as_table, corner_faults);
     }
     sim::PlantConfig plant = sim::load_plant(plant_path);
     const sim::Pose pose = pose_arg.empty() ? sim::Pose{} : sim::parse_pose_arg(pose_arg);

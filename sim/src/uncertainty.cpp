@@ -433,6 +433,7 @@ std::vector<CornerResult> run_corners(const PlantConfig& nominal, const Uncertai
         apply_corner(set, corners[j.corner], plant, ro);
         ro.damping = j.mode != kOff;
         ro.ideal = j.mode == kIdeal;
+        if (j.mode == kOn) ro.faults = opt.faults;
         results[slot(j)] = run_lockstep(plant, scenarios[j.scenario], ro);
       } catch (const std::exception& e) {
         errors[slot(j)] = e.what();

@@ -82,6 +82,9 @@ struct CornerResult {
 struct CornersOptions {
   std::string config_path;  // daemon config; empty = its default
   int jobs = 1;             // threads (run_lockstep is reentrant: see the .cpp)
+  // Faults of the machine's CAN node in the runs with damping on (`serve --fault` syntax): the
+  // degraded modes on the uncertainty set (freeze:force@0.5: the gauges lost).
+  std::vector<std::string> faults;
 };
 
 // Runs every scenario with damping off and on, and a knock (a scenario of tip impulses only)
