@@ -382,6 +382,41 @@ TEST_P(PerMessage, PeriodJitterBudget) {
   EXPECT_EQ(rig.ever, FaultSet{m.jitter}) << names(rig.ever);
 }
 
+// A stalled sender (issue 19's sensor node on a loaded machine): silent past the timeout, then
+// the frames it owed back to back. One cause, one fault: the timeout; the burst is not jitter,
+// or every stall would hold for the whole jitter window instead of the resume settle time.
+TEST(WatchdogJitter, AStalledSendersBurstIsTheTimeoutNotJitter) {
+  WatchdogConfig c;
+  c.jitter_events_max = 0;  // any counted jitter event would be the fault
+  Rig rig(c);
+  rig.run(20);
+  rig.state.send = false;
+  rig.run(10);  // 20 ms without CYL_STATE: its 10 ms timeout
+  ASSERT_TRUE(rig.ever.test(Fault::kCylStateTimeout));
+  for (int i = 0; i < 10; ++i) {
+    rig.state.next_delay_ns = i * 1000;  // 1 us apart, in this one tick
+    rig.send_cyl_state();
+  }
+  rig.state.send = true;
+  EXPECT_FALSE(rig.tick().test(Fault::kCylStateTimeout));
+  rig.run(50);
+  EXPECT_EQ(rig.ever, FaultSet{Fault::kCylStateTimeout}) << names(rig.ever);
+  // Irregular frames without such a gap still count.
+  rig.state.next_delay_ns = 1'500'000;  // 1.5 ms late, over the 1 ms tolerance
+  EXPECT_TRUE(rig.tick_until_frame(rig.state).test(Fault::kCylStatePeriodJitter));
+  // And a gap just under the timeout is jitter, not a stall.
+  WatchdogConfig c2;
+  c2.jitter_events_max = 0;
+  Rig r2(c2);
+  r2.run(20);
+  r2.state.send = false;
+  r2.run(3);
+  r2.state.send = true;
+  r2.state.next_delay_ns = 1'000'000;  // 9 ms after the last frame: late, not timed out
+  EXPECT_TRUE(r2.tick_until_frame(r2.state).test(Fault::kCylStatePeriodJitter));
+  EXPECT_FALSE(r2.ever.test(Fault::kCylStateTimeout));
+}
+
 INSTANTIATE_TEST_SUITE_P(Watchdog, PerMessage, ::testing::ValuesIn(kMessages),
                          [](const auto& param_info) { return std::string(param_info.param.name); });
 

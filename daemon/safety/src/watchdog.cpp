@@ -218,8 +218,16 @@ can::RxEvent Watchdog::on_frame(Rx& rx, can::DecodeStatus status, std::uint8_t c
       const std::uint64_t magnitude_ns = deviation_ns < 0
                                              ? static_cast<std::uint64_t>(-deviation_ns)
                                              : static_cast<std::uint64_t>(deviation_ns);
-      if (magnitude_ns > rx.jitter_tolerance_ns && rx.jitter.record(rx_time_ns)) {
-        pending_.set(rx.jitter_fault);
+      if (interval_ns >= static_cast<std::int64_t>(rx.monitor.timeout_ns())) {
+        // The timeout's gap; up to interval / period frames may follow it back to back.
+        rx.catch_up_frames = static_cast<std::uint64_t>(interval_ns) / rx.period_ns;
+      } else if (rx.catch_up_frames > 0 && deviation_ns < 0) {
+        --rx.catch_up_frames;
+      } else {
+        rx.catch_up_frames = 0;
+        if (magnitude_ns > rx.jitter_tolerance_ns && rx.jitter.record(rx_time_ns)) {
+          pending_.set(rx.jitter_fault);
+        }
       }
     }
     rx.have_last_rx = true;

@@ -77,6 +77,8 @@ enum class Fault : std::uint8_t {
 enum class FaultClass : std::uint8_t {
   // Valve to neutral in the same tick, state FAULT, latched until the cause is gone and the
   // operator acknowledges. Everything that means "we cannot trust what we measure or command".
+  // A fault of a SensorGroup (below) latches the same way, but as DEGRADED: damping goes on with
+  // the other force source, unless both are lost.
   kLatching,
   // Timing, not content: a message late or silent for a moment, frames arriving irregularly, the
   // loop missing deadlines. What did arrive can be trusted; there was just a gap. Valve to neutral

@@ -104,8 +104,11 @@ struct WatchdogConfig {
   // ---- X_period_jitter: an inter-arrival time (kernel receive timestamps of frames with a
   // valid CRC) off the DBC period by more than period_tolerance_fraction * period is one jitter
   // event; more than jitter_events_max within jitter_window_ns is the fault. One late frame makes
-  // two events (late, then the next one early). rx_time_ns must be the kernel's receive stamp,
-  // not the loop's time: the loop reads frames only once per tick. [0.05, 5], [0, 63], [1 ms, 60 s]
+  // two events (late, then the next one early). A gap as long as the timeout is the timeout's
+  // (whether or not a cycle saw it), and so is the burst of frames a stalled sender queued
+  // behind it: neither counts as jitter (a stall then holds for the resume settle time, not for
+  // the jitter window). rx_time_ns must be the kernel's receive stamp, not the loop's time: the
+  // loop reads frames only once per tick. [0.05, 5], [0, 63], [1 ms, 60 s]
   double period_tolerance_fraction = 0.5;
   std::uint32_t jitter_events_max = 20;
   std::uint64_t jitter_window_ns = 1000 * kNsPerMs;
@@ -234,6 +237,9 @@ class Watchdog {
     // The last frame was corrupt (CRC or length): the sender's counter moved on under it, so the
     // next good frame's counter gap is that frame's, not a lost one.
     bool gap_explained = false;
+    // After a gap at least as long as the timeout: the frames that may have queued behind it,
+    // whose early arrival is the same gap again, not irregular timing (one cause, one fault).
+    std::uint64_t catch_up_frames = 0;
     Fault timeout_fault, bad_checksum_fault, bad_counter_fault, wrong_length_fault, jitter_fault;
   };
 
