@@ -163,7 +163,7 @@ _PRESSURES = ["cyl_pressures_" + k for k in ("timeout", "bad_checksum", "bad_cou
 DEGRADED_FAULTS = dict([(f, "pressures") for f in _PRESSURES] +
                        [(f, "strain_gauges") for f in ("force_out_of_range", "force_frozen",
                                                        "force_noisy", "force_implausible")])
-SOURCE_LEFT = {"pressures": "on the gauges alone", "strain_gauges": "on the force from the pressures"}
+SOURCE_LEFT = {"pressures": "with the gauges alone", "strain_gauges": "with the force from the pressures"}
 
 
 def reaction(fault):
