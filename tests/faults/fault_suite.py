@@ -163,6 +163,14 @@ _PRESSURES = ["cyl_pressures_" + k for k in ("timeout", "bad_checksum", "bad_cou
 DEGRADED_FAULTS = dict([(f, "pressures") for f in _PRESSURES] +
                        [(f, "strain_gauges") for f in ("force_out_of_range", "force_frozen",
                                                        "force_noisy", "force_implausible")])
+# Damping goes on in DEGRADED, so the boom is not held still as by a closed valve: on the force
+# from the pressures it is damped only beyond the seal friction, which hides small swings from
+# the pressures (the default plant's 6-7 kN), and holds a tip limit cycle of ~8 mm (lockstep,
+# tip-shake, freeze:force: limit_cycle_tip_m 8.4 mm); measured here 0.17-10.3 mm at the tip and
+# 0.01-0.70 mm at the piston over three force_frozen runs. A runaway valve is still caught: at a
+# tenth of full speed it moves the piston 15 mm in the 1 s this window covers.
+DEGRADED_TIP_BOUND_MM = 20.0
+DEGRADED_PISTON_BOUND_MM = 3.0
 SOURCE_LEFT = {"pressures": "with the gauges alone", "strain_gauges": "with the force from the pressures"}
 
 
@@ -296,7 +304,7 @@ def degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s, in
           "damping did not go on degraded: %r" % sorted({(m["state"], m["valve_enable"]) for m in after}))
     end_s = rig.sim_status()["sim_time_s"]
     tip, pos = tip_excursion_mm(rig, start_s, end_s)
-    check(tip <= TIP_BOUND_MM and pos <= PISTON_BOUND_MM,
+    check(tip <= DEGRADED_TIP_BOUND_MM and pos <= DEGRADED_PISTON_BOUND_MM,
           "the boom moved: tip %.2f mm, piston %.2f mm" % (tip, pos))
     st = rig.status()
     # An injected pressure value stays constant: 0.2 s after the implausibility pressure_x_frozen
