@@ -344,6 +344,35 @@ TEST(Script, ParsesStepsAndNamesTheBadLine) {
   EXPECT_FALSE(ParseScript("wait_live\n", "s", &steps, &e));
 }
 
+TEST(Session, DegradedIsDampingOnInTheReportAndTheModel) {
+  EXPECT_EQ(ParseDampingState("degraded"), DampingState::kDegraded);
+  EXPECT_STREQ(DampingStateName(DampingState::kDegraded), "DEGRADED");
+  EXPECT_TRUE(DampingActs(DampingState::kDegraded));
+  EXPECT_FALSE(DampingActs(DampingState::kHold));
+  // DAMPING, then DEGRADED (a sensor lost): one damping-on episode; HOLD splits it.
+  std::vector<SessionSample> s;
+  for (int i = 0; i < 30; ++i) {
+    const DampingState st = i < 10   ? DampingState::kDamping
+                            : i < 20 ? DampingState::kDegraded
+                                     : (i < 22 ? DampingState::kHold : DampingState::kDegraded);
+    s.push_back({0.1 * i, 170e3, 0.75, 0, 0, st});
+  }
+  const std::vector<Episode> eps = FindEpisodes(s);
+  ASSERT_EQ(eps.size(), 3u);
+  EXPECT_TRUE(eps[0].damping_on);
+  EXPECT_EQ(eps[0].last, 19u);
+  EXPECT_FALSE(eps[1].damping_on);
+  EXPECT_TRUE(eps[2].damping_on);
+  // The model takes telemetry's sensor_lost.
+  AppModel m;
+  Telemetry t;
+  t.state = DampingState::kDegraded;
+  t.sensor_lost = "pressures";
+  m.OnTelemetry(t, 1.0);
+  EXPECT_EQ(m.state(), DampingState::kDegraded);
+  EXPECT_EQ(m.sensor_lost(), "pressures");
+}
+
 TEST(Session, EpisodesAndKpisOfTheFixture) {
   const SessionData s = FixtureSession(1);
   const std::vector<Episode> eps = FindEpisodes(s.samples);
