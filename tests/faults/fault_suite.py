@@ -1,4 +1,4 @@
-#!/ usr / bin / env python3
+#!/usr/bin/env python3
 """Issue 8, injected faults: boomdamp-sim serve plays the machine on a UDP multicast bus on
 loopback, boomdampd damps it with its SQLite store and IPC socket, and each case injects one
 fault while damping and asserts, where the kind has them:
@@ -7,12 +7,12 @@ fault while damping and asserts, where the kind has them:
     frame log) and the simulated valve neutral, measured from the moment the simulator began the
     fault, within the fault's detection time (its DBC timeout, frame count, persistence or
     budget) plus MARGIN_MS for this shared VM;
-- the boom holding:the tip 's excursion from where it was, from the simulator' s truth.csv,
-                   within TIP_BOUND_MM;
-- the alarm reaching an IPC
-subscriber(what the HMI shows):the fault_raised event message and telemetry in state fault naming
-    it;
-- the event in SQLite(events table)and, after an IPC ack, the way back to DAMPING without a restart;
+  - the boom holding: the tip's excursion from where it was, from the simulator's truth.csv,
+    within TIP_BOUND_MM;
+  - the alarm reaching an IPC subscriber (what the HMI shows): the fault_raised event message and
+    telemetry in state fault naming it;
+  - the event in SQLite (events table) and, after an IPC ack, the way back to DAMPING without a
+    restart;
   - for the transients (issue 19: timeouts, jitter, overruns) the HOLD first, named by its cause,
     and either the latched FAULT once the hold lasts longer than the supervisor's hold_max_ms
     (the injection stays), or the way back to DAMPING by itself, with no ack (a short stall, the
@@ -44,21 +44,21 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from faultrig import (Client, Fail, FaultRig, Subscriber, check, safe_delay_ms,  # noqa: E402
                       tip_excursion_mm, wait_for)
 
-#This VM's scheduling noise on top of each detection time: hypervisor stalls of > 10 ms happen,
-#and the measurement itself(frame log vs simulator clock) is good to a 2 ms tick.
+# This VM's scheduling noise on top of each detection time: hypervisor stalls of > 10 ms happen,
+# and the measurement itself (frame log vs simulator clock) is good to a 2 ms tick.
 MARGIN_MS = 50.0
 
-#The boom holding.With damping on and no excitation the boom is at rest; a fault must leave it
-#there : the valve goes neutral, the cylinder is hydraulically locked, and only the boom's own
-#residual vibration may move the tip.The excursion is taken from the simulator's truth.csv
-#beyond the range the tip swept in the 1.5 s before the fault(faultrig.tip_excursion_mm : the
-#damping - on limit cycle of the truer plant, +-3 - 4 mm, is not the fault's), up to 0.5 s after the
-#safe state:
-#measured 0.1 - 5 mm here(the largest where a frozen measurement fed the controller for its 200 ms
-#detection time), with the piston within 0.1 mm.The C - joint levers the piston's travel about
-# 16.6 times to the tip(a jog moving the piston 18.4 mm moved the tip 306 mm) : a valve still
-#driven at a tenth of its 0.15 m / s for just the 50 ms valve timeout moves the piston 0.75 mm and
-#the tip 12 mm.Hence 10 mm at the tip and, sharper, 1 mm at the piston.
+# The boom holding. With damping on and no excitation the boom is at rest; a fault must leave it
+# there: the valve goes neutral, the cylinder is hydraulically locked, and only the boom's own
+# residual vibration may move the tip. The excursion is taken from the simulator's truth.csv
+# beyond the range the tip swept in the 1.5 s before the fault (faultrig.tip_excursion_mm: the
+# damping-on limit cycle of the truer plant, +-3-4 mm, is not the fault's), up to 0.5 s after the
+# safe state:
+# measured 0.1-5 mm here (the largest where a frozen measurement fed the controller for its 200 ms
+# detection time), with the piston within 0.1 mm. The C-joint levers the piston's travel about
+# 16.6 times to the tip (a jog moving the piston 18.4 mm moved the tip 306 mm): a valve still
+# driven at a tenth of its 0.15 m/s for just the 50 ms valve timeout moves the piston 0.75 mm and
+# the tip 12 mm. Hence 10 mm at the tip and, sharper, 1 mm at the piston.
 TIP_BOUND_MM = 10.0
 PISTON_BOUND_MM = 1.0
 
@@ -92,13 +92,15 @@ def late_frames(rig):
             continue
         for line in lines:
             try:
-                e
-      = json.loads(line) except ValueError : continue up =
-          up or e["kind"] == "state_changed" and
-                    e.get("to") in("standby", "damping") if (up and e["kind"] == "fault_raised" and
-                                                             e["fault"].endswith("_timeout") and
-                                                             e["fault"] not in rig.expect_timeouts)
-          : late.append(line) try : st = rig.sim_status()
+                e = json.loads(line)
+            except ValueError:
+                continue
+            up = up or e["kind"] == "state_changed" and e.get("to") in ("standby", "damping")
+            if (up and e["kind"] == "fault_raised" and e["fault"].endswith("_timeout") and
+                    e["fault"] not in rig.expect_timeouts):
+                late.append(line)
+    try:
+        st = rig.sim_status()
         if st["loop"]["max_lateness_us"] > 10000:
             late.append("simulator loop late by %.1f ms" % (st["loop"]["max_lateness_us"] / 1e3))
     except Exception:
@@ -140,18 +142,20 @@ def ack_and_engage(rig, sub, timeout_s=8):
           "left damping right after recovery: %r" % sorted({m["state"] for m in tel}))
     return time.monotonic() - t
 
-#The supervisor's defaults (assets/config/boomdampd.toml [supervisor], the test config keeps them).
+
+# The supervisor's defaults (assets/config/boomdampd.toml [supervisor], the test config keeps them).
 HOLD_MAX_S = 3.0
 RESUME_SETTLE_S = 0.2
 
-#What each kind does now(the table of-- table) : latched at once, or a transient's HOLD that
-#resumes by itself, and latches only when it lasts longer than HOLD_MAX_S.
+# What each kind does now (the table of --table): latched at once, or a transient's HOLD that
+# resumes by itself, and latches only when it lasts longer than HOLD_MAX_S.
 TRANSIENT_FAULTS = {"cyl_state_timeout", "cyl_pressures_timeout", "valve_status_timeout",
                     "cyl_state_period_jitter", "cyl_pressures_period_jitter",
                     "valve_status_period_jitter", "loop_overrun"}
 
-#Where damping goes on without the lost sensor(issue 19 §3, DEGRADED) : the sensor the daemon
-#then does without(its "sensor_lost").As in daemon / safety's fault table (SensorGroup).
+
+# Where damping goes on without the lost sensor (issue 19 §3, DEGRADED): the sensor the daemon
+# then does without (its "sensor_lost"). As in daemon/safety's fault table (SensorGroup).
 _PRESSURES = ["cyl_pressures_" + k for k in ("timeout", "bad_checksum", "bad_counter",
                                              "wrong_length", "period_jitter")] + \
     ["%s_%s" % (p, k) for p in ("supply_pressure", "pressure_a", "pressure_b")
@@ -159,13 +163,12 @@ _PRESSURES = ["cyl_pressures_" + k for k in ("timeout", "bad_checksum", "bad_cou
 DEGRADED_FAULTS = dict([(f, "pressures") for f in _PRESSURES] +
                        [(f, "strain_gauges") for f in ("force_out_of_range", "force_frozen",
                                                        "force_noisy", "force_implausible")])
-#Damping goes on in DEGRADED, so the boom is not held still as by a closed valve : on the force
-#from the pressures it is damped only beyond the seal friction, which hides small swings from
-#the pressures(the default plant's 6-7 kN), and holds a tip limit cycle of ~8 mm (lockstep,
-#tip - shake, freeze : force : limit_cycle_tip_m 8.4 mm); \
-    measured here 0.17 - 10.3 mm at the tip and
-# 0.01 - 0.70 mm at the piston over three force_frozen runs.A runaway valve is still caught : at a
-#tenth of full speed it moves the piston 15 mm in the 1 s this window covers.
+# Damping goes on in DEGRADED, so the boom is not held still as by a closed valve: on the force
+# from the pressures it is damped only beyond the seal friction, which hides small swings from
+# the pressures (the default plant's 6-7 kN), and holds a tip limit cycle of ~8 mm (lockstep,
+# tip-shake, freeze:force: limit_cycle_tip_m 8.4 mm); measured here 0.17-10.3 mm at the tip and
+# 0.01-0.70 mm at the piston over three force_frozen runs. A runaway valve is still caught: at a
+# tenth of full speed it moves the piston 15 mm in the 1 s this window covers.
 DEGRADED_TIP_BOUND_MM = 20.0
 DEGRADED_PISTON_BOUND_MM = 3.0
 SOURCE_LEFT = {"pressures": "with the gauges alone", "strain_gauges": "with the force from the pressures"}
@@ -247,31 +250,32 @@ def check_sql_fault(rig, session, fault):
                   e["kind"] == "state_changed" and e["to"] == "damping"), None)
     check(i_sb is not None and i_dmp is not None, "no fault -> standby -> damping in SQLite")
 
-#-- -- Faults injected into the machine's frames ----
 
-#(case, simulator spec, the daemon's fault, its detection time in ms, why that time)
+# ---- Faults injected into the machine's frames ----
+
+# (case, simulator spec, the daemon's fault, its detection time in ms, why that time)
 SENSOR_FAULTS = [
     ("cyl_state_lost", "drop:cyl_state", "cyl_state_timeout", 10, "DBC timeout"),
     ("cyl_pressures_lost", "drop:cyl_pressures", "cyl_pressures_timeout", 10, "DBC timeout"),
     ("force_frozen", "freeze:force", "force_frozen", 200, "100 frames"),
     ("pressure_a_frozen", "freeze:pressure_a", "pressure_a_frozen", 200, "100 frames"),
-#The DBC 's integer signals cannot carry a NaN: the sensor node' s codec sends 0(and reports
-#it).The daemon sees a force dropping to 0 in one frame.
+    # The DBC's integer signals cannot carry a NaN: the sensor node's codec sends 0 (and reports
+    # it). The daemon sees a force dropping to 0 in one frame.
     ("force_nan", "nan:force", "force_noisy", 2, "next frame"),
     ("position_out_of_range", "range:position=2.5", "position_out_of_range", 2, "next frame"),
     ("force_out_of_range", "value:force=9e9", "force_out_of_range", 2, "next frame"),
     ("pressure_b_out_of_range", "raw:pressure_b=0xFFFF", "pressure_b_out_of_range", 2, "next frame"),
     ("force_noisy", "noise:force=50000", "force_noisy", 10, "a few frames"),
-#The chamber pressure p_A steps down 2.5 MPa(below the 8 MPa step limit, so not "noisy"):
-#the gauges' force then disagrees with p_A*A_A - p_B*A_B by ~50 kN, more than the 10 kN +
-# 10 % tolerance, for longer than the 100 ms persistence.Set from the live p_A below.
+    # The chamber pressure p_A steps down 2.5 MPa (below the 8 MPa step limit, so not "noisy"):
+    # the gauges' force then disagrees with p_A*A_A - p_B*A_B by ~50 kN, more than the 10 kN +
+    # 10 % tolerance, for longer than the 100 ms persistence. Set from the live p_A below.
     ("force_implausible", "value:pressure_a={p_A_minus_2_5MPa}", "force_implausible", 100, "persistence"),
     ("bad_counter", "bad_counter:cyl_state", "cyl_state_bad_counter", 6, "3 frames (rx_errors_max 2)"),
     ("bad_checksum", "bad_checksum:cyl_pressures", "cyl_pressures_bad_checksum", 6, "3 frames"),
     ("wrong_length", "wrong_length:cyl_state", "cyl_state_wrong_length", 6, "3 frames"),
     ("bus_silent", "bus_silence", "cyl_state_timeout", 10, "DBC timeout"),
-#Each frame up to 3 periods(6 ms) late : inter - arrival times off by more than the test
-#config's 1.5 periods, while no gap reaches the 10 ms timeout (4 periods would: 2 + 8 ms).
+    # Each frame up to 3 periods (6 ms) late: inter-arrival times off by more than the test
+    # config's 1.5 periods, while no gap reaches the 10 ms timeout (4 periods would: 2 + 8 ms).
     ("period_jitter", "jitter:cyl_state=3", "cyl_state_period_jitter", 1000, "jitter window"),
     ("valve_fault", "valve_fault", "valve_fault", 10, "VALVE_STATUS period"),
     ("valve_silent", "valve_silent", "valve_status_timeout", 50, "DBC timeout"),
@@ -280,8 +284,7 @@ SENSOR_FAULTS = [
 
 def degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s, inj_ns, session):
     """DEGRADED: damping goes on with the sensor that is left; the valve is held for one cycle at
-    the change of source, never longer;
-  the boom stays where it was; after the cause is gone an
+    the change of source, never longer; the boom stays where it was; after the cause is gone an
     ack returns to DAMPING on both sources."""
     lost = DEGRADED_FAULTS[fault]
     transient = fault in TRANSIENT_FAULTS
@@ -304,8 +307,8 @@ def degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s, in
     check(tip <= DEGRADED_TIP_BOUND_MM and pos <= DEGRADED_PISTON_BOUND_MM,
           "the boom moved: tip %.2f mm, piston %.2f mm" % (tip, pos))
     st = rig.status()
-#An injected pressure value stays constant : 0.2 s after the implausibility pressure_x_frozen
-#says which source lied, and damping moves on to the gauges.
+    # An injected pressure value stays constant: 0.2 s after the implausibility pressure_x_frozen
+    # says which source lied, and damping moves on to the gauges.
     final = "pressures" if spec.startswith("value:pressure") else lost
     check(st["state"] == "degraded" and st.get("sensor_lost") == final,
           "status %s %r, expected degraded %s" % (st["state"], st.get("sensor_lost"), final))
@@ -335,27 +338,27 @@ def sensor_case(kind, spec, fault, budget_ms, why):
             spec = spec.format(p_A_minus_2_5MPa="%.0f" % (rig.sim_status()["truth"]["p_A_Pa"] - 2.5e6))
         mark = sub.mark()
         start_s, inj_ns = rig.inject(spec)
-#The alarm as the HMI gets it.
+        # The alarm as the HMI gets it.
         ev = wait_for(lambda: [e for e in sub.events(mark, "fault_raised") if e.get("fault") == fault],
                       budget_ms / 1e3 + 3, "the fault_raised %s event over IPC" % fault)
         transient = fault in TRANSIENT_FAULTS
         if transient:
-#First a HOLD(the injection stays on, so it then latches after HOLD_MAX_S).
+            # First a HOLD (the injection stays on, so it then latches after HOLD_MAX_S).
             check_hold(sub, mark, fault, budget_ms / 1e3 + 3)
         if fault in DEGRADED_FAULTS:
             return degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s,
                                  inj_ns, session)
-#Telemetry's "faults" are the conditions active now: a step (X_noisy) is gone one frame
-#later, but stays the first fault until acknowledged.
+        # Telemetry's "faults" are the conditions active now: a step (X_noisy) is gone one frame
+        # later, but stays the first fault until acknowledged.
         named = lambda m: fault in m["faults"] or m["first_fault"] == fault  # noqa: E731
         tel = wait_for(lambda: [m for m in sub.telemetry(mark) if m["state"] == "fault" and named(m)],
                        3 + (HOLD_MAX_S + 1 if transient else 0),
                        "telemetry in state fault naming %s" % fault)
         first = tel[0]["first_fault"]
-#The named fault is the one the operator is shown : the first of the episode.
+        # The named fault is the one the operator is shown: the first of the episode.
         check(first == fault, "first fault %s, expected %s" % (first, fault))
-#While it is active, fault_details carries it with its class and the operator's sentence,
-#latching ones first(what the cab's banner names).
+        # While it is active, fault_details carries it with its class and the operator's sentence,
+        # latching ones first (what the cab's banner names).
         active = [m for m in tel if fault in m["faults"]]
         for m in active[:1]:
             d = {x["name"]: x for x in m["fault_details"]}
@@ -372,7 +375,7 @@ def sensor_case(kind, spec, fault, budget_ms, why):
               "safe state %.1f ms after the fault (command %.1f, valve %s ms), allowed %d + %d ms"
               % (safe_ms, cmd_ms, valve_ms, budget_ms, MARGIN_MS))
         if transient:
-#Held all along : the hold never let the valve be driven before it latched.
+            # Held all along: the hold never let the valve be driven before it latched.
             check(not any(m["valve_enable"] for m in sub.telemetry(mark)
                           if m["t_s"] > tel[0]["t_s"] - HOLD_MAX_S + 0.2),
                   "the valve was driven between the hold and the fault")
@@ -417,7 +420,7 @@ def case_sensor_stall():
         cmd_ms, valve_ms = safe_delay_ms(rig, start_s, inj_ns)
         safe_ms = max(cmd_ms, valve_ms or 0.0)
         check(safe_ms <= 10 + MARGIN_MS, "safe state %.1f ms after the stall began" % safe_ms)
-#Back by itself : telemetry in DAMPING after the hold, no ack sent.
+        # Back by itself: telemetry in DAMPING after the hold, no ack sent.
         tel = wait_for(lambda: (lambda t: [m for m in t if m["state"] == "damping" and
                                             any(x["state"] == "hold" for x in t if x["t_s"] < m["t_s"])])(
                            sub.telemetry(mark)), 3, "damping again after the hold")
@@ -447,7 +450,8 @@ def case_sensor_stall():
     finally:
         sub.close()
 
-#-- -- The RT loop stalled -- --
+
+# ---- The RT loop stalled ----
 
 def case_loop_overrun():
     """SIGRTMIN through boomdampd --test-hooks: overrun_max + 10 cycles each stalled 4 periods."""
@@ -465,12 +469,12 @@ def case_loop_overrun():
         rig.signal(signal.SIGRTMIN)
         start_s = st["sim_time_s"] + (t_sig - st["mono_ns"]) * 1e-9
         overrun_max = 40  # the test config's [watchdog] (tests/ipc Rig.config_text)
-#That many stalled cycles, each 4 periods of busy wait and then up to one period until
-#the loop's next deadline in phase (it skips the missed ones).
+        # That many stalled cycles, each 4 periods of busy wait and then up to one period until
+        # the loop's next deadline in phase (it skips the missed ones).
         budget_ms = (overrun_max + 1) * (4 + 1) * 2.0
         wait_for(lambda: [e for e in sub.events(mark, "fault_raised") if e.get("fault") == "loop_overrun"],
                  3, "loop_overrun over IPC")
-#A transient : HOLD, not FAULT.
+        # A transient: HOLD, not FAULT.
         check_hold(sub, mark, "loop_overrun", 3)
         cmd_ms, valve_ms = safe_delay_ms(rig, start_s, t_sig)
         safe_ms = max(cmd_ms, valve_ms or 0.0)
@@ -481,8 +485,8 @@ def case_loop_overrun():
         check(d_over > overrun_max, "only %d overruns counted" % d_over)
         tip, pos = tip_excursion_mm(rig, start_s, rig.sim_status()["sim_time_s"])
         check(tip <= TIP_BOUND_MM and pos <= PISTON_BOUND_MM, "the boom moved: tip %.2f mm, piston %.2f mm" % (tip, pos))
-#The budget clears once the stalled cycles age out of its window(500 cycles) : then
-#damping resumes by itself, without an ack, well within the 3 s hold.
+        # The budget clears once the stalled cycles age out of its window (500 cycles): then
+        # damping resumes by itself, without an ack, well within the 3 s hold.
         wait_for(lambda: [m for m in sub.telemetry(mark) if m["state"] == "damping"
                           and any(x["state"] == "hold" for x in sub.telemetry(mark)
                                   if x["t_s"] < m["t_s"])],
@@ -502,20 +506,20 @@ def case_loop_overrun():
     finally:
         sub.close()
 
-#-- -- The HMI -- --
+
+# ---- The HMI ----
 
 def case_hmi_lost_jogging():
     """A panel jogs with heartbeats every 50 ms and then hangs (connection open, nothing sent):
     the spring base stops within the 200 ms heartbeat timeout (+ the jog ramp), damping goes
-    on;
-  releasing the jog and jogging again with heartbeats moves it again."""
+    on; releasing the jog and jogging again with heartbeats moves it again."""
     rig = new_rig("hmi_lost")
     sub = Subscriber(rig.socket, rate_hz=100)
     try:
         rig.damping_on()
         wait_state(sub, "damping")
         session = rig.status()["store"]["session_id"]
-#The daemon's clock: telemetry t_s counts from its start.
+        # The daemon's clock: telemetry t_s counts from its start.
         t_a = time.monotonic()
         up = rig.status()["uptime_s"]
         t_b = time.monotonic()
@@ -540,10 +544,10 @@ def case_hmi_lost_jogging():
         check(abs(v_jog - rate) < 0.3 * rate, "spring base moved at %.4f m/s while jogging at %.3f" % (v_jog, rate))
         after = [(t, y) for t, y in pts if t >= 0]
         y_final = after[-1][1]
-#The motion stops : the first sample from which on the spring base stays within 0.1 mm of
-#where it ends.
+        # The motion stops: the first sample from which on the spring base stays within 0.1 mm of
+        # where it ends.
         t_stop = next(t for t, y in after if all(abs(y2 - y_final) < 1e-4 for t2, y2 in after if t2 >= t))
-#The stop begins : the rate falls below 90 % of the jog rate.
+        # The stop begins: the rate falls below 90 % of the jog rate.
         t_brake = None
         for (ta, ya), (tb, yb) in zip(after, after[1:]):
             if tb > ta and (yb - ya) / (tb - ta) < 0.9 * rate:
@@ -553,19 +557,19 @@ def case_hmi_lost_jogging():
         check(ev, "hmi_heartbeat_lost did not reach the subscriber")
         check(t_brake is not None and t_brake <= 0.2 + MARGIN_MS / 1e3,
               "the spring base kept its rate for %s s after the last heartbeat" % t_brake)
-#A motion stop halts the spring base in the cycle of the fault(no jog ramp) : standstill
-#within the 200 ms heartbeat timeout, plus this VM's margin.
+        # A motion stop halts the spring base in the cycle of the fault (no jog ramp): standstill
+        # within the 200 ms heartbeat timeout, plus this VM's margin.
         check(t_stop <= 0.2 + MARGIN_MS / 1e3, "the spring base stopped %.3f s after the last heartbeat" % t_stop)
         st = rig.status()
         check(st["state"] == "damping", "damping stopped: %s" % st["state"])
-#No tip bound here : damping goes on, and the piston follows the spring base to where it
-#stopped through the spring - damper(time constant d / c ~1.3 s) - by design.Reported:
-#the piston's speed in the last 0.2 s of the hang against its speed while jogging.
+        # No tip bound here: damping goes on, and the piston follows the spring base to where it
+        # stopped through the spring-damper (time constant d/c ~ 1.3 s) - by design. Reported:
+        # the piston's speed in the last 0.2 s of the hang against its speed while jogging.
         v_pist_jog = statistics.mean(abs(m["piston_velocity_m_s"]) for m in tel
                                      if -0.3 < m["t_s"] + t0 - last_hb < 0)
         v_pist_end = statistics.mean(abs(m["piston_velocity_m_s"]) for m in tel
                                      if m["t_s"] + t0 - last_hb > 1.0)
-#Recovery : release the jog, jog again with heartbeats : it moves again.
+        # Recovery: release the jog, jog again with heartbeats: it moves again.
         check(j.command("jog", rate_m_s=0.0)["ok"], "release")
         time.sleep(0.1)
         check(j.command("jog", rate_m_s=-rate)["ok"], "jog again")
@@ -623,8 +627,8 @@ def case_hmi_flood():
                     len(tel) / el, gaps, rtts[len(rtts) // 2], rtts[-1])
 
         base = measure(window_s)
-#The flood, from a process of its own(so that this one's probe and subscriber do not
-#share its interpreter) : see flood_main.
+        # The flood, from a process of its own (so that this one's probe and subscriber do not
+        # share its interpreter): see flood_main.
         fp = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--flood", rig.socket,
                                "%.1f" % (window_s + 0.4)], stdout=subprocess.PIPE, text=True)
         t_f = time.monotonic()
@@ -645,8 +649,8 @@ def case_hmi_flood():
         check(c_over > 0.98 * 500 * (el_d - 0.3), "the loop ran %d cycles in %.1f s" % (c_over, el_d))
         check(during[3] > 0.9 * 50 and during[4] < 0.25, "the subscriber got %.1f Hz, gap %.3f s" % during[3:5])
         check(base[3] > 0.9 * 50, "the subscriber got %.1f Hz without the flood" % base[3])
-#Another panel's heartbeats keep within the 200 ms heartbeat timeout (50 ms margin): a
-#flood elsewhere must not stop an operator's jog.
+        # Another panel's heartbeats keep within the 200 ms heartbeat timeout (50 ms margin): a
+        # flood elsewhere must not stop an operator's jog.
         check(during[6] < 150, "another client's heartbeat round trip up to %.0f ms during the flood"
               % during[6])
         st = rig.status()
@@ -661,7 +665,8 @@ def case_hmi_flood():
     finally:
         sub.close()
 
-#-- -- The daemon's process ----
+
+# ---- The daemon's process ----
 
 def case_kill9(reps=10):
     """kill -9 while damping, reps times on one simulator: the simulated valve goes neutral by
@@ -691,11 +696,11 @@ def case_kill9(reps=10):
                 time.sleep(0.4)
                 st = rig.sim_status()
                 tip, pos = tip_excursion_mm(rig, t_kill_s, st["sim_time_s"])
-#The simulator's worst tick lateness is a lifetime maximum: a new one above 1 ms
-#in this repetition means its own loop was late(this VM), which is retried once.
+                # The simulator's worst tick lateness is a lifetime maximum: a new one above 1 ms
+                # in this repetition means its own loop was late (this VM), which is retried once.
                 late = st["loop"]["max_lateness_us"] > max(lat0, 1000)
-#The valve 's 50 ms timeout, checked at the simulator' s 2 ms ticks(one tick of
-#tolerance), plus 1 ms for that tick's own wake-up at SCHED_FIFO.
+                # The valve's 50 ms timeout, checked at the simulator's 2 ms ticks (one tick of
+                # tolerance), plus 1 ms for that tick's own wake-up at SCHED_FIFO.
                 ok = gap <= 50 + 2 + 1 and v["neutral_reason"] == "timeout" and tip <= TIP_BOUND_MM
                 if not ok and attempt == 1 and late:
                     retried += 1
@@ -726,9 +731,10 @@ def case_kill9(reps=10):
             max(tips), line)
     check(not fails, "%d of %d repetitions failed" % (len(fails), len(g)))
 
-# 2000 unanswered commands at a time : far past the daemon's per-client backlog (64), so that the
-#flooder is held back on its own socket.Before that backpressure existed this backlog delayed
-#other clients' telemetry by 0.3-0.45 s (found by this case, fixed in daemon/ipc/src/server.cpp).
+
+# 2000 unanswered commands at a time: far past the daemon's per-client backlog (64), so that the
+# flooder is held back on its own socket. Before that backpressure existed this backlog delayed
+# other clients' telemetry by 0.3-0.45 s (found by this case, fixed in daemon/ipc/src/server.cpp).
 WINDOW = int(os.environ.get("FLOOD_WINDOW", "2000"))
 
 
@@ -795,10 +801,10 @@ def case_sigterm():
         check(sub.closed_within(2), "the HMI's connection stayed open")
         cmd_ms, valve_ms = safe_delay_ms(rig, start_s, t_sig)
         v = rig.sim_status()["valve"]
-#Put to hold by the daemon 's last command (enable 0), not by the valve' s own timeout : the
-#neutral episode began within a 2 ms tick(+2 ms) of the last valid command frame, and no
-#timeout took an active valve to neutral.(Once the daemon is gone, the valve reports
-#"timeout" as the reason it stays neutral : that is not an episode of its own.)
+        # Put to hold by the daemon's last command (enable 0), not by the valve's own timeout: the
+        # neutral episode began within a 2 ms tick (+ 2 ms) of the last valid command frame, and no
+        # timeout took an active valve to neutral. (Once the daemon is gone, the valve reports
+        # "timeout" as the reason it stays neutral: that is not an episode of its own.)
         check(v["timeout_neutral_count"] == v0["timeout_neutral_count"] and
               v["neutral_since_s"] is not None and v["neutral_since_s"] <= v["last_valid_cmd_s"] + 0.004,
               "the valve was not put to hold by the daemon: %r" % v)
@@ -812,7 +818,8 @@ def case_sigterm():
     finally:
         sub.close()
 
-#-- -- The session store -- --
+
+# ---- The session store ----
 
 def store_alarm(sub, mark, what, timeout_s=5):
     return wait_for(lambda: next((m for m in sub.telemetry(mark) if not m["store"]["ok"] and what in m["store"]["error"]), None),
@@ -961,7 +968,8 @@ def case_db_unwritable():
             rig.daemon.wait()
         umount(state)
 
-#-- -- The config -- --
+
+# ---- The config ----
 
 def config_variants(assets):
     """(what, text or None for a missing file, what the one line must name): the key; for a
@@ -1039,7 +1047,8 @@ def case_config_broken():
     summary("config_broken", "- (exit 2)", "-", "-",
             "%d variants, each exit 2 with one line naming the key" % len(results))
 
-#-- -- Running -- --
+
+# ---- Running ----
 
 CASES = {k: (lambda k=k, s=s, f=f, b=b, w=w: sensor_case(k, s, f, b, w)) for k, s, f, b, w in SENSOR_FAULTS}
 CASES.update({
@@ -1103,7 +1112,7 @@ def main():
         return 77
     for tool, package in (("setpriv", "util-linux"), ("chrt", "util-linux"), ("mount", "mount")):
         if shutil.which(tool) is None:
-#Root but the tool is missing : an install step is missing, not a reason to skip.
+            # Root but the tool is missing: an install step is missing, not a reason to skip.
             print(f"FAIL: {tool} not found: install the Debian package {package} (scripts/deps)",
                   file=sys.stderr)
             return 1

@@ -101,7 +101,7 @@ class FaultRig(ipc.Rig):
             wait_for(lambda: self.ready(), 15, "boomdampd with fresh sensors")
             wait_for(lambda: self.acknowledged(), 10, "boomdampd in standby")
 
-#-- -- the simulator -- --
+    # ---- the simulator ----
     def simc(self, line):
         reply = self.sim_cmd(line)
         check(not reply.startswith("error"), "sim '%s': %s" % (line, reply))
@@ -135,14 +135,16 @@ class FaultRig(ipc.Rig):
             p = line.split(",")
             if len(p) == len(head):
                 try:
-                    rows
-    .append({
-      k: float(v) for k, v in zip(head, p)
-    }) except ValueError : pass return rows
+                    rows.append({k: float(v) for k, v in zip(head, p)})
+                except ValueError:
+                    pass
+        return rows
 
-#-- -- the daemon -- --
-                           def command(self, cmd, **args)
-        : c = Client(self.socket) c.hello("fault-suite") try :
+    # ---- the daemon ----
+    def command(self, cmd, **args):
+        c = Client(self.socket)
+        c.hello("fault-suite")
+        try:
             return c.command(cmd, **args)
         finally:
             c.close()
@@ -156,7 +158,7 @@ class FaultRig(ipc.Rig):
             st = self.status()["state"]
             if st == "damping":
                 return
-#FAULT, and DEGRADED back to both sources : an ack; STANDBY(or an ack's result): on.
+            # FAULT, and DEGRADED back to both sources: an ack; STANDBY (or an ack's result): on.
             ack = st in ("fault", "degraded")
             last = self.command("ack" if ack else "damping", **({} if ack else {"on": True}))
             time.sleep(0.05 if last.get("ok") else 0.2)
@@ -165,8 +167,8 @@ class FaultRig(ipc.Rig):
 
     def valve_commands(self):
         """(monotonic s, enable, u) of every VALVE_CMD this daemon sent."""
-#The log's stamps are wall clock (CLOCK_MONOTONIC + an offset the daemon took at start):
-#back to CLOCK_MONOTONIC with the offset now(NTP slews < 0.5 ms / s).
+        # The log's stamps are wall clock (CLOCK_MONOTONIC + an offset the daemon took at start):
+        # back to CLOCK_MONOTONIC with the offset now (NTP slews < 0.5 ms/s).
         off = time.time() - time.monotonic()
         try:
             return [(t - off, en, u) for t, en, u in parse_commands(open(self.record).read())]
