@@ -861,6 +861,7 @@ TEST(SupervisorNames, Stable) {
   EXPECT_STREQ(state_name(State::kDamping), "damping");
   EXPECT_STREQ(state_name(State::kFault), "fault");
   EXPECT_STREQ(state_name(State::kHold), "hold");
+  EXPECT_STREQ(state_name(State::kDegraded), "degraded");
   EXPECT_STREQ(state_name(static_cast<State>(9)), "unknown");
   EXPECT_STREQ(request_name(Request::kDampingOn), "damping_on");
   EXPECT_STREQ(request_name(Request::kDampingOff), "damping_off");
