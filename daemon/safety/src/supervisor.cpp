@@ -172,6 +172,15 @@ void Supervisor::enter(State to, Fault cause) noexcept {
   entered_tick_ = out_.tick;
 }
 
+void Supervisor::acknowledge() noexcept {
+  Event e;
+  e.kind = EventKind::kAcknowledged;
+  e.fault = out_.first_fault;
+  push(e);
+  out_.latched.clear();
+  out_.first_fault = Fault::kNone;
+}
+
 void Supervisor::refuse(Request r, Refusal why) noexcept {
   Event e;
   e.kind = EventKind::kRequestRefused;
@@ -263,12 +272,7 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     // latches again in the next tick, as a degraded latch of STANDBY.
     if (in.ack) {
       if (out_.tick - last_fault_tick_ >= settle_ticks_) {
-        Event e;
-        e.kind = EventKind::kAcknowledged;
-        e.fault = out_.first_fault;
-        push(e);
-        out_.latched.clear();
-        out_.first_fault = Fault::kNone;
+        acknowledge();
         enter(State::kStandby, Fault::kNone);
       } else {
         refuse(Request::kAck, Refusal::kCauseSettling);
@@ -306,12 +310,7 @@ const SupervisorOutput& Supervisor::step(const SupervisorInputs& in) noexcept {
     } else if (out_.tick - last_cause_tick_ < settle_ticks_) {
       refuse(Request::kAck, Refusal::kCauseSettling);
     } else {
-      Event e;
-      e.kind = EventKind::kAcknowledged;
-      e.fault = out_.first_fault;
-      push(e);
-      out_.latched.clear();
-      out_.first_fault = Fault::kNone;
+      acknowledge();
       if (out_.state == State::kDegraded && start == State::kDegraded) {
         enter(State::kDamping, Fault::kNone);
       }

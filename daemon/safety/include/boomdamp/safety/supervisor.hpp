@@ -205,6 +205,8 @@ class Supervisor {
  private:
   void enter(State to, Fault cause) noexcept;
   void refuse(Request r, Refusal why) noexcept;
+  // The ack's event; the latch and the first fault cleared.
+  void acknowledge() noexcept;
   void push(Event e) noexcept;
 
   bool config_valid_;
