@@ -307,6 +307,10 @@ def degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s, in
     check(tip <= DEGRADED_TIP_BOUND_MM and pos <= DEGRADED_PISTON_BOUND_MM,
           "the boom moved: tip %.2f mm, piston %.2f mm" % (tip, pos))
     st = rig.status()
+    # The operator can still move the boom: a jog is taken in DEGRADED (and stopped at once).
+    r = rig.command("jog", rate_m_s=0.002)
+    rig.command("jog", rate_m_s=0.0)
+    check(r.get("ok"), "a jog in DEGRADED was refused: %r" % r)
     # An injected pressure value stays constant: 0.2 s after the implausibility pressure_x_frozen
     # says which source lied, and damping moves on to the gauges.
     final = "pressures" if spec.startswith("value:pressure") else lost

@@ -756,11 +756,11 @@ void IpcServer::run() {
             "rate_m_s " + ipc::format_number(*rate) + " outside " + range_text(-max, max, "m/s"));
         return;
       }
-      // The spring base moves the boom only through the spring, i.e. while damping: a jog in
-      // STANDBY or FAULT would be taken and do nothing, and a panel would say it moves. A stop
-      // (rate 0) is always taken.
+      // The spring base moves the boom only through the spring, i.e. while damping (DEGRADED
+      // too): a jog in STANDBY, HOLD or FAULT would be taken and do nothing, and a panel would say
+      // it moves. A stop (rate 0) is always taken.
       const auto state = static_cast<safety::State>(status.state.load(std::memory_order_relaxed));
-      if (*rate != 0 && state != safety::State::kDamping) {
+      if (*rate != 0 && state != safety::State::kDamping && state != safety::State::kDegraded) {
         refuse(c, id, cmd, ipc::code::kRefused,
                std::string("the spring base moves only while damping (now ") +
                    state_text(static_cast<std::uint8_t>(state)) + ")");
