@@ -380,10 +380,48 @@ void AppModel::RequestD(double d_Ns_per_m, double now_s) {
   Send(c, "d", now_s);
 }
 
+double AppModel::SpringStretch_m() const {
+  if (!(DampingActs(state_) || state_ == DampingState::kHold)) return kNaN;
+  return spring_base_m_ - position_m_;
+}
+
+AppModel::Range AppModel::AllowedRange(const ParamEntry& e) const {
+  Range r{e.min, e.max, false};
+  const Limits l = limits();
+  const auto narrow = [&r](double lo, double hi) {
+    if (std::isfinite(lo) && lo > r.lo) {
+      r.lo = lo;
+      r.narrowed = true;
+    }
+    if (std::isfinite(hi) && hi < r.hi) {
+      r.hi = hi;
+      r.narrowed = true;
+    }
+  };
+  const auto current = [this](const char* name, double telemetry) {
+    if (std::isfinite(telemetry)) return telemetry;
+    const ParamEntry* p = FindParam(name);
+    return p != nullptr ? p->value : kNaN;
+  };
+  const double c = current("spring_damper.c_N_per_m", c_N_per_m_);
+  const double d = current("spring_damper.d_Ns_per_m", d_Ns_per_m_);
+  if (e.name == "spring_damper.c_N_per_m") narrow(l.c_min_N_per_m, l.c_max_N_per_m);
+  if (e.name == "spring_damper.d_Ns_per_m") narrow(l.d_min_Ns_per_m, l.d_max_Ns_per_m);
+  if (e.name == "limits.c_min_N_per_m") narrow(kNaN, c);
+  if (e.name == "limits.c_max_N_per_m") narrow(c, kNaN);
+  if (e.name == "limits.d_min_Ns_per_m") narrow(kNaN, d);
+  if (e.name == "limits.d_max_Ns_per_m") narrow(d, kNaN);
+  return r;
+}
+
 void AppModel::RequestParam(const std::string& name, double value, double now_s) {
   if (const ParamEntry* p = FindParam(name)) {
     if (std::isfinite(p->min) && std::isfinite(p->max)) value = std::clamp(value, p->min, p->max);
   }
+  RequestParamAsTyped(name, value, now_s);
+}
+
+void AppModel::RequestParamAsTyped(const std::string& name, double value, double now_s) {
   Command c{Command::Kind::kSetParam};
   c.name = name;
   c.value = value;

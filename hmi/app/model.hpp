@@ -26,6 +26,8 @@ DampingState ParseDampingState(const std::string& s);
 enum class Role : std::uint8_t { kOperator, kTechnician };
 const char* RoleName(Role r);
 enum class Screen : std::uint8_t { kOperator, kTechnician };
+// The technician screen on a small display: one page at a time (on a wide one, all at once).
+enum class TechPage : std::uint8_t { kLimits, kSettings, kSessions };
 
 enum class LinkPhase : std::uint8_t {
   kConnecting,  // no welcome yet since start: nothing to show
@@ -218,6 +220,11 @@ class AppModel {
   double valve_command() const { return valve_command_; }
   double rod_force_N() const { return force_N_; }
   double spring_base_m() const { return spring_base_m_; }
+  // How far the virtual spring is stretched, y0 - y: what the operator acts on when jogging (the
+  // piston follows the spring base). At rest it is the load over c; y0 itself jumps on engage to
+  // the piston plus that stretch, which read as a jump of the boom. NaN unless damping is engaged
+  // (or paused): otherwise the daemon has no spring base.
+  double SpringStretch_m() const;
   double stroke_m() const;  // from the table, or 1.5 m
   // Static load over the plot window (its mean) and the band half-width around it.
   bool StaticLoad(double now_s, double* static_N, double* band_N) const;
@@ -232,6 +239,16 @@ class AppModel {
 
   const std::vector<ParamEntry>& params() const { return params_; }
   const ParamEntry* FindParam(const std::string& name) const;
+  // What the daemon takes for a parameter now: its declared [min, max], narrowed for c and d by
+  // the operator's limits, and for a limit by the value it bounds (c_max may not fall below c).
+  // `narrowed` says the table's range is not the whole story.
+  struct Range {
+    double lo = kNaN;
+    double hi = kNaN;
+    bool narrowed = false;
+    bool Contains(double v) const { return v >= lo && v <= hi; }
+  };
+  Range AllowedRange(const ParamEntry& e) const;
   const TuneStatus& tune() const { return tune_; }
   const std::vector<SessionSummary>& sessions() const { return sessions_; }
   bool sessions_requested() const { return sessions_requested_; }
@@ -253,6 +270,8 @@ class AppModel {
   void RequestD(double d_Ns_per_m, double now_s);
   // Clamped to the row's min/max.
   void RequestParam(const std::string& name, double value, double now_s);
+  // As typed, unclamped: the daemon decides, and its refusal (with its reason) is the answer.
+  void RequestParamAsTyped(const std::string& name, double value, double now_s);
   // Called every frame with the jog control's state: -1 retract, +1 extend, 0 released. Edges
   // become jog commands; while held, heartbeats go out every heartbeat_period_s (from Tick).
   void SetJogInput(int direction, double now_s);
@@ -269,6 +288,9 @@ class AppModel {
 
   // UI state that is not the daemon's (which screen, which session the plot shows).
   Screen screen = Screen::kOperator;
+  TechPage tech_page = TechPage::kLimits;
+  std::string selected_param;  // the settings row the editor works on ("" = none)
+  double edit_param_SI = kNaN;  // the editor's value, SI
 
  private:
   std::uint64_t Send(Command c, const std::string& purpose, double now_s);

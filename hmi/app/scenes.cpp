@@ -52,7 +52,8 @@ struct FeedOptions {
   double t_from_s;
   double t_to_s;  // exclusive
   double position_m = 0.742;
-  double spring_base_m = 0.745;
+  // As the daemon sets it on engage: the piston plus the static load's stretch F/c (183 mm).
+  double spring_base_m = 0.742 + kStaticForce_N / 9.3e5;
   bool sensors_ready = true;
   double data_age_ms = 6;
   std::vector<std::string> faults;  // from t_fault_s on
@@ -224,8 +225,14 @@ const std::vector<SceneSpec>& Scenes() {
        Role::kOperator},
       {"refused", "the daemon refused a c change and a damping request", 1280, 800, false,
        Role::kOperator},
-      {"technician", "technician screen: limits, settings, tuning, sessions", 1280, 800, false,
-       Role::kTechnician},
+      {"technician",
+       "technician screen: limits, settings (c = 8e6 typed, refused with the daemon's reason), "
+       "tuning, sessions",
+       1280, 800, false, Role::kTechnician},
+      {"compact_technician", "800x480 technician: the settings page, the same refusal", 800, 480,
+       false, Role::kTechnician},
+      {"compact_tech_sessions", "800x480 technician: the sessions page, a session loaded", 800,
+       480, false, Role::kTechnician},
       {"compact_damping", "800x480: damping engaged", 800, 480, false, Role::kOperator},
       {"compact_fault", "800x480: sensor timeout fault", 800, 480, false, Role::kOperator},
       {"night_damping", "night theme: damping engaged", 1280, 800, true, Role::kOperator},
@@ -328,6 +335,14 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     later.faults = {};
     later.fault_details = {};
     Feed(m, later);
+    // The operator acknowledged 2 s ago; the daemon refused: the stuck reading is still there.
+    m->Acknowledge(kNow - 2);
+    for (const Command& c : m->TakeOutbox()) {
+      m->OnReply(c.id, false,
+                 "ack refused by the supervisor: cause_active (the cause is still present: "
+                 "acknowledge once it has cleared)",
+                 kNow - 1.9);
+    }
   } else if (name == "stale_link") {
     o.swing = {kNow - 29, 55e3, kNow - 17};
     o.kpi = damped;
@@ -345,13 +360,17 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
       if (c.kind == Command::Kind::kSet) {
         m->OnReply(c.id, false, "c_N_per_m 6e6 outside [3e5, 4e6] N/m", kNow - 0.9);
       } else {
-        m->OnReply(c.id, false, "sensors_not_ready", kNow - 0.9);
+        m->OnReply(c.id, false,
+                   "damping on refused by the supervisor: sensors_not_ready (not every sensor is "
+                   "reporting yet: wait for the sensors)",
+                   kNow - 0.9);
       }
     }
     o.t_from_s = kNow - 1;
     o.t_to_s = kNow;
     Feed(m, o);
-  } else if (name == "technician") {
+  } else if (name == "technician" || name == "compact_technician" ||
+             name == "compact_tech_sessions") {
     o.swing = {kNow - 29, 55e3, kNow - 17};
     o.kpi = damped;
     Feed(m, o);
@@ -369,6 +388,15 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
                    {10, "2024-06-02 16:12", 842.0, "aborted"}},
                   kNow - 0.9);
     m->OnSession(FixtureSession(12), kNow - 0.5);
+    // The technician typed c = 8e6 in the settings editor and sent it: the limits say no.
+    m->selected_param = "spring_damper.c_N_per_m";
+    m->edit_param_SI = 8e6;
+    m->RequestParamAsTyped("spring_damper.c_N_per_m", 8e6, kNow - 1.5);
+    for (const Command& c : m->TakeOutbox()) {
+      m->OnReply(c.id, false, "c_N_per_m 8e6 outside [3e5, 6e6] N/m", kNow - 1.4);
+    }
+    if (name == "compact_technician") m->tech_page = TechPage::kSettings;
+    if (name == "compact_tech_sessions") m->tech_page = TechPage::kSessions;
   }
   // Outbox content of a fixture goes nowhere.
   m->TakeOutbox();

@@ -106,6 +106,15 @@ bool WriteTargets(const std::string& path, const DrawnFrame& drawn) {
                             {"enabled", t.enabled}});
   }
   j["texts"] = drawn.texts;
+  j["drawn_texts"] = nlohmann::json::array();
+  for (const auto& t : drawn.drawn_texts) {
+    j["drawn_texts"].push_back({{"text", t.text},
+                                {"rect", {t.x0, t.y0, t.x1, t.y1}},
+                                {"box", {t.bx0, t.by0, t.bx1, t.by1}},
+                                {"split_word", t.split_word},
+                                {"scrolls", t.scrolls},
+                                {"label_of", t.label_of}});
+  }
   std::ofstream out(path);
   out << j.dump(2) << "\n";
   return static_cast<bool>(out);

@@ -6,6 +6,7 @@
 #include <cfloat>
 
 #include "views/views.hpp"
+#include "views/widgets.hpp"
 
 namespace boomdamp::hmi {
 
@@ -59,6 +60,7 @@ void Ui::BeginFrame(Backend& backend, double dt_s, const PointerInput* pointer) 
   }
   ImGui::NewFrame();
   drawn_.Clear();
+  RecordTextsInto(&drawn_);
 }
 
 void Ui::EndFrame(Backend& backend) {

@@ -35,6 +35,15 @@ void DrawAlarmsPanel(AppModel& m, ViewContext& ctx, Rect r) {
           can_ack)) {
     m.Acknowledge(ctx.now_s);
   }
+  // Above it: why the last acknowledgement was refused, in the daemon's words.
+  float list_bottom = by - ctx.Px(4);
+  if (const Feedback* fb = m.FeedbackFor("ack", ctx.now_s);
+      ctx.link_live && fb != nullptr && !fb->pending && !fb->ok) {
+    const ImVec2 ts = TextSize(ctx.fonts.small, fb->text.c_str(), width);
+    list_bottom = by - ctx.Px(6) - ts.y;
+    TextAtWrapped(dl, ctx.fonts.small, ImVec2(c.x, list_bottom + ctx.Px(2)), p.fault,
+                  fb->text.c_str(), width);
+  }
 
   // The list: active first, in the daemon's ranking (so its top row is what the banner names),
   // newest first within each group and where the daemon gives no ranking.
@@ -54,14 +63,14 @@ void DrawAlarmsPanel(AppModel& m, ViewContext& ctx, Rect r) {
   });
   float y = c.y;
   const float row_h = ctx.fonts.body->FontSize + ctx.Px(8);
-  dl->PushClipRect(ImVec2(c.x, c.y), ImVec2(right, by - ctx.Px(4)), true);
+  dl->PushClipRect(ImVec2(c.x, c.y), ImVec2(right, list_bottom), true);
   if (order.empty()) TextAt(dl, ctx.fonts.body, ImVec2(c.x, y), p.text_dim, "no alarms");
   // A transient that only pauses damping is amber; in FAULT it may be what latched: red.
   const auto paused = [&m](const Alarm* a) {
     return a->transient && m.state() != DampingState::kFault;
   };
   for (const Alarm* a : order) {
-    if (y + row_h > by) break;
+    if (y + row_h > list_bottom) break;
     const float dot_r = ctx.Px(8);
     dl->AddCircleFilled(ImVec2(c.x + dot_r, y + row_h * 0.5f - ctx.Px(2)), dot_r,
                         a->Active() && !paused(a) ? p.fault : p.warning);

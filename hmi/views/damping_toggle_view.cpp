@@ -1,5 +1,6 @@
 // The damping on/off toggle: one big button that says what the damping is and what a tap does.
 // Locked when nothing live says what the boom is doing, and in FAULT until acknowledged.
+#include <algorithm>
 #include <string>
 
 #include "views.hpp"
@@ -34,7 +35,7 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   } else if (pending) {
     hint = on ? "switching off\xE2\x80\xA6" : "switching on\xE2\x80\xA6";
   } else if (fb != nullptr && !fb->ok) {
-    hint = "refused: " + fb->text;
+    hint = fb->text.find("refused") != std::string::npos ? fb->text : "refused: " + fb->text;
     hint_col = p.fault;
   } else if (paused) {
     hint = "paused; tap to switch off";
@@ -44,6 +45,15 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
     hint_col = p.text;
   } else {
     hint = on ? "tap to switch damping off" : "tap to switch damping on";
+  }
+  // The hint in one line, in the body font or else the small one. A refusal too long for it is
+  // written whole on the banner (header_view), and the hint points there.
+  const float width = r.size.x - 2 * pad;
+  ImFont* hint_font = ctx.fonts.body;
+  if (TextSize(hint_font, hint.c_str()).x > width) hint_font = ctx.fonts.small;
+  if (TextSize(hint_font, hint.c_str()).x > width && fb != nullptr && !fb->ok) {
+    hint = "refused: the reason is on the banner";
+    hint_font = TextSize(ctx.fonts.body, hint.c_str()).x <= width ? ctx.fonts.body : ctx.fonts.small;
   }
   const float hint_h = ctx.fonts.body->FontSize + ctx.Px(6);
   const ImVec2 size(r.size.x - 2 * pad, r.size.y - 2 * pad - hint_h);
@@ -60,9 +70,10 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   }
   if (ctx.drawn) ctx.drawn->texts["damping_toggle"] = label;
   ImGui::GetWindowDrawList()->PushClipRect(r.pos, ImVec2(r.pos.x + r.size.x, r.pos.y + r.size.y));
-  TextAt(ImGui::GetWindowDrawList(), ctx.fonts.body,
+  TextAt(ImGui::GetWindowDrawList(), hint_font,
          ImVec2(r.pos.x + pad, r.pos.y + r.size.y - pad - hint_h + ctx.Px(4)), hint_col,
          hint.c_str());
+  if (ctx.drawn) ctx.drawn->texts["damping_hint"] = hint;
   ImGui::GetWindowDrawList()->PopClipRect();
   EndPanel();
 }

@@ -119,7 +119,17 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
   const float right_w = narrow ? ctx.Px(310) : ctx.Px(372);
   const ImVec2 b0 = r.pos;
   const ImVec2 b1(r.pos.x + r.size.x - right_w - ctx.gap_px, r.pos.y + r.size.y);
-  const Banner banner = BannerFor(m, ctx);
+  Banner banner = BannerFor(m, ctx);
+  // A refused acknowledgement is answered where it was asked, in the daemon's words (it says why:
+  // the cause is still there, or has only just gone).
+  // So is a refused damping request: its reason is too long for the toggle's one line.
+  for (const char* purpose : {"damping", "ack"}) {
+    if (const Feedback* fb = m.FeedbackFor(purpose, ctx.now_s);
+        ctx.link_live && fb != nullptr && !fb->pending && !fb->ok) {
+      banner.detail = fb->text;
+      if (ctx.drawn) ctx.drawn->texts[std::string("feedback_") + purpose] = fb->text;
+    }
+  }
   const ImU32 ink = banner.ink != 0 ? banner.ink : p.text_on_colour;
   if (ctx.drawn) {
     ctx.drawn->texts["state_banner"] = banner.word;
@@ -156,26 +166,28 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
     float y = b0.y + (r.size.y - title_size.y - detail_size.y - ctx.Px(4)) * 0.5f;
     y = std::max(y, b0.y + ctx.Px(6));
     dl->PushClipRect(ImVec2(text_x, b0.y), ImVec2(text_right, b1.y), true);
-    dl->AddText(ctx.fonts.bold, ctx.fonts.bold->FontSize, ImVec2(text_x, y), ink,
-                banner.title.c_str(), nullptr, wrap);
-    dl->AddText(ctx.fonts.body, ctx.fonts.body->FontSize,
-                ImVec2(text_x, y + title_size.y + ctx.Px(4)), ink, banner.detail.c_str(), nullptr,
-                wrap);
+    TextAtWrapped(dl, ctx.fonts.bold, ImVec2(text_x, y), ink, banner.title.c_str(), wrap);
+    TextAtWrapped(dl, ctx.fonts.body, ImVec2(text_x, y + title_size.y + ctx.Px(4)), ink,
+                  banner.detail.c_str(), wrap);
     dl->PopClipRect();
   } else {
-    // Narrow: the word and the title on one line, the detail under both at full width, in the
-    // small font: a fault's instruction must fit whole rather than be cut.
+    // Narrow: the title beside the word (wrapped to a second line if it must), the detail under
+    // both at full width: in the body font where it fits whole, else the small one. A fault's
+    // instruction must be read whole rather than be cut.
     const float y0 = b0.y + ctx.Px(4);
     TextAt(dl, ctx.fonts.huge, ImVec2(b0.x + pad, y0), ink, banner.word.c_str());
-    dl->PushClipRect(ImVec2(text_x, b0.y), ImVec2(text_right, b1.y), true);
-    TextAt(dl, ctx.fonts.bold, ImVec2(text_x, y0 + (word_size.y - ctx.fonts.bold->FontSize) * 0.5f),
-           ink, banner.title.c_str());
-    dl->PopClipRect();
+    const ImVec2 title_size = TextSize(ctx.fonts.bold, banner.title.c_str(), wrap);
+    const float title_y = y0 + std::max(0.0f, (word_size.y - title_size.y) * 0.5f);
+    TextAtWrapped(dl, ctx.fonts.bold, ImVec2(text_x, title_y), ink, banner.title.c_str(), wrap);
     const float detail_wrap = text_right - b0.x - pad;
+    const float detail_y = std::max(y0 + word_size.y - ctx.Px(4), title_y + title_size.y);
+    ImFont* detail_font = ctx.fonts.body;
+    if (TextSize(detail_font, banner.detail.c_str(), detail_wrap).y > b1.y - detail_y) {
+      detail_font = ctx.fonts.small;
+    }
     dl->PushClipRect(b0, b1, true);
-    dl->AddText(ctx.fonts.small, ctx.fonts.small->FontSize,
-                ImVec2(b0.x + pad, y0 + word_size.y - ctx.Px(4)), ink, banner.detail.c_str(),
-                nullptr, detail_wrap);
+    TextAtWrapped(dl, detail_font, ImVec2(b0.x + pad, detail_y), ink, banner.detail.c_str(),
+                  detail_wrap);
     dl->PopClipRect();
   }
   if (ctx.drawn) {
@@ -237,13 +249,16 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
     const bool op = m.screen == Screen::kOperator;
     ImGui::SetCursorScreenPos(ImVec2(bx, by));
     const ButtonColours sel{p.standby, p.text_on_colour, p.text};
-    if (TouchButton(ctx, "screen_operator", "OPERATOR", ImVec2(tab_w, bh),
+    // Whole words or the short ones: a label broken mid-word ("OPERAT/OR") reads as two.
+    const float label_w = std::max(tab_w, kMinTouch_px) - ctx.Px(12);
+    const bool fits = TextSize(ctx.fonts.small, "TECHNICIAN").x <= label_w;
+    if (TouchButton(ctx, "screen_operator", fits ? "OPERATOR" : "OPER", ImVec2(tab_w, bh),
                     op ? sel : DefaultButton(ctx), true, ctx.fonts.small)) {
       m.screen = Screen::kOperator;
     }
     bx += tab_w + ctx.Px(8);
     ImGui::SetCursorScreenPos(ImVec2(bx, by));
-    if (TouchButton(ctx, "screen_technician", "TECHNICIAN", ImVec2(tab_w, bh),
+    if (TouchButton(ctx, "screen_technician", fits ? "TECHNICIAN" : "TECH", ImVec2(tab_w, bh),
                     !op ? sel : DefaultButton(ctx), true, ctx.fonts.small)) {
       m.screen = Screen::kTechnician;
     }

@@ -21,8 +21,14 @@ void DrawJogPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const bool enabled = ctx.live && (damping || m.jog_direction() != 0);
 
   char buf[128];
-  std::snprintf(buf, sizeof buf, "y0 %s m   piston %s m", Fmt(m.spring_base_m(), 3).c_str(),
-                Fmt(m.piston_position_m(), 3).c_str());
+  // The piston and the spring's stretch (y0 - y): a jog changes the stretch, the piston follows.
+  const double stretch = m.SpringStretch_m();
+  if (std::isfinite(stretch)) {
+    std::snprintf(buf, sizeof buf, "piston %s m   spring %s mm", Fmt(m.piston_position_m(), 3).c_str(),
+                  Fmt(stretch * 1e3, 0).c_str());
+  } else {
+    std::snprintf(buf, sizeof buf, "piston %s m", Fmt(m.piston_position_m(), 3).c_str());
+  }
   const float status_h = ctx.fonts.small->FontSize + ctx.Px(8);
   // The positions get their own line only if the buttons stay a comfortable size.
   const bool info_line = r.pos.y + r.size.y - c.y - status_h - ctx.fonts.body->FontSize >=
@@ -64,7 +70,7 @@ void DrawJogPanel(AppModel& m, ViewContext& ctx, Rect r) {
     col = p.text;
   } else {
     // Release stops the spring base at once; the boom then settles to it through the spring.
-    status = info_line ? "release: y0 stops, the boom settles to it" : std::string(buf);
+    status = info_line ? "hold to move the spring base; the piston follows it" : std::string(buf);
   }
   dl->PushClipRect(r.pos, ImVec2(r.pos.x + r.size.x, r.pos.y + r.size.y), true);
   TextAt(dl, ctx.fonts.small, ImVec2(c.x, y + bh + ctx.Px(5)), col, status.c_str());

@@ -1,5 +1,6 @@
 // Technician: the operator's limits for c and d (the daemon's table rows limits.*), each with a
-// stepper that stays inside the row's own min/max.
+// stepper that stays inside what the daemon takes now (the row's min/max, and not past the value
+// in use: c_max may not fall below c). Under each value its allowed range, or the daemon's refusal.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -34,33 +35,39 @@ void DrawLimitsPanel(AppModel& m, ViewContext& ctx, Rect r) {
     const ParamEntry* e = m.FindParam(rows[i].name);
     const bool enabled = ctx.link_live && e != nullptr && std::isfinite(e->value);
     const double v = e ? e->value : kNaN;
-    const float ty = y + (bh - ctx.fonts.bold->FontSize) * 0.5f;
+    const AppModel::Range allowed = e != nullptr ? m.AllowedRange(*e) : AppModel::Range{};
+    // Two lines beside the buttons: label and value; the range or the daemon's answer.
+    const float text_h = ctx.fonts.bold->FontSize + ctx.Px(2) + ctx.fonts.small->FontSize;
+    const float ty = y + (bh - text_h) * 0.5f;
     TextAt(dl, ctx.fonts.bold, ImVec2(c.x, ty), p.text, rows[i].label);
     const std::string vs = Fmt(v, 0, 1e3) + " " + rows[i].unit;
     TextAt(dl, ctx.fonts.bold, ImVec2(c.x + ctx.Px(90), ty), ctx.link_live ? p.text : p.stale,
            vs.c_str());
-    if (e != nullptr) {
-      char range[96];
-      std::snprintf(range, sizeof range, "allowed %s \xE2\x80\x93 %s", Fmt(e->min, 0, 1e3).c_str(),
-                    Fmt(e->max, 0, 1e3).c_str());
-      TextAt(dl, ctx.fonts.small, ImVec2(c.x + ctx.Px(290), ty + ctx.Px(3)), p.text_dim, range);
-    }
+    const float line2 = ty + ctx.fonts.bold->FontSize + ctx.Px(2);
+    const float text_right = right - 2 * bw - ctx.Px(16);
     const std::string purpose = std::string("param:") + rows[i].name;
     if (const Feedback* fb = m.FeedbackFor(purpose, ctx.now_s); fb && !fb->pending && !fb->ok) {
-      TextAt(dl, ctx.fonts.small, ImVec2(c.x + ctx.Px(90), ty + ctx.fonts.bold->FontSize), p.fault,
-             ("refused: " + fb->text).c_str());
+      const std::string t = "refused: " + fb->text;
+      TextAtWrapped(dl, ctx.fonts.small, ImVec2(c.x, line2), p.fault, t.c_str(),
+                    text_right - c.x);
+    } else if (e != nullptr) {
+      char range[96];
+      std::snprintf(range, sizeof range, "allowed %s \xE2\x80\x93 %s %s",
+                    Fmt(allowed.lo, 0, 1e3).c_str(), Fmt(allowed.hi, 0, 1e3).c_str(),
+                    rows[i].unit);
+      TextAt(dl, ctx.fonts.small, ImVec2(c.x, line2), p.text_dim, range);
     }
     ImGui::SetCursorScreenPos(ImVec2(right - 2 * bw - ctx.Px(8), y));
     std::string t = std::string(rows[i].name) + "_minus";
     if (TouchButton(ctx, t.c_str(), "\xE2\x88\x92", ImVec2(bw, bh), DefaultButton(ctx),
-                    enabled && v - step >= e->min, ctx.fonts.value)) {
-      m.RequestParam(rows[i].name, v - step, ctx.now_s);
+                    enabled && v > allowed.lo, ctx.fonts.value)) {
+      m.RequestParam(rows[i].name, std::max(v - step, allowed.lo), ctx.now_s);
     }
     ImGui::SetCursorScreenPos(ImVec2(right - bw, y));
     t = std::string(rows[i].name) + "_plus";
     if (TouchButton(ctx, t.c_str(), "+", ImVec2(bw, bh), DefaultButton(ctx),
-                    enabled && v + step <= e->max, ctx.fonts.value)) {
-      m.RequestParam(rows[i].name, v + step, ctx.now_s);
+                    enabled && v < allowed.hi, ctx.fonts.value)) {
+      m.RequestParam(rows[i].name, std::min(v + step, allowed.hi), ctx.now_s);
     }
   }
   EndPanel();

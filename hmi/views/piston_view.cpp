@@ -1,5 +1,6 @@
-// The piston: where it is in its stroke (with the spring base y0 the operator jogs), and how fast
-// it moves against the velocity the controller asks for (v vs v_set over the last 10 s).
+// The piston: where it is in its stroke, how far the virtual spring is stretched (what a jog
+// changes: the piston follows the spring base), and how fast it moves against the velocity the
+// controller asks for (v vs v_set over the last 10 s).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -17,7 +18,8 @@ void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const float right = r.pos.x + r.size.x - ctx.Px(12);
   const float w = right - c.x;
 
-  // Stroke bar: 0 .. stroke, piston as a filled bar, y0 as a triangle above it.
+  // Stroke bar: 0 .. stroke, piston as a filled bar. No marker for y0: at rest it sits the load's
+  // stretch (F/c, ~0.2 m) beyond the piston, which read as the boom being somewhere else.
   const float bar_h = ctx.Px(22);
   const float bar_y = c.y + ctx.Px(14);
   const double stroke = m.stroke_m();
@@ -28,19 +30,19 @@ void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
     dl->AddRectFilled(ImVec2(c.x, bar_y), ImVec2(x, bar_y + bar_h),
                       ctx.live ? p.bar_fill : p.stale);
   }
-  const double y0 = m.spring_base_m();
-  if (std::isfinite(y0)) {
-    const float x = c.x + w * static_cast<float>(std::clamp(y0 / stroke, 0.0, 1.0));
-    const float t = ctx.Px(9);
-    dl->AddTriangleFilled(ImVec2(x - t, bar_y - ctx.Px(12)), ImVec2(x + t, bar_y - ctx.Px(12)),
-                          ImVec2(x, bar_y - ctx.Px(1)), col);
-  }
   float y = bar_y + bar_h + ctx.Px(6);
   char buf[96];
   std::snprintf(buf, sizeof buf, "piston %s m", Fmt(pos, 3).c_str());
   TextAt(dl, ctx.fonts.body, ImVec2(c.x, y), col, buf);
   y += ctx.fonts.body->FontSize + ctx.Px(2);
-  std::snprintf(buf, sizeof buf, "spring base y0 %s m", Fmt(y0, 3).c_str());
+  const double stretch = m.SpringStretch_m();
+  if (std::isfinite(stretch)) {
+    // The stretch and the force it carries: jogging changes the stretch, the piston follows.
+    std::snprintf(buf, sizeof buf, "spring stretch %s mm \xC2\xB7 %s kN",
+                  Fmt(stretch * 1e3, 0).c_str(), Fmt(stretch * m.c_N_per_m(), 0, 1e3).c_str());
+  } else {
+    std::snprintf(buf, sizeof buf, "spring: set on engage");
+  }
   TextAt(dl, ctx.fonts.small, ImVec2(c.x, y), col, buf);
   y += ctx.fonts.small->FontSize + ctx.Px(6);
   std::snprintf(buf, sizeof buf, "v %s", Fmt(m.piston_velocity_m_s() * 1e3, 0).c_str());

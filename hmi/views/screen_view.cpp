@@ -45,15 +45,59 @@ void OperatorScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
 
 void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
   const float g = ctx.gap_px;
+  const float avail_h = d.y - top.y - g;
+  if (Compact(d)) {
+    // A small display cannot show six panels legibly: tabs for three pages, each at full width.
+    const float tab_h = kMinTouch_px;
+    const float tab_w = (d.x - 2 * g - 2 * g) / 3.0f;
+    struct Tab {
+      TechPage page;
+      const char* target;
+      const char* label;
+    };
+    const Tab tabs[] = {{TechPage::kLimits, "tech_page_limits", "LIMITS \xC2\xB7 TUNING"},
+                        {TechPage::kSettings, "tech_page_settings", "SETTINGS"},
+                        {TechPage::kSessions, "tech_page_sessions", "SESSIONS"}};
+    const Palette& p = *ctx.pal;
+    for (int i = 0; i < 3; ++i) {
+      ImGui::SetCursorScreenPos(ImVec2(g + i * (tab_w + g), top.y));
+      const bool sel = m.tech_page == tabs[i].page;
+      if (TouchButton(ctx, tabs[i].target, tabs[i].label, ImVec2(tab_w, tab_h),
+                      sel ? ButtonColours{p.standby, p.text_on_colour, p.text} : DefaultButton(ctx),
+                      true, ctx.fonts.small)) {
+        m.tech_page = tabs[i].page;
+      }
+    }
+    const ImVec2 pt(g, top.y + tab_h + g);
+    const float ph = avail_h - tab_h - g;
+    const float w = d.x - 2 * g;
+    switch (m.tech_page) {
+      case TechPage::kLimits: {
+        const float lw = (w - g) * 0.5f;
+        DrawLimitsPanel(m, ctx, {pt, ImVec2(lw, ph)});
+        DrawTuningPanel(m, ctx, {ImVec2(pt.x + lw + g, pt.y), ImVec2(w - lw - g, ph)});
+        break;
+      }
+      case TechPage::kSettings:
+        DrawSettingsPanel(m, ctx, {pt, ImVec2(w, ph)});
+        break;
+      case TechPage::kSessions: {
+        const float sw = (w - g) * 0.45f;
+        DrawSessionsPanel(m, ctx, {pt, ImVec2(sw, ph)});
+        DrawSessionPlotPanel(m, ctx, {ImVec2(pt.x + sw + g, pt.y), ImVec2(w - sw - g, ph)});
+        break;
+      }
+    }
+    return;
+  }
   const float left_w = (d.x - 3 * g) * 0.47f;
   const float right_w = d.x - 3 * g - left_w;
-  const float avail_h = d.y - top.y - g;
-  const float limits_h = Compact(d) ? ctx.Px(230) : ctx.Px(250);
+  const float limits_h = ctx.Px(250);
   DrawLimitsPanel(m, ctx, {top, ImVec2(left_w, limits_h)});
   DrawSettingsPanel(m, ctx,
                     {ImVec2(g, top.y + limits_h + g), ImVec2(left_w, avail_h - limits_h - g)});
   const float rx = g + left_w + g;
-  const float tune_h = Compact(d) ? ctx.Px(200) : ctx.Px(210);
+  const float tune_h = ctx.Px(210);
   const float sessions_h = (avail_h - tune_h - 2 * g) * 0.42f;
   DrawTuningPanel(m, ctx, {ImVec2(rx, top.y), ImVec2(right_w, tune_h)});
   DrawSessionsPanel(m, ctx, {ImVec2(rx, top.y + tune_h + g), ImVec2(right_w, sessions_h)});

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "views.hpp"
 #include "widgets.hpp"
@@ -78,21 +79,32 @@ void DrawSessionPlotPanel(AppModel& m, ViewContext& ctx, Rect r) {
   lo *= 1e-3, hi *= 1e-3;
   NiceRange(&lo, &hi, 5);
   const std::vector<Episode> eps = FindEpisodes(s.samples);
-  // KPI line: longest off vs longest on episode.
-  std::string kpi;
+  // KPI line: longest off vs longest on episode; one line each where both do not fit on one.
+  std::vector<std::string> parts;
   for (bool on : {false, true}) {
     if (const Episode* e = LongestEpisode(eps, on)) {
       const EpisodeKpis k = AnalyseEpisode(s.samples, *e);
       char buf[128];
-      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s s, \xCE\xB6 %s   ",
-                    on ? "ON" : "OFF", Fmt(k.amplitude_N, 1, 1e3).c_str(),
-                    Fmt(k.settle_time_s, 1).c_str(), Fmt(k.damping_ratio, 2).c_str());
-      kpi += buf;
+      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s s, \xCE\xB6 %s", on ? "ON" : "OFF",
+                    Fmt(k.amplitude_N, 1, 1e3).c_str(), Fmt(k.settle_time_s, 1).c_str(),
+                    Fmt(k.damping_ratio, 2).c_str());
+      parts.push_back(buf);
     }
   }
-  TextAt(dl, ctx.fonts.small, c, p.text, kpi.c_str());
   const float right = r.pos.x + r.size.x - ctx.Px(12);
-  const ImVec2 p0(c.x + ctx.Px(56), c.y + ctx.fonts.small->FontSize + ctx.Px(8));
+  std::string joined;
+  for (const std::string& x : parts) joined += (joined.empty() ? "" : "   ") + x;
+  float kpi_y = c.y;
+  if (TextSize(ctx.fonts.small, joined.c_str()).x <= right - c.x) {
+    TextAt(dl, ctx.fonts.small, ImVec2(c.x, kpi_y), p.text, joined.c_str());
+    kpi_y += ctx.fonts.small->FontSize;
+  } else {
+    for (const std::string& x : parts) {
+      TextAt(dl, ctx.fonts.small, ImVec2(c.x, kpi_y), p.text, x.c_str());
+      kpi_y += ctx.fonts.small->FontSize;
+    }
+  }
+  const ImVec2 p0(c.x + ctx.Px(56), kpi_y + ctx.Px(8));
   const ImVec2 p1(right, r.pos.y + r.size.y - ctx.fonts.small->FontSize - ctx.Px(10));
   DrawSessionForce(ctx, s, p0, p1, s.samples.front().t_s, s.samples.back().t_s, lo, hi, true, 0);
   EndPanel();

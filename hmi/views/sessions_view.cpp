@@ -35,9 +35,16 @@ void DrawSessionsPanel(AppModel& m, ViewContext& ctx, Rect r) {
   for (const SessionSummary& s : m.sessions()) {
     char label[160];
     const int minutes = static_cast<int>(s.duration_s / 60);
-    std::snprintf(label, sizeof label, "#%lld   %s   %d min %02d s   %s",
-                  static_cast<long long>(s.id), s.started.c_str(), minutes,
-                  static_cast<int>(s.duration_s) - 60 * minutes, s.note.c_str());
+    char duration[48];
+    // A running session has no length yet ("0 min 00 s" read as an empty one).
+    if (s.note == "running") {
+      std::snprintf(duration, sizeof duration, "recording now");
+    } else {
+      std::snprintf(duration, sizeof duration, "%d min %02d s", minutes,
+                    static_cast<int>(s.duration_s) - 60 * minutes);
+    }
+    std::snprintf(label, sizeof label, "#%lld   %s   %s   %s", static_cast<long long>(s.id),
+                  s.started.c_str(), duration, s.note == "running" ? "" : s.note.c_str());
     const bool sel = m.selected_session() == s.id;
     ImGui::PushID(static_cast<int>(s.id));
     ImGui::PushFont(ctx.fonts.body);
@@ -47,10 +54,7 @@ void DrawSessionsPanel(AppModel& m, ViewContext& ctx, Rect r) {
     }
     ImGui::PopStyleVar();
     ImGui::PopFont();
-    if (ctx.drawn) {
-      const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
-      ctx.drawn->targets.push_back({"session:" + std::to_string(s.id), a.x, a.y, b.x, b.y, true});
-    }
+    RegisterVisibleItem(ctx, "session:" + std::to_string(s.id), true);
     ImGui::PopID();
   }
   ImGui::EndChild();

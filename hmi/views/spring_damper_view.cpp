@@ -161,10 +161,11 @@ void ParamRow(AppModel& m, ViewContext& ctx, const char* id, const char* name, c
   if (fb != nullptr && !fb->pending && !fb->ok) {
     // A refusal takes the limits' place, wrapped over the width: its words matter more than a
     // range the stepper already keeps to, and cut in half it would say nothing.
-    const std::string t = "refused: " + fb->text;
+    // Where two lines do not fit, the red colour says "refused" and the daemon's words stay.
+    std::string t = "refused: " + fb->text;
+    if (TextSize(ctx.fonts.small, t.c_str(), width).y > pos.y + height - y) t = fb->text;
     dl->PushClipRect(ImVec2(pos.x, y), ImVec2(pos.x + width, pos.y + height), true);
-    dl->AddText(ctx.fonts.small, ctx.fonts.small->FontSize, ImVec2(pos.x, y), p.fault, t.c_str(),
-                nullptr, width);
+    TextAtWrapped(dl, ctx.fonts.small, ImVec2(pos.x, y), p.fault, t.c_str(), width);
     dl->PopClipRect();
     if (ctx.drawn) ctx.drawn->texts[std::string("feedback_") + purpose] = t;
     return;

@@ -21,10 +21,23 @@ struct DrawnFrame {
   };
   std::vector<Target> targets;
   std::map<std::string, std::string> texts;  // e.g. "state_banner" -> "DAMPING"
+  // Every text the widgets drew, with the box it had to fit: the clip rectangle it was drawn
+  // under, or a button's face for its label. The golden test fails a scene whose text is cut,
+  // broken mid-word or drawn over another control (DrawnText rules in tests/hmi/golden_check).
+  struct Text {
+    std::string text;
+    float x0, y0, x1, y1;      // where the glyphs went
+    float bx0, by0, bx1, by1;  // the box
+    bool split_word = false;   // wrapped inside a word ("OPERAT" / "OR")
+    bool scrolls = false;      // in a region that scrolls up and down: a row may be half shown
+    std::string label_of;      // a button's target name for its label, else ""
+  };
+  std::vector<Text> drawn_texts;
 
   void Clear() {
     targets.clear();
     texts.clear();
+    drawn_texts.clear();
   }
   const Target* Find(const std::string& name) const {
     for (const Target& t : targets) {

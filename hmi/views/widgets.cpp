@@ -8,12 +8,64 @@
 namespace boomdamp::hmi {
 
 namespace {
+DrawnFrame* g_texts = nullptr;  // the frame's record, set by the frame loop
+
+// True if wrapping `text` at wrap_px must break inside a word: a word wider than the line.
+bool SplitsAWord(ImFont* font, const char* text, float wrap_px) {
+  if (wrap_px <= 0) return false;
+  const char* w = text;
+  for (const char* q = text;; ++q) {
+    if (*q == ' ' || *q == '\n' || *q == '\0') {
+      if (q > w && font->CalcTextSizeA(font->FontSize, 1e9f, 0, w, q).x > wrap_px + 0.5f) {
+        return true;
+      }
+      if (*q == '\0') return false;
+      w = q + 1;
+    }
+  }
+}
+
+void Record(ImDrawList* dl, ImFont* font, ImVec2 pos, const char* text, float wrap_px,
+            const ImVec2* box_min = nullptr, const ImVec2* box_max = nullptr,
+            const char* label_of = nullptr) {
+  if (g_texts == nullptr || text == nullptr || text[0] == '\0') return;
+  const ImVec2 size = font->CalcTextSizeA(font->FontSize, 1e9f, wrap_px > 0 ? wrap_px : 0, text);
+  const ImVec2 b0 = box_min != nullptr ? *box_min : dl->GetClipRectMin();
+  const ImVec2 b1 = box_max != nullptr ? *box_max : dl->GetClipRectMax();
+  DrawnFrame::Text t;
+  t.text = text;
+  t.x0 = pos.x;
+  t.y0 = pos.y;
+  t.x1 = pos.x + size.x;
+  t.y1 = pos.y + size.y;
+  t.bx0 = b0.x;
+  t.by0 = b0.y;
+  t.bx1 = b1.x;
+  t.by1 = b1.y;
+  t.split_word = SplitsAWord(font, text, wrap_px);
+  t.scrolls = ImGui::GetScrollMaxY() > 0;
+  if (label_of != nullptr) t.label_of = label_of;
+  g_texts->drawn_texts.push_back(std::move(t));
+}
+
 void Register(const ViewContext& ctx, const char* target, bool enabled) {
   if (ctx.drawn == nullptr || target == nullptr || target[0] == '\0') return;
   const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
   ctx.drawn->targets.push_back({target, a.x, a.y, b.x, b.y, enabled});
 }
 }  // namespace
+
+void RegisterVisibleItem(const ViewContext& ctx, const std::string& name, bool enabled) {
+  if (ctx.drawn == nullptr) return;
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const ImVec2 c0 = dl->GetClipRectMin(), c1 = dl->GetClipRectMax();
+  const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
+  const float x0 = std::max(a.x, c0.x), y0 = std::max(a.y, c0.y);
+  const float x1 = std::min(b.x, c1.x), y1 = std::min(b.y, c1.y);
+  // A sliver at the region's edge is no target to aim at (scroll it into view first).
+  if (x1 - x0 < kMinTouch_px || y1 - y0 < kMinTouch_px) return;
+  ctx.drawn->targets.push_back({name, x0, y0, x1, y1, enabled});
+}
 
 ImVec2 BeginPanel(const ViewContext& ctx, const char* id, const char* title, ImVec2 pos,
                   ImVec2 size) {
@@ -39,8 +91,8 @@ ButtonColours StateButton(const ViewContext& ctx, ImU32 fill) {
   return {fill, ctx.pal->text_on_colour, ctx.pal->panel_border};
 }
 
-static void DrawButtonFace(const ViewContext& ctx, const char* label, const ButtonColours& c,
-                           bool enabled, bool pressed, ImFont* font) {
+static void DrawButtonFace(const ViewContext& ctx, const char* target, const char* label,
+                           const ButtonColours& c, bool enabled, bool pressed, ImFont* font) {
   ImDrawList* dl = ImGui::GetWindowDrawList();
   const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
   const float r = 0;  // square: see ApplyStyle
@@ -52,9 +104,12 @@ static void DrawButtonFace(const ViewContext& ctx, const char* label, const Butt
   // fill colour hardly changes in sunlight.
   dl->AddRect(a, b, pressed ? ctx.pal->text : c.border, r, 0, pressed ? ctx.Px(5) : ctx.Px(2));
   ImFont* f = font != nullptr ? font : ctx.fonts.bold;
-  const ImVec2 ts = TextSize(f, label, b.x - a.x - ctx.Px(12));
+  const float wrap = b.x - a.x - ctx.Px(12);
+  const ImVec2 ts = TextSize(f, label, wrap);
   const ImVec2 tp(a.x + (b.x - a.x - ts.x) * 0.5f, a.y + (b.y - a.y - ts.y) * 0.5f);
-  dl->AddText(f, f->FontSize, tp, text, label, nullptr, b.x - a.x - ctx.Px(12));
+  dl->AddText(f, f->FontSize, tp, text, label, nullptr, wrap);
+  const ImVec2 in0(a.x + ctx.Px(4), a.y), in1(b.x - ctx.Px(4), b.y);
+  Record(dl, f, tp, label, wrap, &in0, &in1, target);
 }
 
 bool TouchButton(const ViewContext& ctx, const char* target, const char* label, ImVec2 size,
@@ -67,7 +122,7 @@ bool TouchButton(const ViewContext& ctx, const char* target, const char* label, 
   const bool pressed = enabled && ImGui::IsItemActive();
   if (!enabled) ImGui::EndDisabled();
   Register(ctx, target, enabled);
-  DrawButtonFace(ctx, label, colours, enabled, pressed, font);
+  DrawButtonFace(ctx, target, label, colours, enabled, pressed, font);
   ImGui::PopID();
   return enabled && clicked;
 }
@@ -83,12 +138,15 @@ bool HoldButton(const ViewContext& ctx, const char* target, const char* label, I
   const bool held = enabled && ImGui::IsItemActive();
   if (!enabled) ImGui::EndDisabled();
   Register(ctx, target, enabled);
-  DrawButtonFace(ctx, label, colours, enabled, held, font);
+  DrawButtonFace(ctx, target, label, colours, enabled, held, font);
   ImGui::PopID();
   return held;
 }
 
+void RecordTextsInto(DrawnFrame* drawn) { g_texts = drawn; }
+
 void TextColoured(ImFont* font, ImU32 colour, const char* text) {
+  Record(ImGui::GetWindowDrawList(), font, ImGui::GetCursorScreenPos(), text, 0);
   ImGui::PushFont(font);
   ImGui::PushStyleColor(ImGuiCol_Text, colour);
   ImGui::TextUnformatted(text);
@@ -97,7 +155,14 @@ void TextColoured(ImFont* font, ImU32 colour, const char* text) {
 }
 
 void TextAt(ImDrawList* dl, ImFont* font, ImVec2 pos, ImU32 colour, const char* text) {
+  Record(dl, font, pos, text, 0);
   dl->AddText(font, font->FontSize, pos, colour, text);
+}
+
+void TextAtWrapped(ImDrawList* dl, ImFont* font, ImVec2 pos, ImU32 colour, const char* text,
+                   float wrap_px) {
+  Record(dl, font, pos, text, wrap_px);
+  dl->AddText(font, font->FontSize, pos, colour, text, nullptr, std::max(wrap_px, 0.0f));
 }
 
 ImVec2 TextSize(ImFont* font, const char* text, float wrap_px) {
@@ -106,7 +171,7 @@ ImVec2 TextSize(ImFont* font, const char* text, float wrap_px) {
 
 void TextWrapped(ImFont* font, ImU32 colour, const char* text, float wrap_px) {
   const ImVec2 pos = ImGui::GetCursorScreenPos();
-  ImGui::GetWindowDrawList()->AddText(font, font->FontSize, pos, colour, text, nullptr, wrap_px);
+  TextAtWrapped(ImGui::GetWindowDrawList(), font, pos, colour, text, wrap_px);
   const ImVec2 size = TextSize(font, text, wrap_px);
   ImGui::Dummy(ImVec2(std::min(size.x, wrap_px), size.y));
 }
@@ -128,6 +193,17 @@ double NiceRange(double* lo, double* hi, int max_ticks) {
   *lo = std::floor(*lo / step) * step;
   *hi = std::ceil(*hi / step) * step;
   return step;
+}
+
+DisplayUnit DisplayUnitFor(const std::string& u) {
+  if (u == "N/m") return {1e-3, "kN/m"};
+  if (u == "N*s/m") return {1e-3, "kN\xC2\xB7s/m"};
+  if (u == "N") return {1e-3, "kN"};
+  if (u == "Pa") return {1e-5, "bar"};
+  if (u == "m/s^2") return {1, "m/s\xC2\xB2"};
+  if (u == "m^2") return {1, "m\xC2\xB2"};
+  if (u == "m^3/(s*sqrt(Pa))") return {1, "m\xC2\xB3/(s\xC2\xB7\xE2\x88\x9APa)"};
+  return {1, u};
 }
 
 std::string Fmt(double v, int decimals, double unit_div) {

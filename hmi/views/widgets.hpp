@@ -35,9 +35,17 @@ bool TouchButton(const ViewContext& ctx, const char* target, const char* label, 
 bool HoldButton(const ViewContext& ctx, const char* target, const char* label, ImVec2 size,
                 const ButtonColours& colours, bool enabled = true, ImFont* font = nullptr);
 
-// Text helpers.
+// Registers the last item (a list row, a table row) as a touch target under `name`, cut to what
+// its scrolling region shows; a row scrolled out of sight is no target at all.
+void RegisterVisibleItem(const ViewContext& ctx, const std::string& name, bool enabled);
+
+// Text helpers. Each records what it drew into the frame's DrawnFrame (RecordTextsInto).
+void RecordTextsInto(DrawnFrame* drawn);  // nullptr: stop recording
 void TextColoured(ImFont* font, ImU32 colour, const char* text);
 void TextAt(ImDrawList* dl, ImFont* font, ImVec2 pos, ImU32 colour, const char* text);
+// Wrapped at wrap_px (<= 0: not wrapped), at pos.
+void TextAtWrapped(ImDrawList* dl, ImFont* font, ImVec2 pos, ImU32 colour, const char* text,
+                   float wrap_px);
 ImVec2 TextSize(ImFont* font, const char* text, float wrap_px = -1);
 // Wrapped at wrap_px, at the cursor.
 void TextWrapped(ImFont* font, ImU32 colour, const char* text, float wrap_px);
@@ -69,6 +77,14 @@ class TimePlot {
 
 // Rounds the range outwards to "nice" ticks; returns the tick step.
 double NiceRange(double* lo, double* hi, int max_ticks);
+
+// The unit a parameter is shown in, for a unit of the daemon's table (SI): kN/m and kN·s/m as
+// the operator's screen shows c and d, kN, bar. Unknown units are shown as they are.
+struct DisplayUnit {
+  double per_si = 1;  // shown value = SI value * per_si
+  std::string label;
+};
+DisplayUnit DisplayUnitFor(const std::string& si_unit);
 
 // Formats v/unit_div with the given decimals, "—" when not finite.
 std::string Fmt(double v, int decimals, double unit_div = 1.0);

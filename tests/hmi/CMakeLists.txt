@@ -24,7 +24,7 @@ target_link_libraries(hmi_golden_check PRIVATE boomdamp_hmi_backend nlohmann_jso
 set(HMI_SCENES
   standby damping hold_sensor_timeout compact_hold fault_sensor_timeout degraded_gauges
   fault_valve fault_superseded stale_link refused technician compact_damping compact_fault
-  night_damping)
+  night_damping compact_technician compact_tech_sessions)
 list(JOIN HMI_SCENES "," HMI_SCENES_CSV)
 add_test(NAME hmi.golden.every_scene_tested
          COMMAND hmi_golden_check --hmi $<TARGET_FILE:boomdamp-hmi> --expect-scenes ${HMI_SCENES_CSV})
@@ -34,6 +34,19 @@ foreach(scene IN LISTS HMI_SCENES)
            COMMAND hmi_golden_check --hmi $<TARGET_FILE:boomdamp-hmi> --scene ${scene}
                    --golden ${HMI_GOLDENS}/${scene}.png --out-dir ${CMAKE_CURRENT_BINARY_DIR}/golden)
   set_tests_properties(hmi.golden.${scene} PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}")
+  # The same scene at the other display size: no golden, but the same touch-target and text
+  # layout checks (no text cut, split mid-word or drawn over another control), so that every
+  # screen is checked at both 1280x800 and 800x480.
+  if(scene MATCHES "^compact_")
+    set(other_size 1280x800)
+  else()
+    set(other_size 800x480)
+  endif()
+  add_test(NAME hmi.layout.${scene}.${other_size}
+           COMMAND hmi_golden_check --hmi $<TARGET_FILE:boomdamp-hmi> --scene ${scene}
+                   --layout-only ${other_size} --out-dir ${CMAKE_CURRENT_BINARY_DIR}/layout)
+  set_tests_properties(hmi.layout.${scene}.${other_size} PROPERTIES LABELS hmi
+                       ENVIRONMENT "${HMI_RENDER_ENV}")
 endforeach()
 
 # A real window under Xvfb (GLFW + GLX on llvmpipe), read back and screenshotted.

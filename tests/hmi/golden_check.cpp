@@ -3,7 +3,9 @@
 //      screenshot of a window under Xvfb),
 //   2. checks that it was llvmpipe that rendered (goldens are llvmpipe renders: another renderer's
 //      anti-aliasing differs in every edge),
-//   3. checks every touch target of the frame is at least 48 px on both sides,
+//   3. checks every touch target of the frame is at least 48 px on both sides, and that no text
+//      is cut by its box, broken inside a word, or drawn over another text or another control
+//      (LayoutProblems: the widgets record each text with its box),
 //   4. compares with the golden: a pixel differs when a channel is off by more than --threshold;
 //      the check fails when more than --max-fraction of the pixels differ, and then writes
 //      OUT/NAME.diff.png (the golden dimmed, differing pixels magenta) and OUT/NAME.png.
@@ -12,6 +14,8 @@
 //
 //   hmi_golden_check --hmi BIN --scene NAME --golden G.png --out-dir DIR [--actual F]
 //                    [--threshold 24] [--max-fraction 0.002] [--args "..."]
+//   hmi_golden_check --hmi BIN --scene NAME --layout-only WxH --out-dir DIR
+//                    the scene at another size: steps 1-3 only (there is no golden for it)
 //   hmi_golden_check --hmi BIN --expect-scenes a,b,c     the binary lists exactly these scenes
 #include <sys/wait.h>
 
@@ -25,6 +29,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "backend/image_io.hpp"
 
@@ -100,10 +105,83 @@ bool ReadXwd(const std::string& path, Image* img, std::string* error) {
   return true;
 }
 
+struct Box {
+  double x0, y0, x1, y1;
+  double W() const { return x1 - x0; }
+  double H() const { return y1 - y0; }
+};
+Box BoxOf(const nlohmann::json& a) {
+  return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>(), a[3].get<double>()};
+}
+// Overlap of two boxes, by axis (negative: apart).
+double OverlapX(const Box& a, const Box& b) { return std::min(a.x1, b.x1) - std::max(a.x0, b.x0); }
+double OverlapY(const Box& a, const Box& b) { return std::min(a.y1, b.y1) - std::max(a.y0, b.y0); }
+bool Contains(const Box& outer, const Box& inner, double tol) {
+  return inner.x0 >= outer.x0 - tol && inner.y0 >= outer.y0 - tol && inner.x1 <= outer.x1 + tol &&
+         inner.y1 <= outer.y1 + tol;
+}
+
+// What a reader of the frame would trip over, one line each:
+//   cut       a text that its box shows only in part (a text wholly outside is scrolled away, and
+//             in a region that scrolls, a row half shown at its top or bottom edge is scrolling);
+//   split     a text wrapped inside a word;
+//   overlap   two texts drawn over each other, or a text partly over a control it is not the
+//             label of (a text wholly inside a control, like a row's, is that control's).
+// Glyph boxes include the font's line gap: a few pixels of slack are not a collision.
+std::vector<std::string> LayoutProblems(const nlohmann::json& frame) {
+  constexpr double kTol_px = 2.0;
+  std::vector<std::string> out;
+  struct T {
+    std::string text, label_of;
+    Box r;
+  };
+  std::vector<T> visible;
+  if (!frame.contains("drawn_texts")) return {"the frame recorded no texts"};
+  for (const auto& x : frame["drawn_texts"]) {
+    const std::string text = x["text"].get<std::string>();
+    const Box r = BoxOf(x["rect"]), b = BoxOf(x["box"]);
+    if (OverlapX(r, b) <= 0 || OverlapY(r, b) <= 0) continue;  // scrolled away or hidden
+    const bool scrolled_edge = x.value("scrolls", false) && r.x0 >= b.x0 - kTol_px &&
+                               r.x1 <= b.x1 + kTol_px;
+    if (!Contains(b, r, kTol_px) && !scrolled_edge) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, " is %.0fx%.0f px at (%.0f, %.0f) in a %.0fx%.0f box at (%.0f, %.0f)",
+                    r.W(), r.H(), r.x0, r.y0, b.W(), b.H(), b.x0, b.y0);
+      out.push_back("cut: '" + text + "'" + buf);
+    }
+    if (x["split_word"].get<bool>()) out.push_back("split: '" + text + "' breaks inside a word");
+    // What shows of it: the part inside its box.
+    const Box shown{std::max(r.x0, b.x0), std::max(r.y0, b.y0), std::min(r.x1, b.x1),
+                    std::min(r.y1, b.y1)};
+    visible.push_back({text, x["label_of"].get<std::string>(), shown});
+  }
+  for (std::size_t i = 0; i < visible.size(); ++i) {
+    for (std::size_t j = i + 1; j < visible.size(); ++j) {
+      const T& a = visible[i];
+      const T& b = visible[j];
+      if (OverlapX(a.r, b.r) > kTol_px && OverlapY(a.r, b.r) > 2 * kTol_px) {
+        out.push_back("overlap: '" + a.text + "' and '" + b.text + "'");
+      }
+    }
+  }
+  for (const T& a : visible) {
+    for (const auto& x : frame["targets"]) {
+      const std::string name = x["name"].get<std::string>();
+      if (name == a.label_of) continue;
+      const Box t{x["x0"].get<double>(), x["y0"].get<double>(), x["x1"].get<double>(),
+                  x["y1"].get<double>()};
+      if (OverlapX(a.r, t) > kTol_px && OverlapY(a.r, t) > 2 * kTol_px && !Contains(t, a.r, kTol_px)) {
+        out.push_back("overlap: '" + a.text + "' runs onto the control '" + name + "'");
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string hmi, scene, golden, out_dir = ".", actual, extra_args, expect_scenes;
+  std::string hmi, scene, golden, out_dir = ".", actual, extra_args, expect_scenes, layout_only;
   int threshold = 24;
   double max_fraction = 0.002;
   for (int i = 1; i < argc; ++i) {
@@ -126,6 +204,8 @@ int main(int argc, char** argv) {
       max_fraction = std::atof(v.c_str());
     else if (a == "--args")
       extra_args = v;
+    else if (a == "--layout-only")
+      layout_only = v;
     else if (a == "--expect-scenes")
       expect_scenes = v;
     else
@@ -154,10 +234,17 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (hmi.empty() && actual.empty()) return Fail("need --hmi or --actual");
-  if (scene.empty() || golden.empty()) return Fail("need --scene and --golden");
+  if (scene.empty() || (golden.empty() && layout_only.empty())) {
+    return Fail("need --scene and --golden (or --layout-only WxH)");
+  }
+  if (!layout_only.empty()) {
+    if (hmi.empty()) return Fail("--layout-only renders: it needs --hmi");
+    extra_args += " --size " + layout_only;
+  }
   std::filesystem::create_directories(out_dir);
-  const std::string png = out_dir + "/" + scene + ".png";
-  const std::string targets = out_dir + "/" + scene + ".targets.json";
+  const std::string stem = out_dir + "/" + scene + (layout_only.empty() ? "" : "." + layout_only);
+  const std::string png = stem + ".png";
+  const std::string targets = stem + ".targets.json";
   Image img;
   std::string error;
   if (actual.empty()) {
@@ -185,6 +272,18 @@ int main(int argc, char** argv) {
       ++checked;
     }
     if (checked == 0) return Fail("the frame drew no touch targets");
+    const std::vector<std::string> problems = LayoutProblems(t);
+    for (const std::string& p : problems) std::fprintf(stderr, "  %s\n", p.c_str());
+    if (!problems.empty()) {
+      return Fail(scene + (layout_only.empty() ? "" : " at " + layout_only) + ": " +
+                  std::to_string(problems.size()) + " layout problems (listed above); render " +
+                  png);
+    }
+    if (!layout_only.empty()) {
+      std::printf("%s at %s: layout ok, %d touch targets\n", scene.c_str(), layout_only.c_str(),
+                  checked);
+      return 0;
+    }
     if (!ReadPng(png, &img, &error)) return Fail(error);
   } else {
     const bool xwd = actual.size() > 4 && actual.substr(actual.size() - 4) == ".xwd";

@@ -298,6 +298,57 @@ TEST(Model, ParamRequestClampsAndAReplyUpdatesTheTable) {
   EXPECT_DOUBLE_EQ(m.FindParam("limits.c_max_N_per_m")->value, 1e8);
 }
 
+// Issue 20 item 5: the technician's editor advertised [1e4, 1e8] for c, where the daemon takes
+// only what the operator's limits allow; a typed value went out clamped or not at all.
+TEST(Model, AllowedRangeIsWhatTheDaemonTakesNow) {
+  AppModel m = Connected();
+  const auto range = [&m](const char* name) { return m.AllowedRange(*m.FindParam(name)); };
+  AppModel::Range r = range("spring_damper.c_N_per_m");
+  EXPECT_DOUBLE_EQ(r.lo, 3e5);
+  EXPECT_DOUBLE_EQ(r.hi, 6e6);
+  EXPECT_TRUE(r.narrowed);
+  EXPECT_FALSE(r.Contains(8e6));
+  r = range("spring_damper.d_Ns_per_m");
+  EXPECT_DOUBLE_EQ(r.lo, 7e5);
+  EXPECT_DOUBLE_EQ(r.hi, 4e6);
+  // A limit may not pass the value it bounds (the daemon's validate() refuses c_max < c).
+  r = range("limits.c_max_N_per_m");
+  EXPECT_DOUBLE_EQ(r.lo, 9.3e5);
+  EXPECT_DOUBLE_EQ(r.hi, 1e8);
+  r = range("limits.c_min_N_per_m");
+  EXPECT_DOUBLE_EQ(r.lo, 1e4);
+  EXPECT_DOUBLE_EQ(r.hi, 9.3e5);
+  r = range("limits.d_min_Ns_per_m");
+  EXPECT_DOUBLE_EQ(r.hi, 1.2e6);
+  r = range("limits.d_max_Ns_per_m");
+  EXPECT_DOUBLE_EQ(r.lo, 1.2e6);
+  // Anything else: the table's own range.
+  r = range("limits.end_zone_m");
+  EXPECT_DOUBLE_EQ(r.lo, 0.001);
+  EXPECT_DOUBLE_EQ(r.hi, 1);
+  EXPECT_FALSE(r.narrowed);
+  // New limits in telemetry move the range at once.
+  Telemetry t = Sample(170e3);
+  t.limits = Limits{4e5, 2e6, 7e5, 4e6};
+  m.OnTelemetry(t, 0.1);
+  EXPECT_DOUBLE_EQ(range("spring_damper.c_N_per_m").hi, 2e6);
+}
+
+TEST(Model, ATypedParameterGoesOutAsTypedAndItsRefusalIsKeptWhole) {
+  AppModel m = Connected();
+  m.RequestParamAsTyped("spring_damper.c_N_per_m", 8e6, 0.1);
+  auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_DOUBLE_EQ(out[0].value, 8e6) << "not clamped: the daemon decides and says why";
+  const std::string reason = "c_N_per_m 8e6 outside [3e5, 6e6] N/m";
+  m.OnReply(out[0].id, false, reason, 0.2);
+  const Feedback* fb = m.FeedbackFor("param:spring_damper.c_N_per_m", 0.3);
+  ASSERT_NE(fb, nullptr);
+  EXPECT_FALSE(fb->ok);
+  EXPECT_EQ(fb->text, reason);
+  EXPECT_DOUBLE_EQ(m.FindParam("spring_damper.c_N_per_m")->value, 9.3e5) << "refused: unchanged";
+}
+
 TEST(Tune, ParsesTheFourKeysAndRejectsMissingOnes) {
   TuneSuggestion s;
   std::string e;

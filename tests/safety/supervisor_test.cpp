@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -879,6 +880,18 @@ TEST(SupervisorNames, Stable) {
       {static_cast<Refusal>(99), "unknown"},
   };
   for (const auto& [r, name] : refusals_) EXPECT_STREQ(refusal_name(r), name);
+  // Every refusal has its own sentence; none has none.
+  std::set<std::string> sentences;
+  for (const auto& [r, name] : refusals_) {
+    if (r == Refusal::kNone) {
+      EXPECT_STREQ(refusal_sentence(r), "");
+    } else if (std::string(name) == "unknown") {
+      EXPECT_STREQ(refusal_sentence(r), "unknown refusal");
+    } else {
+      EXPECT_GT(std::string(refusal_sentence(r)).size(), 20U) << name;
+      EXPECT_TRUE(sentences.insert(refusal_sentence(r)).second) << name;
+    }
+  }
   // DAEMON_STATE on CAN.
   EXPECT_EQ(static_cast<int>(State::kStandby), 0);
   EXPECT_EQ(static_cast<int>(State::kDamping), 1);

@@ -1185,6 +1185,9 @@ void IpcServer::run() {
                                : (p.want == Want::kDampingOn ? "damping on" : "damping off");
         text += " refused by the supervisor: ";
         text += reason;
+        text += " (";
+        text += safety::refusal_sentence(o.reason);
+        text += ")";
         json r = ipc::make_refusal(p.id, ipc::code::kRefused, text);
         r["reason"] = reason;
         r["state"] = st;

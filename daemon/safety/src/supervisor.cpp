@@ -108,6 +108,28 @@ const char* refusal_name(Refusal r) noexcept {
   return "unknown";
 }
 
+const char* refusal_sentence(Refusal r) noexcept {
+  switch (r) {
+    case Refusal::kNone:
+      return "";
+    case Refusal::kFaultActive:
+      return "a fault is still present: damping can start once it has cleared";
+    case Refusal::kInFault:
+      return "the machine is in FAULT: acknowledge the fault first";
+    case Refusal::kSensorsNotReady:
+      return "not every sensor is reporting yet: wait for the sensors";
+    case Refusal::kOffRequested:
+      return "damping off was asked for at the same time, and off wins";
+    case Refusal::kCauseActive:
+      return "the cause is still present: acknowledge once it has cleared";
+    case Refusal::kCauseSettling:
+      return "the cause has only just cleared: acknowledge again in a moment";
+    case Refusal::kTransientActive:
+      return "a sensor is paused: damping can start once it is back";
+  }
+  return "unknown refusal";
+}
+
 bool EventQueue::push(const Event& e) noexcept {
   if (size_ == kCapacity) {
     ++dropped_;

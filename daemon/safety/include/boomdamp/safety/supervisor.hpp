@@ -90,6 +90,9 @@ enum class Refusal : std::uint8_t {
 const char* state_name(State s) noexcept;      // "standby", "damping", "fault", "hold", "degraded"
 const char* request_name(Request r) noexcept;  // "damping_on", "damping_off", "ack"
 const char* refusal_name(Refusal r) noexcept;  // "none", "fault_active", ...
+// What the operator can do about a refusal, in one sentence ("" for kNone): the HMI and
+// boomdampctl show it beside the name.
+const char* refusal_sentence(Refusal r) noexcept;
 
 enum class EventKind : std::uint8_t {
   kStateChanged,    // from -> to; fault = the cause when entering FAULT
