@@ -54,7 +54,9 @@ bool Limits::Known() const {
 
 namespace {
 // 50 Hz telemetry for the 30 s plot with room to spare; a faster daemon only shortens what fits.
-constexpr std::size_t kForceCapacity = 4096;
+// Ten minutes of force at up to 100 Hz of telemetry (1 MB): the long trend reads the same ring.
+constexpr std::size_t kForceCapacity = 65536;
+constexpr std::size_t kStateCapacity = 1024;
 constexpr std::size_t kMotionCapacity = 2048;
 }  // namespace
 
@@ -63,6 +65,7 @@ AppModel::AppModel() : AppModel(Config{}) {}
 AppModel::AppModel(const Config& config)
     : config_(config),
       force_(kForceCapacity),
+      states_(kStateCapacity),
       velocity_(kMotionCapacity),
       v_set_(kMotionCapacity) {}
 
@@ -108,6 +111,10 @@ void AppModel::OnDisconnected(const std::string& reason, double next_retry_s, do
   in_flight_.clear();
   outbox_.clear();
   StopJogLocally();
+  // From here the state is not known: the plot shades nothing until telemetry returns.
+  if (states_.empty() || states_.back().value != static_cast<double>(DampingState::kUnknown)) {
+    states_.Push(now_s, static_cast<double>(DampingState::kUnknown));
+  }
   Touch();
 }
 
@@ -127,7 +134,12 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
     v_set_.Push(now_s, v_set_now_m_s_);
   }
   if (t.valve_command) valve_command_ = *t.valve_command;
-  if (t.state) state_ = *t.state;
+  if (t.state) {
+    if (states_.empty() || states_.back().value != static_cast<double>(*t.state)) {
+      states_.Push(now_s, static_cast<double>(*t.state));
+    }
+    state_ = *t.state;
+  }
   if (t.first_fault) first_fault_ = *t.first_fault;
   if (t.fault_action) fault_action_ = *t.fault_action;
   if (t.hold_cause) hold_cause_ = *t.hold_cause;

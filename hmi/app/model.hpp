@@ -153,6 +153,7 @@ class AppModel {
   // The HMI's own judgement (the daemon enforces its limits; these only decide what we show).
   struct Config {
     double history_s = 30;            // force plot window
+    double trend_s = 600;             // ... and its long trend (the last 10 minutes)
     double motion_history_s = 10;     // velocity / v_set plot window
     double stale_after_s = 0.5;       // no telemetry for this long: not live
     double max_data_age_ms = 250;     // the daemon's own sensor data older than this: not live
@@ -212,6 +213,9 @@ class AppModel {
   bool HasUnacknowledged() const;
 
   const TimeSeries& force() const { return force_; }
+  // The daemon's state over time, one sample per change (value: DampingState as a number; the link
+  // lost is kUnknown): the force plot shades where damping engaged, paused or faulted.
+  const TimeSeries& states() const { return states_; }
   const TimeSeries& velocity() const { return velocity_; }
   const TimeSeries& v_set() const { return v_set_; }
   double piston_position_m() const { return position_m_; }
@@ -289,6 +293,7 @@ class AppModel {
   // UI state that is not the daemon's (which screen, which session the plot shows).
   Screen screen = Screen::kOperator;
   TechPage tech_page = TechPage::kLimits;
+  bool force_trend = false;  // the force plot shows trend_s instead of history_s
   std::string selected_param;  // the settings row the editor works on ("" = none)
   double edit_param_SI = kNaN;  // the editor's value, SI
 
@@ -321,6 +326,7 @@ class AppModel {
   std::vector<Alarm> alarms_;
 
   TimeSeries force_;
+  TimeSeries states_;
   TimeSeries velocity_;
   TimeSeries v_set_;
   double force_N_ = kNaN;

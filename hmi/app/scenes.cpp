@@ -236,6 +236,10 @@ const std::vector<SceneSpec>& Scenes() {
       {"compact_damping", "800x480: damping engaged", 800, 480, false, Role::kOperator},
       {"compact_fault", "800x480: sensor timeout fault", 800, 480, false, Role::kOperator},
       {"night_damping", "night theme: damping engaged", 1280, 800, true, Role::kOperator},
+      {"trend",
+       "the force's 10-minute trend: a swing damped after 40 s, a 30 s link outage (a gap), "
+       "a shake damped at once, a valve fault",
+       1280, 800, false, Role::kOperator},
   };
   return scenes;
 }
@@ -369,6 +373,33 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     o.t_from_s = kNow - 1;
     o.t_to_s = kNow;
     Feed(m, o);
+  } else if (name == "trend") {
+    m->force_trend = true;
+    FeedOptions a = o;
+    a.t_from_s = kNow - 600;
+    a.t_to_s = kNow - 330;
+    a.swing = {kNow - 560, 55e3, kNow - 520};
+    a.kpi = damped;
+    Feed(m, a);
+    m->OnDisconnected("connection reset by peer", kNow - 329, kNow - 330);
+    Connect(m, spec->role, kNow - 300);
+    FeedOptions b = o;
+    b.t_from_s = kNow - 300;
+    b.t_to_s = kNow - 90;
+    b.swing = {kNow - 250, 40e3, kNow - 250};
+    b.kpi = damped;
+    Feed(m, b);
+    FeedOptions f = o;
+    f.t_from_s = kNow - 90;
+    f.swing = {kNow - 95, 0, kNow - 95};
+    f.t_fault_s = kNow - 60;
+    f.faults = {"valve_fault"};
+    f.fault_details = {{"valve_fault", "latching",
+                        "Valve reports a fault: read the valve's fault code, check its supply and "
+                        "cable, then acknowledge."}};
+    f.first_fault = "valve_fault";
+    f.fault_action = f.fault_details[0].action;
+    Feed(m, f);
   } else if (name == "technician" || name == "compact_technician" ||
              name == "compact_tech_sessions") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

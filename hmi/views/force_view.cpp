@@ -1,5 +1,8 @@
-// Rod force over the last 30 s, in kN, with the static load (the window's mean) and the +-5 %
-// band around it: inside the band the boom is calm. Greyed, and labelled, when not live.
+// Rod force over the last 30 s (or, one tap away, the last 10 minutes), in kN, with the static
+// load (the window's mean) and the +-5 % band around it: inside the band the boom is calm. Shaded
+// where damping was on (green), paused (amber) or faulted (red), so that a swing can be read
+// against what the damping did; a link outage is a gap in the line. Greyed, and labelled, when
+// not live.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -11,18 +14,41 @@ namespace boomdamp::hmi {
 
 void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
   const Palette& p = *ctx.pal;
+  const double window_s = m.force_trend ? m.config().trend_s : m.config().history_s;
+  char span[32];
+  std::snprintf(span, sizeof span, window_s >= 120 ? "%.0f min" : "%.0f s",
+                window_s >= 120 ? window_s / 60 : window_s);
+  // The title, the window switch and the value share the top line; a narrow panel gets the
+  // short title.
+  const std::string now_kN = Fmt(m.rod_force_N(), 1, 1e3) + " kN";
+  const ImVec2 vs = TextSize(ctx.fonts.value, now_kN.c_str());
+  const float pad = ctx.Px(12);
+  const float bw = std::max(ctx.Px(96), kMinTouch_px);
   char title[96];
-  std::snprintf(title, sizeof title, "ACTUATOR FORCE  \xC2\xB7  last %.0f s", m.config().history_s);
+  std::snprintf(title, sizeof title, "ACTUATOR FORCE  \xC2\xB7  last %s", span);
+  if (TextSize(ctx.fonts.bold, title).x > r.size.x - 2 * pad - vs.x - 2 * ctx.Px(14) - bw) {
+    std::snprintf(title, sizeof title, "FORCE  \xC2\xB7  %s", span);
+  }
   const ImVec2 c = BeginPanel(ctx, "force", title, r.pos, r.size);
   ImDrawList* dl = ImGui::GetWindowDrawList();
   const ImU32 data_col = ctx.live ? p.text : p.stale;
 
   // Current value, top right, big.
-  const std::string now_kN = Fmt(m.rod_force_N(), 1, 1e3) + " kN";
-  const ImVec2 vs = TextSize(ctx.fonts.value, now_kN.c_str());
-  const float pad = ctx.Px(12);
   TextAt(dl, ctx.fonts.value, ImVec2(r.pos.x + r.size.x - pad - vs.x, r.pos.y + ctx.Px(4)),
          data_col, now_kN.c_str());
+  // The window switch, left of the value: 30 s <-> 10 min.
+  {
+    char other[32];
+    const double other_s = m.force_trend ? m.config().history_s : m.config().trend_s;
+    std::snprintf(other, sizeof other, other_s >= 120 ? "%.0f min" : "%.0f s",
+                  other_s >= 120 ? other_s / 60 : other_s);
+    ImGui::SetCursorScreenPos(ImVec2(r.pos.x + r.size.x - pad - vs.x - ctx.Px(14) - bw,
+                                     r.pos.y + ctx.Px(4)));
+    if (TouchButton(ctx, "force_window", other, ImVec2(bw, kMinTouch_px), DefaultButton(ctx), true,
+                    ctx.fonts.small)) {
+      m.force_trend = !m.force_trend;
+    }
+  }
 
   double static_N = kNaN, band_N = kNaN;
   const bool have_static = m.StaticLoad(ctx.now_s, &static_N, &band_N);
@@ -39,7 +65,7 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
   const ImVec2 p0(c.x + ctx.Px(62), legend_y + ctx.fonts.small->FontSize + ctx.Px(10));
   const ImVec2 p1(r.pos.x + r.size.x - pad,
                   r.pos.y + r.size.y - ctx.fonts.small->FontSize - ctx.Px(12));
-  const double t1 = ctx.now_s, t0 = ctx.now_s - m.config().history_s;
+  const double t1 = ctx.now_s, t0 = ctx.now_s - window_s;
   double lo = 0, hi = 0;
   bool any = m.force().RangeSince(t0, &lo, &hi);
   if (any) {
@@ -56,6 +82,27 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
     lo = 0, hi = 200;
   }
   TimePlot plot(ctx, p0, p1, t0, t1, lo, hi);
+  // What the damping did, under everything else: each state from its change to the next.
+  const auto tint = [](ImU32 col, unsigned alpha) { return (col & 0x00FFFFFFu) | (alpha << 24); };
+  const TimeSeries& st = m.states();
+  for (std::size_t i = 0; i < st.size(); ++i) {
+    const double a = st[i].t_s, b = i + 1 < st.size() ? st[i + 1].t_s : t1;
+    if (b < t0) continue;
+    switch (static_cast<DampingState>(static_cast<int>(st[i].value))) {
+      case DampingState::kDamping:
+      case DampingState::kDegraded:
+        plot.VSpan(a, b, tint(p.damping, 34));
+        break;
+      case DampingState::kHold:
+        plot.VSpan(a, b, tint(p.warning, 60));
+        break;
+      case DampingState::kFault:
+        plot.VSpan(a, b, tint(p.fault, 40));
+        break;
+      default:
+        break;
+    }
+  }
   if (have_static) {
     plot.HBand((static_N - band_N) * 1e-3, (static_N + band_N) * 1e-3,
                ctx.live ? p.band : p.episode_off);
@@ -64,7 +111,9 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
   if (have_static) {
     plot.HLine(static_N * 1e-3, ctx.live ? p.static_line : p.stale, ctx.Px(2), true);
   }
-  plot.Series(m.force(), 1e-3, ctx.live ? p.force : p.stale, std::max(2.0f, ctx.Px(3)));
+  // Telemetry comes at 50 Hz: a hole longer than the stale limit is an outage, drawn as one.
+  plot.Series(m.force(), 1e-3, ctx.live ? p.force : p.stale, std::max(2.0f, ctx.Px(3)),
+              m.config().stale_after_s);
 
   if (!ctx.live) {
     // Say it in words too: grey alone can be missed in glare.

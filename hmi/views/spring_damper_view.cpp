@@ -43,8 +43,9 @@ bool StepDue(Stepper& s, bool held, double now_s) {
 
 // One parameter row. Values in k-units (kN/m, kN*s/m) on screen; the model speaks SI.
 void ParamRow(AppModel& m, ViewContext& ctx, const char* id, const char* name, const char* unit,
-              double value_SI, double lo_SI, double hi_SI, double step_SI, const char* purpose,
-              void (AppModel::*request)(double, double), ImVec2 pos, float width, float height) {
+              const char* effect, double value_SI, double lo_SI, double hi_SI, double step_SI,
+              const char* purpose, void (AppModel::*request)(double, double), ImVec2 pos,
+              float width, float height) {
   const Palette& p = *ctx.pal;
   static std::map<std::string, Stepper> steppers;  // UI-only state
   Stepper& st = steppers[id];
@@ -170,6 +171,11 @@ void ParamRow(AppModel& m, ViewContext& ctx, const char* id, const char* name, c
     if (ctx.drawn) ctx.drawn->texts[std::string("feedback_") + purpose] = t;
     return;
   }
+  // What more or less of it does, in plain words, where the line has room.
+  const std::string with_effect = std::string(buf) + "  \xC2\xB7  " + effect;
+  if (TextSize(ctx.fonts.small, with_effect.c_str()).x <= width) {
+    std::snprintf(buf, sizeof buf, "%s", with_effect.c_str());
+  }
   TextAt(dl, ctx.fonts.small, ImVec2(pos.x, y), p.text_dim, buf);
   if (fb != nullptr) {
     const std::string t = fb->pending ? "sending\xE2\x80\xA6" : "accepted";
@@ -188,9 +194,12 @@ void DrawSpringDamperPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const Limits l = m.limits();
   const float width = r.size.x - 2 * ctx.Px(12);
   const float row_h = (r.pos.y + r.size.y - c.y) * 0.5f;
-  ParamRow(m, ctx, "c", "c  stiffness", "kN/m", m.c_N_per_m(), l.c_min_N_per_m, l.c_max_N_per_m,
+  // Seed eq. 10: c pulls the piston back to the spring base, d sets how fast it may give way.
+  ParamRow(m, ctx, "c", "c  stiffness", "kN/m", "stiffer holds position, softer yields",
+           m.c_N_per_m(), l.c_min_N_per_m, l.c_max_N_per_m,
            m.config().c_step_N_per_m, "c", &AppModel::RequestC, c, width, row_h);
-  ParamRow(m, ctx, "d", "d  damping", "kN\xC2\xB7s/m", m.d_Ns_per_m(), l.d_min_Ns_per_m,
+  ParamRow(m, ctx, "d", "d  damping", "kN\xC2\xB7s/m", "more: firmer, less: gives way (chatters)",
+           m.d_Ns_per_m(), l.d_min_Ns_per_m,
            l.d_max_Ns_per_m, m.config().d_step_Ns_per_m, "d", &AppModel::RequestD,
            ImVec2(c.x, c.y + row_h), width, row_h);
   EndPanel();

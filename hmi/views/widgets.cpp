@@ -253,11 +253,14 @@ void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
            label.c_str());
   }
   // t ticks
-  double t_lo = t0_ - t_ref_s, t_hi = t1_ - t_ref_s;
+  // In minutes from 5 minutes of span on: "-10 min" reads better than "-600 s".
+  const double unit_s = t1_ - t0_ >= 300 ? 60 : 1;
+  const char* unit = unit_s > 1 ? "min" : "s";
+  double t_lo = (t0_ - t_ref_s) / unit_s, t_hi = (t1_ - t_ref_s) / unit_s;
   const double t_step =
       NiceRange(&t_lo, &t_hi, std::max(2, static_cast<int>((p1_.x - p0_.x) / ctx_.Px(110))));
   for (double t = t_lo; t <= t_hi + t_step * 0.01; t += t_step) {
-    const double ta = t + t_ref_s;
+    const double ta = t * unit_s + t_ref_s;
     if (ta < t0_ - 1e-9 || ta > t1_ + 1e-9) continue;
     const ImVec2 a = Map(ta, y_lo_);
     dl_->AddLine(ImVec2(a.x, p0_.y), ImVec2(a.x, p1_.y), ctx_.pal->grid, thick);
@@ -265,7 +268,7 @@ void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
     if (relative_time && std::abs(t) < 1e-9) {
       std::snprintf(buf, sizeof buf, "now");
     } else {
-      std::snprintf(buf, sizeof buf, "%s s", Fmt(t, t_step >= 1 ? 0 : 1).c_str());
+      std::snprintf(buf, sizeof buf, "%s %s", Fmt(t, t_step >= 1 ? 0 : 1).c_str(), unit);
     }
     const ImVec2 ts = TextSize(f, buf);
     const float x = std::clamp(a.x - ts.x * 0.5f, p0_.x, p1_.x - ts.x);
@@ -333,17 +336,26 @@ void DrawPolyline(ImDrawList* dl, const std::vector<ImVec2>& pts, ImU32 colour, 
 
 }  // namespace
 
-void TimePlot::Series(const TimeSeries& s, double scale, ImU32 colour, float thickness_px) {
+void TimePlot::Series(const TimeSeries& s, double scale, ImU32 colour, float thickness_px,
+                      double max_gap_s) {
   static thread_local std::vector<ImVec2> pts;
   pts.clear();
+  dl_->PushClipRect(p0_, p1_, true);
   Decimator dec(&pts);
+  double last_t = -1e300;
   for (std::size_t i = 0; i < s.size(); ++i) {
     const Sample& sm = s[i];
     if (sm.t_s < t0_ || !std::isfinite(sm.value)) continue;
+    if (sm.t_s - last_t > max_gap_s && last_t > -1e300) {
+      dec.Flush();
+      DrawPolyline(dl_, pts, colour, thickness_px);
+      pts.clear();
+      dec = Decimator(&pts);
+    }
+    last_t = sm.t_s;
     dec.Add(Map(sm.t_s, sm.value * scale));
   }
   dec.Flush();
-  dl_->PushClipRect(p0_, p1_, true);
   DrawPolyline(dl_, pts, colour, thickness_px);
   dl_->PopClipRect();
 }

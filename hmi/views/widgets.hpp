@@ -58,7 +58,10 @@ class TimePlot {
            double y_hi);
   // Grid and tick labels; t labels relative to t_ref_s ("-30 s" ... "0 s" when t_ref = t1).
   void Axes(const char* y_unit, double t_ref_s, bool relative_time = true);
-  void Series(const TimeSeries& s, double scale, ImU32 colour, float thickness_px);
+  // A gap of more than max_gap_s between two samples (a link outage) is drawn as a gap, not as a
+  // straight line across it.
+  void Series(const TimeSeries& s, double scale, ImU32 colour, float thickness_px,
+              double max_gap_s = 1e300);
   void Line(const double* t, const double* y, std::size_t n, std::size_t stride_bytes, ImU32 colour,
             float thickness_px);
   void HLine(double y, ImU32 colour, float thickness_px, bool dashed);

@@ -349,6 +349,47 @@ TEST(Model, ATypedParameterGoesOutAsTypedAndItsRefusalIsKeptWhole) {
   EXPECT_DOUBLE_EQ(m.FindParam("spring_damper.c_N_per_m")->value, 9.3e5) << "refused: unchanged";
 }
 
+// Issue 20 item 11: the force plot shades where damping engaged, paused or faulted, and a link
+// outage is not a state at all.
+TEST(Model, StatesAreKeptOnePerChangeAndALostLinkIsUnknown) {
+  AppModel m = Connected(0);
+  m.OnTelemetry(Sample(170e3, DampingState::kStandby), 1);
+  m.OnTelemetry(Sample(170e3, DampingState::kDamping), 2);
+  m.OnTelemetry(Sample(170e3, DampingState::kDamping), 3);
+  m.OnTelemetry(Sample(170e3, DampingState::kHold), 4);
+  m.OnDisconnected("reset", 6, 5);
+  m.OnDisconnected("reset", 7, 6);
+  const TimeSeries& s = m.states();
+  ASSERT_EQ(s.size(), 4u);
+  EXPECT_EQ(s[0].t_s, 0);
+  EXPECT_EQ(s[1].value, static_cast<double>(DampingState::kDamping));
+  EXPECT_EQ(s[1].t_s, 2);
+  EXPECT_EQ(s[2].value, static_cast<double>(DampingState::kHold));
+  EXPECT_EQ(s[3].value, static_cast<double>(DampingState::kUnknown));
+  EXPECT_EQ(s[3].t_s, 5);
+}
+
+TEST(Model, TenMinutesOfForceAtFiftyHertzAreKept) {
+  AppModel m = Connected(0);
+  for (int i = 0; i < 600 * 50; ++i) m.OnTelemetry(Sample(170e3 + i), i * 0.02);
+  double lo = 0, hi = 0;
+  ASSERT_TRUE(m.force().RangeSince(600 * 0.02 * 50 - m.config().trend_s, &lo, &hi));
+  EXPECT_LE(lo, 170e3 + 1) << "the oldest sample of the 10 minutes is still there";
+}
+
+TEST(Model, TheSpringStretchIsShownOnlyWhileDamping) {
+  AppModel m = Connected(0);
+  Telemetry t = Sample(170e3, DampingState::kStandby);
+  t.spring_base_m = 0.0;
+  t.piston_position_m = 0.75;
+  m.OnTelemetry(t, 1);
+  EXPECT_TRUE(std::isnan(m.SpringStretch_m())) << "no spring base in STANDBY";
+  t.state = DampingState::kDamping;
+  t.spring_base_m = 0.75 + 170e3 / 9.3e5;
+  m.OnTelemetry(t, 2);
+  EXPECT_NEAR(m.SpringStretch_m(), 0.1828, 1e-3);
+}
+
 TEST(Tune, ParsesTheFourKeysAndRejectsMissingOnes) {
   TuneSuggestion s;
   std::string e;
