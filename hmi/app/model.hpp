@@ -293,8 +293,8 @@ class AppModel {
   // UI state that is not the daemon's (which screen, which session the plot shows).
   Screen screen = Screen::kOperator;
   TechPage tech_page = TechPage::kLimits;
-  bool force_trend = false;  // the force plot shows trend_s instead of history_s
-  std::string selected_param;  // the settings row the editor works on ("" = none)
+  bool force_trend = false;     // the force plot shows trend_s instead of history_s
+  std::string selected_param;   // the settings row the editor works on ("" = none)
   double edit_param_SI = kNaN;  // the editor's value, SI
 
  private:

@@ -53,7 +53,8 @@ void DrawDampingToggle(AppModel& m, ViewContext& ctx, Rect r) {
   if (TextSize(hint_font, hint.c_str()).x > width) hint_font = ctx.fonts.small;
   if (TextSize(hint_font, hint.c_str()).x > width && fb != nullptr && !fb->ok) {
     hint = "refused: the reason is on the banner";
-    hint_font = TextSize(ctx.fonts.body, hint.c_str()).x <= width ? ctx.fonts.body : ctx.fonts.small;
+    hint_font =
+        TextSize(ctx.fonts.body, hint.c_str()).x <= width ? ctx.fonts.body : ctx.fonts.small;
   }
   const float hint_h = ctx.fonts.body->FontSize + ctx.Px(6);
   const ImVec2 size(r.size.x - 2 * pad, r.size.y - 2 * pad - hint_h);

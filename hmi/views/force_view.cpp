@@ -42,8 +42,8 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
     const double other_s = m.force_trend ? m.config().history_s : m.config().trend_s;
     std::snprintf(other, sizeof other, other_s >= 120 ? "%.0f min" : "%.0f s",
                   other_s >= 120 ? other_s / 60 : other_s);
-    ImGui::SetCursorScreenPos(ImVec2(r.pos.x + r.size.x - pad - vs.x - ctx.Px(14) - bw,
-                                     r.pos.y + ctx.Px(4)));
+    ImGui::SetCursorScreenPos(
+        ImVec2(r.pos.x + r.size.x - pad - vs.x - ctx.Px(14) - bw, r.pos.y + ctx.Px(4)));
     if (TouchButton(ctx, "force_window", other, ImVec2(bw, kMinTouch_px), DefaultButton(ctx), true,
                     ctx.fonts.small)) {
       m.force_trend = !m.force_trend;

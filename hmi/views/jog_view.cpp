@@ -24,8 +24,8 @@ void DrawJogPanel(AppModel& m, ViewContext& ctx, Rect r) {
   // The piston and the spring's stretch (y0 - y): a jog changes the stretch, the piston follows.
   const double stretch = m.SpringStretch_m();
   if (std::isfinite(stretch)) {
-    std::snprintf(buf, sizeof buf, "piston %s m   spring %s mm", Fmt(m.piston_position_m(), 3).c_str(),
-                  Fmt(stretch * 1e3, 0).c_str());
+    std::snprintf(buf, sizeof buf, "piston %s m   spring %s mm",
+                  Fmt(m.piston_position_m(), 3).c_str(), Fmt(stretch * 1e3, 0).c_str());
   } else {
     std::snprintf(buf, sizeof buf, "piston %s m", Fmt(m.piston_position_m(), 3).c_str());
   }

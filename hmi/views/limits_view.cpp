@@ -48,13 +48,11 @@ void DrawLimitsPanel(AppModel& m, ViewContext& ctx, Rect r) {
     const std::string purpose = std::string("param:") + rows[i].name;
     if (const Feedback* fb = m.FeedbackFor(purpose, ctx.now_s); fb && !fb->pending && !fb->ok) {
       const std::string t = "refused: " + fb->text;
-      TextAtWrapped(dl, ctx.fonts.small, ImVec2(c.x, line2), p.fault, t.c_str(),
-                    text_right - c.x);
+      TextAtWrapped(dl, ctx.fonts.small, ImVec2(c.x, line2), p.fault, t.c_str(), text_right - c.x);
     } else if (e != nullptr) {
       char range[96];
       std::snprintf(range, sizeof range, "allowed %s \xE2\x80\x93 %s %s",
-                    Fmt(allowed.lo, 0, 1e3).c_str(), Fmt(allowed.hi, 0, 1e3).c_str(),
-                    rows[i].unit);
+                    Fmt(allowed.lo, 0, 1e3).c_str(), Fmt(allowed.hi, 0, 1e3).c_str(), rows[i].unit);
       TextAt(dl, ctx.fonts.small, ImVec2(c.x, line2), p.text_dim, range);
     }
     ImGui::SetCursorScreenPos(ImVec2(right - 2 * bw - ctx.Px(8), y));

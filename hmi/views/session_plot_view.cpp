@@ -85,9 +85,9 @@ void DrawSessionPlotPanel(AppModel& m, ViewContext& ctx, Rect r) {
     if (const Episode* e = LongestEpisode(eps, on)) {
       const EpisodeKpis k = AnalyseEpisode(s.samples, *e);
       char buf[128];
-      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s s, \xCE\xB6 %s", on ? "ON" : "OFF",
-                    Fmt(k.amplitude_N, 1, 1e3).c_str(), Fmt(k.settle_time_s, 1).c_str(),
-                    Fmt(k.damping_ratio, 2).c_str());
+      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s s, \xCE\xB6 %s",
+                    on ? "ON" : "OFF", Fmt(k.amplitude_N, 1, 1e3).c_str(),
+                    Fmt(k.settle_time_s, 1).c_str(), Fmt(k.damping_ratio, 2).c_str());
       parts.push_back(buf);
     }
   }

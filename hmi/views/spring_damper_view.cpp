@@ -196,12 +196,11 @@ void DrawSpringDamperPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const float row_h = (r.pos.y + r.size.y - c.y) * 0.5f;
   // Seed eq. 10: c pulls the piston back to the spring base, d sets how fast it may give way.
   ParamRow(m, ctx, "c", "c  stiffness", "kN/m", "stiffer holds position, softer yields",
-           m.c_N_per_m(), l.c_min_N_per_m, l.c_max_N_per_m,
-           m.config().c_step_N_per_m, "c", &AppModel::RequestC, c, width, row_h);
+           m.c_N_per_m(), l.c_min_N_per_m, l.c_max_N_per_m, m.config().c_step_N_per_m, "c",
+           &AppModel::RequestC, c, width, row_h);
   ParamRow(m, ctx, "d", "d  damping", "kN\xC2\xB7s/m", "more: firmer, less: gives way (chatters)",
-           m.d_Ns_per_m(), l.d_min_Ns_per_m,
-           l.d_max_Ns_per_m, m.config().d_step_Ns_per_m, "d", &AppModel::RequestD,
-           ImVec2(c.x, c.y + row_h), width, row_h);
+           m.d_Ns_per_m(), l.d_min_Ns_per_m, l.d_max_Ns_per_m, m.config().d_step_Ns_per_m, "d",
+           &AppModel::RequestD, ImVec2(c.x, c.y + row_h), width, row_h);
   EndPanel();
 }
 

@@ -65,8 +65,8 @@ bool LoadFonts(const std::string& font_dir, float scale, Fonts* fonts, std::stri
   // Latin-1 plus the few symbols the screens use: Greek (zeta, sigma), dashes, middle dot,
   // ellipsis, arrows, minus, approx, triangles. The big fonts get only what they show (ASCII and
   // a few signs): the atlas stays small, and a small atlas is a cheap one for a software renderer.
-  static const ImWchar kTextRanges[] = {0x0020, 0x00FF, 0x0370, 0x03FF, 0x2010,
-                                        0x2027, 0x2190, 0x21FF, 0x2212, 0x2212, 0x221A, 0x221A,
+  static const ImWchar kTextRanges[] = {0x0020, 0x00FF, 0x0370, 0x03FF, 0x2010, 0x2027,
+                                        0x2190, 0x21FF, 0x2212, 0x2212, 0x221A, 0x221A,
                                         0x2248, 0x2248, 0x25B2, 0x25C0, 0};
   static const ImWchar kBigRanges[] = {0x0020, 0x007E, 0x00B1, 0x00B1, 0x00B7, 0x00B7, 0x2014,
                                        0x2014, 0x2026, 0x2026, 0x2212, 0x2212, 0};

@@ -141,12 +141,13 @@ std::vector<std::string> LayoutProblems(const nlohmann::json& frame) {
     const std::string text = x["text"].get<std::string>();
     const Box r = BoxOf(x["rect"]), b = BoxOf(x["box"]);
     if (OverlapX(r, b) <= 0 || OverlapY(r, b) <= 0) continue;  // scrolled away or hidden
-    const bool scrolled_edge = x.value("scrolls", false) && r.x0 >= b.x0 - kTol_px &&
-                               r.x1 <= b.x1 + kTol_px;
+    const bool scrolled_edge =
+        x.value("scrolls", false) && r.x0 >= b.x0 - kTol_px && r.x1 <= b.x1 + kTol_px;
     if (!Contains(b, r, kTol_px) && !scrolled_edge) {
       char buf[160];
-      std::snprintf(buf, sizeof buf, " is %.0fx%.0f px at (%.0f, %.0f) in a %.0fx%.0f box at (%.0f, %.0f)",
-                    r.W(), r.H(), r.x0, r.y0, b.W(), b.H(), b.x0, b.y0);
+      std::snprintf(buf, sizeof buf,
+                    " is %.0fx%.0f px at (%.0f, %.0f) in a %.0fx%.0f box at (%.0f, %.0f)", r.W(),
+                    r.H(), r.x0, r.y0, b.W(), b.H(), b.x0, b.y0);
       out.push_back("cut: '" + text + "'" + buf);
     }
     if (x["split_word"].get<bool>()) out.push_back("split: '" + text + "' breaks inside a word");
@@ -170,7 +171,8 @@ std::vector<std::string> LayoutProblems(const nlohmann::json& frame) {
       if (name == a.label_of) continue;
       const Box t{x["x0"].get<double>(), x["y0"].get<double>(), x["x1"].get<double>(),
                   x["y1"].get<double>()};
-      if (OverlapX(a.r, t) > kTol_px && OverlapY(a.r, t) > 2 * kTol_px && !Contains(t, a.r, kTol_px)) {
+      if (OverlapX(a.r, t) > kTol_px && OverlapY(a.r, t) > 2 * kTol_px &&
+          !Contains(t, a.r, kTol_px)) {
         out.push_back("overlap: '" + a.text + "' runs onto the control '" + name + "'");
       }
     }
