@@ -167,9 +167,12 @@ DEGRADED_FAULTS = dict([(f, "pressures") for f in _PRESSURES] +
 # from the pressures it is damped only beyond the seal friction, which hides small swings from
 # the pressures (the default plant's 6-7 kN), and holds a tip limit cycle of ~8 mm (lockstep,
 # tip-shake, freeze:force: limit_cycle_tip_m 8.4 mm); measured here 0.17-10.3 mm at the tip and
-# 0.01-0.70 mm at the piston over three force_frozen runs. A runaway valve is still caught: at a
-# tenth of full speed it moves the piston 15 mm in the 1 s this window covers.
-DEGRADED_TIP_BOUND_MM = 20.0
+# 0.01-0.70 mm at the piston over three force_frozen runs, and once 25.2 mm at the tip (piston
+# 1.64 mm) inside a full `ctest -j2` on 2 loaded cores. The piston bound is what catches a
+# runaway valve: at a tenth of full speed it moves the piston 15 mm in the 1 s this window
+# covers. The tip bound only catches the boom swinging freely (a 60 kN swing is ~0.4 m at the
+# tip), with room for a loaded machine's timing.
+DEGRADED_TIP_BOUND_MM = 40.0
 DEGRADED_PISTON_BOUND_MM = 3.0
 SOURCE_LEFT = {"pressures": "with the gauges alone", "strain_gauges": "with the force from the pressures"}
 
