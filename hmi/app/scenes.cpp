@@ -124,6 +124,11 @@ void Connect(AppModel* m, Role role, double t_s) {
   m->OnWelcome(role, FixtureParams(), t_s);
 }
 
+// The daemon's answer to everything in the outbox: refused, with its words.
+void RefuseOutbox(AppModel* m, const std::string& reason, double t_s) {
+  for (const Command& c : m->TakeOutbox()) m->OnReply(c.id, false, reason, t_s);
+}
+
 // Times relative to the scene's now (100 s).
 constexpr double kNow = 100.0;
 
@@ -341,12 +346,10 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     Feed(m, later);
     // The operator acknowledged 2 s ago; the daemon refused: the stuck reading is still there.
     m->Acknowledge(kNow - 2);
-    for (const Command& c : m->TakeOutbox()) {
-      m->OnReply(c.id, false,
+    RefuseOutbox(m,
                  "ack refused by the supervisor: cause_active (the cause is still present: "
                  "acknowledge once it has cleared)",
                  kNow - 1.9);
-    }
   } else if (name == "stale_link") {
     o.swing = {kNow - 29, 55e3, kNow - 17};
     o.kpi = damped;
@@ -423,9 +426,7 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     m->selected_param = "spring_damper.c_N_per_m";
     m->edit_param_SI = 8e6;
     m->RequestParamAsTyped("spring_damper.c_N_per_m", 8e6, kNow - 1.5);
-    for (const Command& c : m->TakeOutbox()) {
-      m->OnReply(c.id, false, "c_N_per_m 8e6 outside [3e5, 6e6] N/m", kNow - 1.4);
-    }
+    RefuseOutbox(m, "c_N_per_m 8e6 outside [3e5, 6e6] N/m", kNow - 1.4);
     if (name == "compact_technician") m->tech_page = TechPage::kSettings;
     if (name == "compact_tech_sessions") m->tech_page = TechPage::kSessions;
   }

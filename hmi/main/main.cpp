@@ -191,6 +191,7 @@ int RunReport(const Options& o) {
   if (!o.json_out.empty() && !WriteReportJson(session, o.session, o.json_out)) return 1;
   if (o.out.empty()) return 0;
   Ui ui;
+  ui.RecordTexts(!o.targets.empty());
   if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
     std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
     return 1;
@@ -231,6 +232,7 @@ int RunScene(const Options& o) {
   }
   std::string error;
   Ui ui;
+  ui.RecordTexts(!o.targets.empty());
   if (!ui.Init(w, h, theme, o.font_dir, &error)) {
     std::fprintf(stderr, "boomdamp-hmi: %s\n", error.c_str());
     return 1;
@@ -300,6 +302,7 @@ int RunLive(const Options& o) {
   IpcClient client(io);
 
   Ui ui;
+  ui.RecordTexts(!o.targets.empty());
   if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
     std::fprintf(stderr, "boomdamp-hmi: %s\n", error.c_str());
     return 1;

@@ -60,7 +60,7 @@ void Ui::BeginFrame(Backend& backend, double dt_s, const PointerInput* pointer) 
   }
   ImGui::NewFrame();
   drawn_.Clear();
-  RecordTextsInto(&drawn_);
+  RecordTextsInto(record_texts_ ? &drawn_ : nullptr);
 }
 
 void Ui::EndFrame(Backend& backend) {

@@ -41,6 +41,9 @@ class Ui {
   void ReportFrame(Backend& backend, const SessionData& session, double dt_s);
 
   const DrawnFrame& drawn() const { return drawn_; }
+  // Every drawn text with its box (DrawnFrame::drawn_texts), for --targets and the layout check.
+  // Off by default: a string per text per frame is work the cab display need not do.
+  void RecordTexts(bool on) { record_texts_ = on; }
   Theme theme() const { return theme_; }
   void SetTheme(Theme t);
 
@@ -55,6 +58,7 @@ class Ui {
   float scale_ = 1;
   Fonts fonts_;
   DrawnFrame drawn_;
+  bool record_texts_ = false;
 };
 
 }  // namespace boomdamp::hmi

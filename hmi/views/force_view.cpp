@@ -6,18 +6,26 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <string>
 
 #include "views.hpp"
 #include "widgets.hpp"
 
 namespace boomdamp::hmi {
 
+namespace {
+// "30 s", "10 min": a window's length as the title and its switch say it.
+std::string SpanText(double s) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, s >= 120 ? "%.0f min" : "%.0f s", s >= 120 ? s / 60 : s);
+  return buf;
+}
+}  // namespace
+
 void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
   const Palette& p = *ctx.pal;
   const double window_s = m.force_trend ? m.config().trend_s : m.config().history_s;
-  char span[32];
-  std::snprintf(span, sizeof span, window_s >= 120 ? "%.0f min" : "%.0f s",
-                window_s >= 120 ? window_s / 60 : window_s);
+  const std::string span = SpanText(window_s);
   // The title, the window switch and the value share the top line; a narrow panel gets the
   // short title.
   const std::string now_kN = Fmt(m.rod_force_N(), 1, 1e3) + " kN";
@@ -25,9 +33,9 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
   const float pad = ctx.Px(12);
   const float bw = std::max(ctx.Px(96), kMinTouch_px);
   char title[96];
-  std::snprintf(title, sizeof title, "ACTUATOR FORCE  \xC2\xB7  last %s", span);
+  std::snprintf(title, sizeof title, "ACTUATOR FORCE  \xC2\xB7  last %s", span.c_str());
   if (TextSize(ctx.fonts.bold, title).x > r.size.x - 2 * pad - vs.x - 2 * ctx.Px(14) - bw) {
-    std::snprintf(title, sizeof title, "FORCE  \xC2\xB7  %s", span);
+    std::snprintf(title, sizeof title, "FORCE  \xC2\xB7  %s", span.c_str());
   }
   const ImVec2 c = BeginPanel(ctx, "force", title, r.pos, r.size);
   ImDrawList* dl = ImGui::GetWindowDrawList();
@@ -38,14 +46,11 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
          data_col, now_kN.c_str());
   // The window switch, left of the value: 30 s <-> 10 min.
   {
-    char other[32];
-    const double other_s = m.force_trend ? m.config().history_s : m.config().trend_s;
-    std::snprintf(other, sizeof other, other_s >= 120 ? "%.0f min" : "%.0f s",
-                  other_s >= 120 ? other_s / 60 : other_s);
+    const std::string other = SpanText(m.force_trend ? m.config().history_s : m.config().trend_s);
     ImGui::SetCursorScreenPos(
         ImVec2(r.pos.x + r.size.x - pad - vs.x - ctx.Px(14) - bw, r.pos.y + ctx.Px(4)));
-    if (TouchButton(ctx, "force_window", other, ImVec2(bw, kMinTouch_px), DefaultButton(ctx), true,
-                    ctx.fonts.small)) {
+    if (TouchButton(ctx, "force_window", other.c_str(), ImVec2(bw, kMinTouch_px),
+                    DefaultButton(ctx), true, ctx.fonts.small)) {
       m.force_trend = !m.force_trend;
     }
   }

@@ -342,11 +342,11 @@ void TimePlot::Series(const TimeSeries& s, double scale, ImU32 colour, float thi
   pts.clear();
   dl_->PushClipRect(p0_, p1_, true);
   Decimator dec(&pts);
-  double last_t = -1e300;
+  double last_t = INFINITY;  // no sample yet: no gap before the first
   for (std::size_t i = 0; i < s.size(); ++i) {
     const Sample& sm = s[i];
     if (sm.t_s < t0_ || !std::isfinite(sm.value)) continue;
-    if (sm.t_s - last_t > max_gap_s && last_t > -1e300) {
+    if (sm.t_s - last_t > max_gap_s) {
       dec.Flush();
       DrawPolyline(dl_, pts, colour, thickness_px);
       pts.clear();
