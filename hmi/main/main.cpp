@@ -138,20 +138,34 @@ std::unique_ptr<Backend> MakeBackend(bool headless, int w, int h, std::string* e
   return headless ? MakeEglBackend(bo, error) : MakeGlfwBackend(bo, error);
 }
 
-// The report page's figures as JSON, for scripts (scripts/availability): the longest episode off
-// and on, their KPIs and ratios, computed by the same code that draws the page. NaN is null.
+// The report page's figures as JSON, for scripts (scripts/availability): the largest free decay
+// off and on (session_data.hpp), their KPIs and ratios, computed by the same code that draws the
+// page. NaN is null. "off"/"on" are null without an episode of that kind; with one but no free
+// decay, "valid" is false and "reason" says why.
 bool WriteReportJson(const SessionData& session, long long id, const std::string& path) {
   const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
   const std::vector<Episode> eps = FindEpisodes(session.samples);
-  const EpisodeComparison cmp = CompareLongestEpisodes(session.samples, eps);
+  const EpisodeComparison cmp = CompareEpisodes(session.samples, eps);
   const auto episode = [&](const Episode* e, const EpisodeKpis& k) {
     if (e == nullptr) return nlohmann::json();
     return nlohmann::json{{"t0_s", e->t0_s},
                           {"t1_s", e->t1_s},
+                          {"valid", k.valid},
+                          {"reason", k.reason},
+                          {"decay_t0_s", num(k.decay_t0_s)},
+                          {"decay_t1_s", num(k.decay_t1_s)},
                           {"static_force_N", num(k.static_force_N)},
                           {"amplitude_N", num(k.amplitude_N)},
+                          {"swing_N", num(k.swing_N)},
+                          {"band_N", num(k.band_N)},
+                          {"settled", k.settled},
                           {"settle_time_s", num(k.settle_time_s)},
-                          {"damping_ratio", num(k.damping_ratio)}};
+                          {"settle_estimate_s", num(k.settle_estimate_s)},
+                          {"sigma_1_per_s", num(k.sigma_1_per_s)},
+                          {"damping_ratio", num(k.damping_ratio)},
+                          {"frequency_hz", num(k.frequency_hz)},
+                          {"swings", k.swings},
+                          {"from_episode_start", k.from_episode_start}};
   };
   std::size_t on_episodes = 0;
   for (const Episode& e : eps) on_episodes += e.damping_on ? 1 : 0;
@@ -162,7 +176,9 @@ bool WriteReportJson(const SessionData& session, long long id, const std::string
                          {"off", episode(cmp.off, cmp.off_kpis)},
                          {"on", episode(cmp.on, cmp.on_kpis)},
                          {"amplitude_off_on", num(cmp.amplitude_off_on)},
-                         {"settle_off_on", num(cmp.settle_off_on)}};
+                         {"settle_off_on", num(cmp.settle_off_on)},
+                         {"settle_estimated", cmp.settle_estimated},
+                         {"compared", cmp.why}};
   if (path == "-") {
     std::printf("%s\n", j.dump(2).c_str());
     return true;

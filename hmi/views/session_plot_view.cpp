@@ -79,17 +79,25 @@ void DrawSessionPlotPanel(AppModel& m, ViewContext& ctx, Rect r) {
   lo *= 1e-3, hi *= 1e-3;
   NiceRange(&lo, &hi, 5);
   const std::vector<Episode> eps = FindEpisodes(s.samples);
-  // KPI line: longest off vs longest on episode; one line each where both do not fit on one.
+  // KPI line: the largest free decay off and on (what the report compares), "—" and the reason
+  // for a kind without one; one line each where both do not fit on one.
+  const EpisodeComparison cmp = CompareEpisodes(s.samples, eps);
   std::vector<std::string> parts;
   for (bool on : {false, true}) {
-    if (const Episode* e = LongestEpisode(eps, on)) {
-      const EpisodeKpis k = AnalyseEpisode(s.samples, *e);
-      char buf[128];
-      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s s, \xCE\xB6 %s",
-                    on ? "ON" : "OFF", Fmt(k.amplitude_N, 1, 1e3).c_str(),
-                    Fmt(k.settle_time_s, 1).c_str(), Fmt(k.damping_ratio, 2).c_str());
-      parts.push_back(buf);
+    if ((on ? cmp.on : cmp.off) == nullptr) continue;
+    const EpisodeKpis& k = on ? cmp.on_kpis : cmp.off_kpis;
+    char buf[160];
+    if (!k.valid) {
+      std::snprintf(buf, sizeof buf, "%s: \xE2\x80\x94 %s", on ? "ON" : "OFF", k.reason.c_str());
+    } else {
+      const std::string settle = k.settled
+                                     ? Fmt(k.settle_time_s, 1) + " s"
+                                     : "\xE2\x89\x88" + Fmt(k.settle_estimate_s, 1) + " s (est.)";
+      std::snprintf(buf, sizeof buf, "%s: \xC2\xB1%s kN, settle %s, \xCE\xB6 %s", on ? "ON" : "OFF",
+                    Fmt(k.amplitude_N, 1, 1e3).c_str(), settle.c_str(),
+                    Fmt(k.damping_ratio, 2).c_str());
     }
+    parts.push_back(buf);
   }
   const float right = r.pos.x + r.size.x - ctx.Px(12);
   std::string joined;

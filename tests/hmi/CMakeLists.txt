@@ -12,8 +12,9 @@ gtest_discover_tests(hmi_tests PROPERTIES LABELS hmi)
 
 add_executable(hmi_report_tests report_test.cpp)
 target_link_libraries(hmi_report_tests PRIVATE boomdamp_hmi_app boomdamp_hmi_backend boomdamp_store
-                      SQLite::SQLite3 GTest::gtest_main)
-target_compile_definitions(hmi_report_tests PRIVATE BOOMDAMP_HMI_BIN="$<TARGET_FILE:boomdamp-hmi>")
+                      boomdamp_lockstep SQLite::SQLite3 GTest::gtest_main)
+target_compile_definitions(hmi_report_tests PRIVATE BOOMDAMP_HMI_BIN="$<TARGET_FILE:boomdamp-hmi>"
+                           BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 add_dependencies(hmi_report_tests boomdamp-hmi)
 gtest_discover_tests(hmi_report_tests PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}")
 

@@ -482,6 +482,97 @@ TEST(Session, EpisodesAndKpisOfTheFixture) {
   EXPECT_NEAR(off.damping_ratio, 0.008, 0.003);
 }
 
+// A recorded force as the store keeps it (100 rows/s), with the gauges' noise (300 N, 1 sigma).
+class Recording {
+ public:
+  void Add(double t_s, double force_N, DampingState state) {
+    samples.push_back({t_s, force_N + 300 * Gauss(), 0.742, 0, 0, state});
+  }
+  std::vector<SessionSample> samples;
+
+ private:
+  double Uniform() {
+    state_ = state_ * 6364136223846793005ull + 1442695040888963407ull;
+    return (static_cast<double>(state_ >> 11) + 0.5) / 9007199254740992.0;
+  }
+  double Gauss() { return std::sqrt(-2 * std::log(Uniform())) * std::cos(2 * M_PI * Uniform()); }
+  std::uint64_t state_ = 42;
+};
+
+// Issue 20, item 6: "the report compared a calm OFF stretch with a jog transient and concluded
+// amplitude off/on 0.1x". Neither is a decay: nothing is compared, and the page says why.
+TEST(Report, ACalmBoomAndAJogAreNoDecaysAndNothingIsCompared) {
+  Recording r;
+  for (int i = 0; i < 3000; ++i) r.Add(0.01 * i, 170e3, DampingState::kStandby);
+  for (int i = 3000; i < 6000; ++i) {
+    const double t = 0.01 * i;
+    r.Add(t, 170e3 + 20e3 * std::clamp((t - 35) / 10, 0.0, 1.0), DampingState::kDamping);
+  }
+  const std::vector<Episode> eps = FindEpisodes(r.samples);
+  ASSERT_EQ(eps.size(), 2u);
+  const EpisodeComparison c = CompareEpisodes(r.samples, eps);
+  EXPECT_FALSE(c.off_kpis.valid);
+  EXPECT_NE(c.off_kpis.reason.find("no swing"), std::string::npos) << c.off_kpis.reason;
+  EXPECT_FALSE(c.on_kpis.valid);
+  EXPECT_NE(c.on_kpis.reason.find("without swinging"), std::string::npos) << c.on_kpis.reason;
+  EXPECT_TRUE(std::isnan(c.amplitude_off_on));
+  EXPECT_TRUE(std::isnan(c.settle_off_on));
+  EXPECT_EQ(c.why.rfind("Not compared", 0), 0u) << c.why;
+}
+
+// A shake that goes on to the episode's end is no decay, however its swings wobble.
+TEST(Report, ASteadyShakeIsNoDecay) {
+  Recording r;
+  for (int i = 0; i < 3000; ++i) {
+    const double t = 0.01 * i;
+    r.Add(t, 170e3 + 20e3 * std::min(t / 3, 1.0) * std::sin(2 * M_PI * 0.8 * t),
+          DampingState::kStandby);
+  }
+  const EpisodeKpis k = AnalyseEpisode(r.samples, FindEpisodes(r.samples).front());
+  EXPECT_FALSE(k.valid);
+  EXPECT_NE(k.reason.find("decay"), std::string::npos) << k.reason;
+}
+
+// "For a genuine off->on test (+-48 kN to +-0.7 kN in ~2 s) it said 1.4x and an OFF settle 3.8 s
+// for a stretch that never settled." One swing runs through both episodes: the OFF decay has no
+// settle time (its decay rate gives the estimate, marked so), the ON one settles in its own, and
+// the amplitudes are not compared.
+TEST(Report, AnOffToOnSwitchWhileRingingComparesSettleTimesOnly) {
+  Recording r;
+  const double w = 2 * M_PI * 0.8, sigma_off = 0.01 * w, sigma_on = 0.3 * w;
+  for (int i = 0; i < 6000; ++i) {
+    const double t = 0.01 * i;
+    const double a = t < 10   ? 48e3 * t / 10
+                     : t < 30 ? 48e3 * std::exp(-sigma_off * (t - 10))
+                              : 48e3 * std::exp(-sigma_off * 20 - sigma_on * (t - 30));
+    r.Add(t, 170e3 + a * std::sin(w * t), t < 30 ? DampingState::kStandby : DampingState::kDamping);
+  }
+  const EpisodeComparison c = CompareEpisodes(r.samples, FindEpisodes(r.samples));
+  const EpisodeKpis& off = c.off_kpis;
+  const EpisodeKpis& on = c.on_kpis;
+  ASSERT_TRUE(off.valid) << off.reason;
+  ASSERT_TRUE(on.valid) << on.reason;
+  EXPECT_FALSE(off.settled);
+  EXPECT_TRUE(std::isnan(off.settle_time_s)) << "it never settled";
+  EXPECT_NEAR(off.decay_t0_s, 10, 0.7);
+  EXPECT_NEAR(off.damping_ratio, 0.01, 0.002);
+  // ln(swing / band) / sigma: from +-48 kN into +-2.4 kN at 0.05 1/s.
+  EXPECT_NEAR(off.settle_estimate_s, std::log(20.0) / sigma_off, 4);
+  EXPECT_TRUE(on.settled);
+  EXPECT_TRUE(on.from_episode_start);
+  // From its first peak after the switch (a quarter period in) into the gauges' noise band at
+  // 1.5 1/s, to within the half period between peaks.
+  const double first_peak_N = 48e3 * std::exp(-sigma_off * 20 - sigma_on * 0.3);
+  EXPECT_NEAR(on.decay_t0_s, 30.3, 0.1);
+  EXPECT_DOUBLE_EQ(on.band_N, 900);
+  EXPECT_NEAR(on.settle_time_s, std::log(first_peak_N / 900) / sigma_on, M_PI / w);
+  EXPECT_TRUE(std::isnan(c.amplitude_off_on)) << "one swing: no amplitude ratio";
+  EXPECT_TRUE(c.settle_estimated);
+  EXPECT_NEAR(c.settle_off_on, off.settle_estimate_s / on.settle_time_s, 1e-9);
+  EXPECT_GT(c.settle_off_on, 15);
+  EXPECT_NE(c.why.find("only the settle times compare"), std::string::npos) << c.why;
+}
+
 TEST(Scenes, EveryOneBuildsAndNamesAreUnique) {
   std::set<std::string> names;
   for (const SceneSpec& s : Scenes()) {

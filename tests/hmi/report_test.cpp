@@ -5,11 +5,13 @@
 #include <sqlite3.h>
 #include <sys/wait.h>
 
+#include <boomdamp/sim/lockstep.hpp>
 #include <boomdamp/store/store.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 
 #include "app/scenes.hpp"
@@ -21,6 +23,37 @@ namespace {
 
 const char* StateText(DampingState s) {
   return s == DampingState::kDamping ? "damping" : "standby";
+}
+
+// Writes `samples` as session `id`'s telemetry rows, in the daemon's schema.
+void WriteTelemetry(const std::string& path, int id, const std::vector<SessionSample>& samples) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "BEGIN", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_stmt* ins = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db,
+                               "INSERT INTO telemetry(session, seq, t_s, rod_force_N, "
+                               "piston_position_m, piston_velocity_m_s, v_set_m_s, valve_command, "
+                               "valve_enable, spring_base_m, state) VALUES (?, ?, ?, ?, ?, 0, ?, "
+                               "?, 1, 0.745, ?)",
+                               -1, &ins, nullptr),
+            SQLITE_OK);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const SessionSample& s = samples[i];
+    sqlite3_bind_int(ins, 1, id);
+    sqlite3_bind_int64(ins, 2, static_cast<sqlite3_int64>(i));
+    sqlite3_bind_double(ins, 3, s.t_s);
+    sqlite3_bind_double(ins, 4, s.force_N);
+    sqlite3_bind_double(ins, 5, s.position_m);
+    sqlite3_bind_double(ins, 6, s.v_set_m_s);
+    sqlite3_bind_double(ins, 7, s.valve_command);
+    sqlite3_bind_text(ins, 8, StateText(s.state), -1, SQLITE_STATIC);
+    ASSERT_EQ(sqlite3_step(ins), SQLITE_DONE);
+    sqlite3_reset(ins);
+  }
+  sqlite3_finalize(ins);
+  ASSERT_EQ(sqlite3_exec(db, "COMMIT", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
 }
 
 class ReportTest : public ::testing::Test {
@@ -43,30 +76,9 @@ class ReportTest : public ::testing::Test {
         "config_file, config_hash, machine_id) VALUES (3, 1717416300, 1717416450, 'clean', "
         "'0.1.0', 'boomdampd.toml', 'abc', 'test')");
     fixture_ = FixtureSession(3);
-    exec("BEGIN");
-    sqlite3_stmt* ins = nullptr;
-    ASSERT_EQ(
-        sqlite3_prepare_v2(db,
-                           "INSERT INTO telemetry(session, seq, t_s, rod_force_N, "
-                           "piston_position_m, piston_velocity_m_s, v_set_m_s, valve_command, "
-                           "valve_enable, spring_base_m, state) VALUES (3, ?, ?, ?, ?, 0, ?, "
-                           "?, 1, 0.745, ?)",
-                           -1, &ins, nullptr),
-        SQLITE_OK);
-    for (std::size_t i = 0; i < fixture_.samples.size(); ++i) {
-      const SessionSample& s = fixture_.samples[i];
-      sqlite3_bind_int64(ins, 1, static_cast<sqlite3_int64>(i));
-      sqlite3_bind_double(ins, 2, s.t_s);
-      sqlite3_bind_double(ins, 3, s.force_N);
-      sqlite3_bind_double(ins, 4, s.position_m);
-      sqlite3_bind_double(ins, 5, s.v_set_m_s);
-      sqlite3_bind_double(ins, 6, s.valve_command);
-      sqlite3_bind_text(ins, 7, StateText(s.state), -1, SQLITE_STATIC);
-      ASSERT_EQ(sqlite3_step(ins), SQLITE_DONE);
-      sqlite3_reset(ins);
-    }
-    sqlite3_finalize(ins);
-    exec("COMMIT");
+    sqlite3_close(db);
+    WriteTelemetry(db_, 3, fixture_.samples);
+    ASSERT_EQ(sqlite3_open(db_.c_str(), &db), SQLITE_OK);
     exec(
         "INSERT INTO kpis(session, start_t_s, end_t_s, amplitude_start_N, amplitude_max_N, "
         "amplitude_end_N, decay_time_s, damping_ratio, estimates) VALUES (3, 78, 150, 60000, "
@@ -140,7 +152,7 @@ TEST_F(ReportTest, JsonHasThePagesFigures) {
   EXPECT_EQ(j["episodes_on"], 1);
   // The same figures as the page's (the fixture: +-60 kN undamped, on within 3 s).
   const std::vector<Episode> eps = FindEpisodes(fixture_.samples);
-  const EpisodeComparison c = CompareLongestEpisodes(fixture_.samples, eps);
+  const EpisodeComparison c = CompareEpisodes(fixture_.samples, eps);
   EXPECT_NEAR(j["off"]["amplitude_N"].get<double>(), 60e3, 3e3);
   EXPECT_NEAR(j["off"]["amplitude_N"].get<double>(), c.off_kpis.amplitude_N, 1e-6);
   EXPECT_LT(j["on"]["settle_time_s"].get<double>(), 3);
@@ -151,6 +163,149 @@ TEST_F(ReportTest, JsonHasThePagesFigures) {
   const std::string neither =
       std::string("'") + BOOMDAMP_HMI_BIN + "' report --db '" + db_ + "' --session 3 2>/dev/null";
   EXPECT_NE(std::system(neither.c_str()), 0) << "neither --out nor --json is a usage error";
+}
+
+// The report against the lockstep (issue 20, item 6): the tip-shake scenario run through the
+// daemon's cycle with damping off and then on, the force recorded as the daemon stores it (the
+// strain gauges' reading, decimated to the store's 100 rows/s), the two runs one session. The
+// report knows neither where the shake ended nor the true force; the lockstep knows both. Their
+// figures must agree to what that costs, and no more:
+// - the report counts from the decay's first peak, within half a period of the shake's end;
+// - it reads the gauges: their zero error is in its static force, and their noise, left after
+//   its smoothing (3 sigma / sqrt(samples)), can keep a sample outside the band that the true
+//   force has left. Its settle time lies between the truth's for the band and for the band
+//   narrowed by that noise.
+struct LockstepTrace {
+  std::vector<double> t_s, true_force_N;  // the plant's, at the loop rate
+  std::vector<SessionSample> stored;      // what the store keeps
+};
+
+LockstepTrace ReadLockstepCsv(const std::string& csv, double t_offset_s, std::size_t every) {
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);  // header
+  LockstepTrace out;
+  for (std::size_t row = 0; std::getline(in, line); ++row) {
+    std::vector<double> v;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
+    // t_s (0), rod_force_N (2: true), rod_force_sensor_N (3), piston_position_m (4),
+    // v_set_m_s (6), valve_command (7), damping (13)
+    out.t_s.push_back(v[0]);
+    out.true_force_N.push_back(v[2]);
+    if (row % every != 0) continue;
+    out.stored.push_back({v[0] + t_offset_s, v[3], v[4], v[6], v[7],
+                          v[13] > 0 ? DampingState::kDamping : DampingState::kStandby});
+  }
+  return out;
+}
+
+// The test's own oracle: from `from_s`, until |F - F_static| stays within the band.
+double SettleTime(const LockstepTrace& tr, double static_N, double from_s, double band_N) {
+  double last_out = from_s;
+  for (std::size_t i = 0; i < tr.t_s.size(); ++i) {
+    if (tr.t_s[i] >= from_s && std::abs(tr.true_force_N[i] - static_N) > band_N) {
+      last_out = tr.t_s[std::min(i + 1, tr.t_s.size() - 1)];
+    }
+  }
+  return last_out - from_s;
+}
+
+TEST(ReportVsLockstep, TheSameShakeGivesTheLockstepsFigures) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("boomdamp-hmi-lockstep-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string assets = BOOMDAMP_ASSETS;
+  const sim::PlantConfig plant = sim::load_plant(assets + "/plants/default.toml");
+  const sim::Scenario shake = sim::load_scenario(assets + "/scenarios/tip-shake.toml");
+  const double shake_end_s = shake.excitations.front().end_s;
+  constexpr std::size_t kEvery = 5;  // 500 Hz loop -> 100 rows/s, the store's default
+  sim::RunResult run[2];
+  LockstepTrace trace[2];
+  std::vector<SessionSample> samples;
+  for (int on = 0; on < 2; ++on) {
+    sim::RunOptions o;
+    o.damping = on == 1;
+    o.config_path = assets + "/config/boomdampd.toml";
+    o.csv_path = (dir / (on ? "on.csv" : "off.csv")).string();
+    run[on] = sim::run_lockstep(plant, shake, o);
+    ASSERT_TRUE(run[on].faults.empty());
+    ASSERT_NEAR(run[on].loop_rate_hz, 500, 1e-6);
+    const double t0 = samples.empty() ? 0 : samples.back().t_s + 0.01;
+    trace[on] = ReadLockstepCsv(o.csv_path, t0, kEvery);
+    samples.insert(samples.end(), trace[on].stored.begin(), trace[on].stored.end());
+  }
+  const std::string db = (dir / "sessions.db").string();
+  store::migrate_file(db);
+  sqlite3* h = nullptr;
+  ASSERT_EQ(sqlite3_open(db.c_str(), &h), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(h,
+                         "INSERT INTO sessions(id, started_unix_s, ended_unix_s, end_reason, "
+                         "daemon_version, config_file, config_hash, machine_id) VALUES (7, "
+                         "1717416300, 1717416500, 'clean', '0.1.0', 'boomdampd.toml', 'abc', "
+                         "'lockstep')",
+                         nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(h);
+  WriteTelemetry(db, 7, samples);
+  const std::string out = (dir / "report.json").string();
+  const std::string cmd = std::string("'") + BOOMDAMP_HMI_BIN + "' report --db '" + db +
+                          "' --session 7 --json '" + out + "' --out '" +
+                          (dir / "report.png").string() + "'";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  std::ifstream f(out);
+  const nlohmann::json j = nlohmann::json::parse(f);
+
+  const DecayAnalysis analysis;
+  const double sigma_N = plant.sensors.force_noise_N;
+  ASSERT_DOUBLE_EQ(3 * sigma_N, analysis.noise_band_N) << "the data sheet's noise is the plant's";
+  const double stored_dt_s = kEvery / run[0].loop_rate_hz;
+  const auto left_N = [&](double window_s) {  // 3 sigma of the noise after a moving mean
+    return 3 * sigma_N / std::sqrt(2 * std::round(0.5 * window_s / stored_dt_s) + 1);
+  };
+  double settle_lo[2], settle_hi[2];
+  for (int on = 0; on < 2; ++on) {
+    const sim::DecayMetrics& lock = run[on].decay;
+    const nlohmann::json& rep = j[on ? "on" : "off"];
+    SCOPED_TRACE(on ? "damping on" : "damping off");
+    ASSERT_TRUE(rep["valid"].get<bool>()) << rep["reason"];
+    ASSERT_TRUE(lock.settled);
+    const double period_s = 1.0 / rep["frequency_hz"].get<double>();
+    const double band_N = std::max(lock.settle_band_N, analysis.noise_band_N);
+    settle_lo[on] = lock.settle_time_noise_floor_s;  // the truth, the same band rule
+    settle_hi[on] = SettleTime(trace[on], lock.settled_force_N, shake_end_s,
+                               band_N - left_N(analysis.smooth_s));
+    std::printf(
+        "%s: amplitude report %.0f N, lockstep %.0f N; settle report %.2f s, lockstep %.2f s "
+        "(%.2f s in the band less the noise); zeta report %.4f, lockstep %.4f\n",
+        on ? "on" : "off", rep["amplitude_N"].get<double>(), lock.force_amplitude_N,
+        rep["settle_time_s"].get<double>(), settle_lo[on], settle_hi[on],
+        rep["damping_ratio"].get<double>(), lock.damping_ratio);
+    // Where the shake ended, found from the force alone.
+    EXPECT_NEAR(rep["decay_t0_s"].get<double>() - rep["t0_s"].get<double>(), shake_end_s,
+                0.5 * period_s);
+    EXPECT_NEAR(rep["static_force_N"].get<double>(),
+                lock.settled_force_N + plant.sensors.force_offset_N, left_N(analysis.smooth_s));
+    EXPECT_NEAR(rep["amplitude_N"].get<double>(), lock.force_amplitude_N,
+                0.02 * lock.force_amplitude_N + left_N(analysis.amplitude_smooth_s));
+    // One band rule: 5 % of the swing, or the gauges' noise where wider - the lockstep's.
+    EXPECT_NEAR(rep["band_N"].get<double>(), band_N, 0.05 * band_N);
+    ASSERT_TRUE(rep["settled"].get<bool>());
+    const double settle = rep["settle_time_s"].get<double>();
+    EXPECT_GE(settle, settle_lo[on] - 0.5 * period_s);
+    EXPECT_LE(settle, settle_hi[on] + 0.5 * period_s);
+  }
+  // The undamped boom's damping ratio (many peaks: well defined) and the headline ratios.
+  EXPECT_NEAR(j["off"]["damping_ratio"].get<double>(), run[0].decay.damping_ratio,
+              0.1 * run[0].decay.damping_ratio);
+  const double lock_amplitude = run[0].decay.force_amplitude_N / run[1].decay.force_amplitude_N;
+  EXPECT_NEAR(j["amplitude_off_on"].get<double>(), lock_amplitude, 0.1 * lock_amplitude);
+  const double settle_off_on = j["settle_off_on"].get<double>();
+  EXPECT_GE(settle_off_on, 0.9 * settle_lo[0] / settle_hi[1]);
+  EXPECT_LE(settle_off_on, 1.1 * settle_hi[0] / settle_lo[1]);
+  EXPECT_FALSE(j["settle_estimated"].get<bool>());
+  if (!HasFailure() && !std::getenv("BOOMDAMP_KEEP_TEST_FILES"))
+    std::filesystem::remove_all(dir);  // else kept: the runs and the page
 }
 
 }  // namespace
