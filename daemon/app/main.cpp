@@ -302,10 +302,10 @@ int main(int argc, char** argv) try {
       const std::uint64_t p50 = wake_window.percentile(0.5), p99 = wake_window.percentile(0.99);
       for (const auto& ts : batch) {
         const double t_s = (ts.t_ns - t0) * 1e-9;
-        const boomdamp::server::Kpi& k = kpi.update(t_s, ts.rod_force_N);
         // A damping episode's KPIs run on through DEGRADED: damping acts all along.
         const bool damping = ts.state == static_cast<std::uint8_t>(safety::State::kDamping) ||
                              ts.state == static_cast<std::uint8_t>(safety::State::kDegraded);
+        const boomdamp::server::Kpi& k = kpi.update(t_s, ts.rod_force_N, damping);
         if (auto row = episodes.update(ts.t_ns, damping, k)) store.push_kpi(*row);
         if (store_period_s > 0 && t_s + 0.25 * store_period_s >= next_store_t_s) {
           next_store_t_s = std::max(next_store_t_s + store_period_s, t_s + 0.5 * store_period_s);

@@ -100,8 +100,19 @@ Telemetry ParseTelemetry(const json& m) {
     t.data_age_ms = Num(*it, "data_age_ms");
   }
   if (const auto it = m.find("kpi"); it != m.end() && it->is_object()) {
-    t.kpi = Kpis{NumOrNaN(*it, "amplitude_N"), NumOrNaN(*it, "decay_time_s"),
-                 NumOrNaN(*it, "damping_ratio")};
+    Kpis k;
+    k.amplitude_N = NumOrNaN(*it, "amplitude_N");
+    k.decay_time_s = NumOrNaN(*it, "decay_time_s");
+    k.damping_ratio = NumOrNaN(*it, "damping_ratio");
+    t.kpi = k;
+    // A daemon before protocol's "valid": an estimate was all it sent.
+    const auto valid = it->find("valid");
+    t.kpi->valid = valid != it->end() && valid->is_boolean()
+                       ? valid->get<bool>()
+                       : std::isfinite(t.kpi->decay_time_s) || std::isfinite(t.kpi->damping_ratio);
+    if (const auto r = it->find("reason"); r != it->end() && r->is_string()) {
+      t.kpi->reason = r->get<std::string>();
+    }
   }
   if (const auto it = m.find("loop"); it != m.end() && it->is_object()) {
     t.loop_overruns = Num(*it, "overruns");

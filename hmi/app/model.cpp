@@ -505,4 +505,12 @@ std::vector<Command> AppModel::TakeOutbox() {
   return out;
 }
 
+const char* KpiReasonText(const std::string& reason) {
+  if (reason == "calm") return "calm: no swing to measure";
+  if (reason == "not_decaying") return "not decaying: the boom is being pushed";
+  if (reason == "irregular") return "uneven swings: not one mode ringing";
+  if (reason == "waiting") return "waiting for the boom to ring down";
+  return "no free decay measured";
+}
+
 }  // namespace boomdamp::hmi

@@ -67,11 +67,17 @@ struct Limits {
   bool Known() const;
 };
 
+// The daemon's live KPIs (telemetry's kpi). decay_time_s and damping_ratio mean something only
+// when valid (a free decay); otherwise reason says why, in the daemon's words ("calm", ...).
 struct Kpis {
   double amplitude_N = kNaN;
   double decay_time_s = kNaN;
   double damping_ratio = kNaN;
+  bool valid = false;
+  std::string reason;
 };
+// The reason in plain words for the KPI panel ("calm: no swing to measure").
+const char* KpiReasonText(const std::string& reason);
 
 // One telemetry message as the IPC client decoded it; a field the message did not carry stays
 // One active fault as the daemon ranks them (telemetry's fault_details): most important first.

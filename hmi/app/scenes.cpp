@@ -114,6 +114,11 @@ void Feed(AppModel* m, const FeedOptions& o) {
     tm.spring_base_m = o.spring_base_m;
     tm.sensors_ready = !(faulted && o.force_stops_at_fault) && o.sensors_ready;
     tm.kpi = o.kpi;
+    if (faulted && o.degraded.empty()) {
+      // Damping stopped acting (HOLD, FAULT): the daemon's estimator starts afresh.
+      tm.kpi->valid = false;
+      tm.kpi->reason = "waiting";
+    }
     tm.loop_overruns = 0;
     m->OnTelemetry(tm, t);
   }
@@ -261,13 +266,15 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
   FeedOptions o;
   o.t_from_s = t0;
   o.t_to_s = kNow;
-  const Kpis damped{2.1e3, 1.6, 0.14};
+  const Kpis damped{2.1e3, 1.6, 0.14, true, "valid"};
   const std::string timeout_action =
       "Position/force sensor silent: damping paused, resumes by itself; if it lasts or repeats, "
       "check the sensor cable and its power, then acknowledge.";
 
   if (name == "standby") {
     o.swing = {kNow - 80, 9e3, INFINITY};
+    // What the daemon says of it by now: a swing of 0.3 kN, under the 3 kN worth measuring.
+    o.kpi = {340, NAN, NAN, false, "calm"};
     Feed(m, o);
   } else if (name == "damping" || name == "compact_damping" || name == "night_damping") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

@@ -1,6 +1,7 @@
 // The damping KPIs the daemon computes live: force amplitude, decay time, damping ratio.
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "views.hpp"
 #include "widgets.hpp"
@@ -18,14 +19,19 @@ void DrawKpiPanel(AppModel& m, ViewContext& ctx, Rect r) {
     std::string value;
     const char* unit;
   };
+  // Decay time and damping ratio only of a free decay; else "—" and the daemon's reason.
+  const double nan = std::numeric_limits<double>::quiet_NaN();
   const Row rows[] = {
       {"amplitude", (std::isfinite(k.amplitude_N) ? "\xC2\xB1" : "") + Fmt(k.amplitude_N, 1, 1e3),
        "kN"},
-      {"decay time", Fmt(k.decay_time_s, 1), "s"},
-      {"damping \xCE\xB6", Fmt(k.damping_ratio, 2), ""},
+      {"decay time", Fmt(k.valid ? k.decay_time_s : nan, 1), "s"},
+      {"damping \xCE\xB6", Fmt(k.valid ? k.damping_ratio : nan, 2), ""},
   };
+  const bool why = !k.valid && ctx.live;
   const float x_val = r.pos.x + r.size.x - ctx.Px(12);
-  const float avail = r.pos.y + r.size.y - c.y - ctx.Px(8);
+  const char* why_text = KpiReasonText(k.reason);
+  const float why_h = why ? TextSize(ctx.fonts.small, why_text, x_val - c.x).y + ctx.Px(4) : 0;
+  const float avail = r.pos.y + r.size.y - c.y - ctx.Px(8) - why_h;
   const float row_h = std::min(avail / 3.0f, ctx.fonts.value->FontSize + ctx.Px(14));
   float y = c.y;
   for (const Row& row : rows) {
@@ -41,6 +47,11 @@ void DrawKpiPanel(AppModel& m, ViewContext& ctx, Rect r) {
              p.text_dim, row.unit);
     }
     y += row_h;
+  }
+  if (why) {
+    // A narrow panel: the words wrap rather than run out of it.
+    TextAtWrapped(dl, ctx.fonts.small, ImVec2(c.x, y + ctx.Px(2)), p.text_dim, why_text,
+                  x_val - c.x);
   }
   EndPanel();
 }

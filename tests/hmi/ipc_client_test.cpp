@@ -180,9 +180,23 @@ TEST_F(IpcClientTest, HelloWelcomeSubscribeTelemetryCommandsAndLoss) {
   EXPECT_DOUBLE_EQ(m.rod_force_N(), 171e3);
   EXPECT_TRUE(std::isnan(m.kpis().decay_time_s)) << "null is no estimate";
   EXPECT_DOUBLE_EQ(m.kpis().damping_ratio, 0.14);
+  EXPECT_TRUE(m.kpis().valid) << "a daemon before kpi.valid: an estimate is all it sent";
   EXPECT_EQ(m.first_fault(), "") << "\"none\" is no fault";
   EXPECT_DOUBLE_EQ(m.limits().d_min_Ns_per_m, 7e5);
   EXPECT_FALSE(m.has_fault_details());
+
+  // The daemon says why there is no decay to show.
+  json calm = TelemetryMsg(170.5e3);
+  calm["kpi"] = {{"amplitude_N", 340},
+                 {"decay_time_s", nullptr},
+                 {"damping_ratio", nullptr},
+                 {"valid", false},
+                 {"reason", "calm"}};
+  d.Send(calm);
+  ASSERT_TRUE(Until(c, m, d, [&] { return m.force().size() == 2; }));
+  EXPECT_FALSE(m.kpis().valid);
+  EXPECT_EQ(m.kpis().reason, "calm");
+  EXPECT_STREQ(KpiReasonText(m.kpis().reason), "calm: no swing to measure");
 
   // fault_details: the daemon's ranking of what is active, each with its class and sentence.
   json faulted = TelemetryMsg(170e3);

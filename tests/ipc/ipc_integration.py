@@ -512,6 +512,13 @@ def case_session(bin_dir, assets):
         amp = max(m["kpi"]["amplitude_N"] for m in damp)
         check(amp > 2000, "largest KPI amplitude while damping %.0f N" % amp)
         check(any(m["kpi"]["damping_ratio"] is not None for m in damp), "no damping ratio estimate")
+        # Decay time and damping ratio only of a free decay, and the reason where there is none.
+        reasons = {"valid", "waiting", "calm", "not_decaying", "irregular"}
+        check(all(m["kpi"]["reason"] in reasons and
+                  m["kpi"]["valid"] == (m["kpi"]["reason"] == "valid") and
+                  (m["kpi"]["damping_ratio"] is not None) == m["kpi"]["valid"] for m in tel),
+              "kpi validity %r" % next((m["kpi"] for m in tel if m["kpi"]["valid"] !=
+                                        (m["kpi"]["damping_ratio"] is not None)), None))
         ev = [m for m in messages if m["type"] == "event"]
         kinds = [e["kind"] for e in ev]
         check("param_changed" in kinds and "command_refused" in kinds and "client_refused" in kinds,

@@ -48,6 +48,9 @@ TEST(Kpi, SteadyOscillationHasItsAmplitudeAndNoDamping) {
   EXPECT_NEAR(r.damping_ratio, 0.0, 0.005);
   EXPECT_TRUE(std::isnan(r.decay_time_s) || r.decay_time_s > 300) << r.decay_time_s;
   EXPECT_GT(r.estimates, 10u);
+  // A push going on: no decay to show.
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.reason, KpiReason::kNotDecaying);
 }
 
 TEST(Kpi, LightlyDampedBoomDecrementMatches) {
@@ -58,6 +61,8 @@ TEST(Kpi, LightlyDampedBoomDecrementMatches) {
   EXPECT_NEAR(r.damping_ratio, s.zeta, 0.1 * s.zeta);
   const double sigma = s.zeta * 2 * std::numbers::pi * s.freq_hz;
   EXPECT_NEAR(r.decay_time_s, std::log(20.0) / sigma, 0.1 * std::log(20.0) / sigma);
+  EXPECT_TRUE(r.valid);
+  EXPECT_EQ(r.reason, KpiReason::kValid);
 }
 
 TEST(Kpi, StronglyDampedDecayFromTheFirstSwings) {
@@ -69,6 +74,7 @@ TEST(Kpi, StronglyDampedDecayFromTheFirstSwings) {
   EXPECT_NEAR(r.damping_ratio, s.zeta, 0.15 * s.zeta);
   const double sigma = s.zeta * 2 * std::numbers::pi * s.freq_hz;
   EXPECT_NEAR(r.decay_time_s, std::log(20.0) / sigma, 0.2 * std::log(20.0) / sigma);
+  EXPECT_TRUE(r.valid);
 }
 
 TEST(Kpi, RingdownAfterAForcedOscillationIsMeasuredFromItsOwnSwings) {
@@ -120,6 +126,71 @@ TEST(Kpi, GrowingOscillationHasNegativeDampingAndNoDecayTime) {
   const Kpi r = run(k, {5e3, 0.81, -0.02}, 10);
   EXPECT_LT(r.damping_ratio, 0);
   EXPECT_TRUE(std::isnan(r.decay_time_s));
+  // "A negative damping ratio in standby" is not shown: a growing swing is no decay.
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.reason, KpiReason::kNotDecaying);
+}
+
+// Issue 20, item 6: "decay time 2085 s on a calm boom". A swing under 3 kN (the gauges' noise
+// and a boom barely moving) is calm, whatever its peaks say; once it has died the reason stays.
+TEST(Kpi, ACalmBoomShowsNoDecay) {
+  KpiEstimator k;
+  const Kpi r = run(k, {1800, 0.81, 0.002}, 20);
+  EXPECT_GT(r.estimates, 0u) << "its peaks are seen";
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.reason, KpiReason::kCalm);
+  KpiEstimator quiet;
+  const Kpi n = run(quiet, {0, 0.81, 0}, 20);
+  EXPECT_FALSE(n.valid);
+  EXPECT_EQ(n.reason, KpiReason::kCalm);
+}
+
+// "Decay 29.6 s beside zeta 0.51": that pair means extrema 18 s apart - the boom moved slowly (a
+// jog back and forth, the hose filling), not a mode ringing. No boom mode is that slow, and the
+// slow mean follows such motion: no estimate of it is shown.
+TEST(Kpi, SlowMotionIsNoModeRinging) {
+  KpiEstimator k;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, kNoiseN);
+  int estimates = 0, valid = 0;
+  for (int i = 0; i < static_cast<int>(150 * kRateHz); ++i) {
+    const double t = i / kRateHz;
+    const double f =
+        kStaticN + 20e3 * std::exp(-0.05 * t) * std::cos(2 * std::numbers::pi * t / 36);
+    const Kpi& r = k.update(t, f + noise(rng));
+    estimates += r.new_estimate;
+    valid += r.new_estimate && r.valid;
+    if (r.new_estimate) {
+      EXPECT_TRUE(r.reason == KpiReason::kCalm || r.reason == KpiReason::kIrregular)
+          << kpi_reason_name(r.reason) << " at " << t << " s";
+    }
+  }
+  EXPECT_GT(estimates, 0);
+  EXPECT_EQ(valid, 0);
+}
+
+// Damping engaged: the decay measured in standby is not the damped boom's. Nothing is valid until
+// the damped boom has rung down by itself.
+TEST(Kpi, AStateChangeStartsAfresh) {
+  KpiEstimator k;
+  const Kpi off = run(k, {60e3, 0.81, 0.02}, 12);
+  ASSERT_TRUE(off.valid);
+  const Kpi now = k.update(15.01, kStaticN, true);
+  EXPECT_FALSE(now.valid);
+  EXPECT_EQ(now.reason, KpiReason::kWaiting);
+  EXPECT_STREQ(kpi_reason_name(now.reason), "waiting");
+  // The boom, still swinging at +-50 kN, rings down at zeta 0.3 with damping on.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0, kNoiseN);
+  const double w = 2 * std::numbers::pi * 0.81, z = 0.3;
+  Kpi last;
+  for (int i = 1; i < 300; ++i) {
+    const double t = i / kRateHz;
+    last = k.update(15.01 + t,
+                    kStaticN + 50e3 * std::exp(-z * w * t) * std::cos(w * t) + noise(rng), true);
+  }
+  ASSERT_TRUE(last.valid) << kpi_reason_name(last.reason);
+  EXPECT_NEAR(last.damping_ratio, z, 0.3 * z);
 }
 
 TEST(Kpi, NonFiniteSamplesAreIgnored) {
@@ -143,10 +214,17 @@ TEST(Episodes, OneRowPerDampingEpisodeWithMedians) {
     k.amplitude_N = 30e3 - 10e3 * i;
     k.new_estimate = true;
     k.decaying = true;
+    k.valid = true;
     k.damping_ratio = zetas[i];
     k.decay_time_s = 1.0 + i;
     EXPECT_FALSE(e.update(2'100'000'000ULL + i * 100'000'000ULL, true, k));
   }
+  // A push during the episode: an estimate, but no free decay - not counted.
+  k.valid = false;
+  k.reason = KpiReason::kNotDecaying;
+  k.damping_ratio = -0.05;
+  k.decay_time_s = NAN;
+  EXPECT_FALSE(e.update(2'450'000'000, true, k));
   k.new_estimate = false;
   k.amplitude_N = 500;
   EXPECT_FALSE(e.update(3'000'000'000, true, k));

@@ -7,6 +7,22 @@ namespace boomdamp::server {
 
 void KpiEstimator::reset() { *this = KpiEstimator(cfg_); }
 
+const char* kpi_reason_name(KpiReason r) {
+  switch (r) {
+    case KpiReason::kValid:
+      return "valid";
+    case KpiReason::kWaiting:
+      return "waiting";
+    case KpiReason::kCalm:
+      return "calm";
+    case KpiReason::kNotDecaying:
+      return "not_decaying";
+    case KpiReason::kIrregular:
+      return "irregular";
+  }
+  return "waiting";
+}
+
 double KpiEstimator::half_period_s() const {
   if (n_ < 2) return NAN;
   const std::size_t k = std::min<std::size_t>(n_ - 1, cfg_.swings);
@@ -49,11 +65,44 @@ void KpiEstimator::on_extremum(double t_s, double force_N) {
   kpi_.decay_time_s = sigma > 0 ? std::log(20.0) / sigma : NAN;
   kpi_.new_estimate = true;
   ++kpi_.estimates;
+  // Valid only as a free decay of one mode (kpi.hpp).
+  bool even = true;
+  for (std::size_t i = 0; i < back; ++i) {
+    const double h = at(i).t_s - at(i + 1).t_s;
+    even = even && h >= 0.65 * half && h <= 1.35 * half;
+  }
+  const double period = 2 * half;
+  // A lightly damped boom (zeta 0.01) loses 3 % a half period, under min_decrease: its decay shows
+  // over the run instead - no swing growing, and down 8 % from the first.
+  bool free_decay = decaying;
+  if (!free_decay && a_last < 0.92 * a_first) {
+    free_decay = true;
+    for (std::size_t i = 0; i < back; ++i) {
+      free_decay = free_decay && at(i).amplitude_N <= 1.02 * at(i + 1).amplitude_N;
+    }
+  }
+  if (a_first < cfg_.min_amplitude_N) {
+    kpi_.reason = KpiReason::kCalm;
+  } else if (!free_decay || !(kpi_.decay_time_s <= cfg_.max_decay_time_s)) {
+    kpi_.reason = KpiReason::kNotDecaying;
+  } else if (!even || period < cfg_.min_period_s || period > cfg_.max_period_s) {
+    kpi_.reason = KpiReason::kIrregular;
+  } else {
+    kpi_.reason = KpiReason::kValid;
+  }
+  kpi_.valid = kpi_.reason == KpiReason::kValid;
 }
 
-const Kpi& KpiEstimator::update(double t_s, double force_N) {
+const Kpi& KpiEstimator::update(double t_s, double force_N, bool damping_acts) {
   kpi_.new_estimate = false;
   if (!std::isfinite(force_N) || !std::isfinite(t_s)) return kpi_;
+  if (damping_acts != damping_acts_) {
+    // The peaks so far belong to the other state.
+    damping_acts_ = damping_acts;
+    n_ = 0;
+    kpi_.valid = false;
+    kpi_.reason = KpiReason::kWaiting;
+  }
   if (!started_) {
     started_ = true;
     y_ = mean_ = mean1_ = force_N;
@@ -120,6 +169,8 @@ const Kpi& KpiEstimator::update(double t_s, double force_N) {
   const double since = n_ > 0 ? t_s - ext_[(n_ - 1) % ext_.size()].t_s : t_s - win_start_;
   if (since > window && t_s - win_start_ >= window) {
     kpi_.amplitude_N = 0.5 * (win_max_ - win_min_);
+    // Died down: the last valid decay stays (it just happened); anything else is a calm boom.
+    if (!kpi_.valid) kpi_.reason = KpiReason::kCalm;
     win_start_ = t_s;
     win_max_ = win_min_ = y_;
   }
@@ -164,7 +215,7 @@ std::optional<store::KpiRow> EpisodeTracker::update(std::uint64_t t_ns, bool dam
   if (!damping) return close(t_ns);
   row_.amplitude_max_N = std::max(row_.amplitude_max_N, kpi.amplitude_N);
   last_amplitude_ = kpi.amplitude_N;
-  if (kpi.new_estimate && kpi.decaying && count_ < kMaxEstimates) {
+  if (kpi.new_estimate && kpi.valid && count_ < kMaxEstimates) {
     decay_[count_] = kpi.decay_time_s;
     zeta_[count_] = kpi.damping_ratio;
     ++count_;

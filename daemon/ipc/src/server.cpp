@@ -1157,8 +1157,10 @@ void IpcServer::run() {
               {"data_age_ms", now >= s.t_ns ? (now - s.t_ns) * 1e-6 : 0.0}}},
             {"kpi",
              {{"amplitude_N", h.kpi.amplitude_N},
-              {"decay_time_s", finite_or_null(h.kpi.decay_time_s)},
-              {"damping_ratio", finite_or_null(h.kpi.damping_ratio)}}},
+              {"decay_time_s", h.kpi.valid ? finite_or_null(h.kpi.decay_time_s) : json(nullptr)},
+              {"damping_ratio", h.kpi.valid ? finite_or_null(h.kpi.damping_ratio) : json(nullptr)},
+              {"valid", h.kpi.valid},
+              {"reason", kpi_reason_name(h.kpi.reason)}}},
             {"store", {{"ok", im.store_health.ok}, {"error", im.store_health.error}}},
         };
       }

@@ -20,6 +20,14 @@
 // Once no extremum has come for stale_half_periods half-periods the oscillation is below the
 // hysteresis: the amplitude is then half the force's range over the last such window, and the last
 // decrement estimate is kept (it describes the decay that just happened).
+//
+// An estimate is valid - shown, and counted in the episode's medians - only if it is a free decay
+// of one mode: a run of decreasing swings (not a push going on), the first at least
+// min_amplitude_N (not the gauges' noise on a calm boom), its half periods even (within
+// +-35 % of their mean) and its period one a boom has (min_period_s .. max_period_s), its decay
+// time under max_decay_time_s. Otherwise `reason` says why, and the raw figures stay for tests and
+// logs. When damping starts or stops acting the peaks before belong to the other state: the run
+// starts afresh and nothing is valid until the new state has its own decay.
 #pragma once
 
 #include <array>
@@ -40,7 +48,16 @@ struct KpiConfig {
   double min_decrease = 0.05;     // a peak this much smaller than the one before is "decaying"
   double stale_half_periods = 3;  // no extremum for this long: the oscillation has died down
   double max_window_s = 5;        // bound of that window (and before any period is known)
+  double min_amplitude_N = 3000;  // a smaller swing is a calm boom: 3x the hysteresis
+  double min_period_s = 0.2;      // the modes a boom has: 0.1 .. 5 Hz
+  double max_period_s = 10;
+  double max_decay_time_s = 600;  // slower is no measurable decay
 };
+
+// Why an estimate is not shown. kValid: it is.
+enum class KpiReason : std::uint8_t { kValid, kWaiting, kCalm, kNotDecaying, kIrregular };
+// "valid", "waiting", "calm", "not_decaying", "irregular": the IPC's kpi.reason.
+const char* kpi_reason_name(KpiReason r);
 
 struct Kpi {
   double amplitude_N = 0;
@@ -50,13 +67,16 @@ struct Kpi {
   bool new_estimate = false;   // this sample completed a new decrement estimate
   bool decaying = false;       // the last estimate came from a run of decreasing swings
   std::uint64_t estimates = 0;
+  bool valid = false;  // decay_time_s and damping_ratio describe a free decay (see above)
+  KpiReason reason = KpiReason::kWaiting;
 };
 
 class KpiEstimator {
  public:
   explicit KpiEstimator(const KpiConfig& config = {}) : cfg_(config) {}
   void reset();
-  const Kpi& update(double t_s, double force_N);
+  // damping_acts: the supervisor in DAMPING or DEGRADED for this sample.
+  const Kpi& update(double t_s, double force_N, bool damping_acts = false);
   const Kpi& kpi() const { return kpi_; }
 
  private:
@@ -69,6 +89,7 @@ class KpiEstimator {
   KpiConfig cfg_;
   Kpi kpi_;
   bool started_ = false;
+  bool damping_acts_ = false;
   double last_t_ = 0, y_ = 0, mean1_ = 0, mean_ = 0;
   std::uint64_t samples_ = 0;
   int dir_ = 0;  // +1 looking for a maximum, -1 for a minimum, 0 not yet known
@@ -81,7 +102,7 @@ class KpiEstimator {
 
 // One damping episode from entering DAMPING to leaving it, summarised for the store: amplitude at
 // the start, the largest and the last; decay time and damping ratio as the medians of the
-// decaying estimates (ringdowns) made during the episode, robust against one odd swing. A forced
+// valid estimates (free decays) made during the episode, robust against one odd swing. A forced
 // oscillation during the episode (someone shaking the hose) says nothing about the damping and is
 // left out.
 class EpisodeTracker {

@@ -117,13 +117,16 @@
 //  "limits":{"c_min_N_per_m","c_max_N_per_m","d_min_Ns_per_m","d_max_Ns_per_m"},
 //  "loop":{"cycles","overruns","wake_p50_us","wake_p99_us"},
 //  "link":{"sensors_ready":bool,"data_age_ms":x},
-//  "kpi":{"amplitude_N":x,"decay_time_s":x|null,"damping_ratio":x|null},
+//  "kpi":{"amplitude_N":x,"decay_time_s":x|null,"damping_ratio":x|null,"valid":bool,
+//         "reason":"valid"|"waiting"|"calm"|"not_decaying"|"irregular"},
 //  "store":{"ok":bool,"error":"..."},"skipped":n}
 //   t_s: seconds since the daemon started (CLOCK_MONOTONIC), the same clock as events and the
 //   session's telemetry rows. data_age_ms: age of this sample when it was queued for this client.
 //   wake_p50/p99_us: wake-up latency of the RT loop over the last second. kpi: from the force
-//   peaks (daemon/ipc/include/boomdamp/server/kpi.hpp); null when there is no oscillation to
-//   measure. skipped: telemetry messages this client missed because it did not read fast enough.
+//   peaks (daemon/ipc/include/boomdamp/server/kpi.hpp); decay_time_s and damping_ratio only from
+//   a free decay (valid), null otherwise, and reason says why: waiting (no decay measured since
+//   damping started or stopped acting), calm (no swing of 3 kN), not_decaying (a push going on),
+//   irregular (uneven swings, not one mode ringing). skipped: telemetry messages this client missed because it did not read fast enough.
 // {"v":1,"type":"event","t_s":x,"kind":KIND, ...}   every event of the audit log, as it happens:
 //   state_changed {"from","to","fault"?}   fault_raised / fault_cleared {"fault","code"}
 //   acknowledged {}   request_refused {"request","reason"}      (from the supervisor)
