@@ -138,6 +138,9 @@ int main(int argc, char** argv) try {
   app.add_option("--status-json", status_path, "Write counters and loop timing here on exit");
   app.add_option("--duration", duration_s, "Stop after this many seconds (0 = run until SIGTERM)");
   app.add_flag("--bus-load", bus_load, "Print the bus load at the configured loop rate and exit");
+  bool thresholds = false;
+  app.add_flag("--watchdog-thresholds", thresholds,
+               "Print the [watchdog] keys (default, range, why) as a Markdown table and exit");
   app.add_flag("--no-rt", no_rt, "Do not ask for SCHED_FIFO / mlockall (tests on shared machines)");
   app.add_flag("--version", version, "Print the version and exit");
   app.add_option("--socket", socket_path, "IPC socket, overrides [ipc] socket_path");
@@ -156,6 +159,10 @@ int main(int argc, char** argv) try {
   }
   if (version) {
     std::printf("boomdampd %s\n", BOOMDAMP_VERSION);
+    return 0;
+  }
+  if (thresholds) {
+    std::fputs(boomdamp::daemon::watchdog_thresholds_markdown().c_str(), stdout);
     return 0;
   }
 

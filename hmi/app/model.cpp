@@ -36,8 +36,6 @@ DampingState ParseDampingState(const std::string& s) {
   return DampingState::kUnknown;
 }
 
-const char* RoleName(Role r) { return r == Role::kTechnician ? "technician" : "operator"; }
-
 std::string ParamEntry::Section() const {
   const auto dot = name.find('.');
   return dot == std::string::npos ? "" : name.substr(0, dot);
@@ -90,8 +88,8 @@ void AppModel::OnWelcome(Role role, std::vector<ParamEntry> params, double now_s
   if (role_ != Role::kTechnician) screen = Screen::kOperator;
   params_ = std::move(params);
   // Until telemetry says otherwise, c and d are what the table holds.
-  if (const ParamEntry* c = FindParam("spring_damper.c_N_per_m")) c_N_per_m_ = c->value;
-  if (const ParamEntry* d = FindParam("spring_damper.d_Ns_per_m")) d_Ns_per_m_ = d->value;
+  if (const ParamEntry* c = FindParam(ipc::param::kC)) c_N_per_m_ = c->value;
+  if (const ParamEntry* d = FindParam(ipc::param::kD)) d_Ns_per_m_ = d->value;
   Touch();
 }
 
@@ -309,7 +307,7 @@ bool AppModel::HasUnacknowledged() const {
 }
 
 double AppModel::stroke_m() const {
-  const ParamEntry* p = FindParam("cylinder.stroke_m");
+  const ParamEntry* p = FindParam(ipc::param::kStroke);
   return p != nullptr && std::isfinite(p->value) && p->value > 0 ? p->value : 1.5;
 }
 
@@ -326,10 +324,10 @@ Limits AppModel::limits() const {
     const ParamEntry* p = FindParam(name);
     return p != nullptr ? p->value : kNaN;
   };
-  l.c_min_N_per_m = value("limits.c_min_N_per_m");
-  l.c_max_N_per_m = value("limits.c_max_N_per_m");
-  l.d_min_Ns_per_m = value("limits.d_min_Ns_per_m");
-  l.d_max_Ns_per_m = value("limits.d_max_Ns_per_m");
+  l.c_min_N_per_m = value(ipc::param::kCMin);
+  l.c_max_N_per_m = value(ipc::param::kCMax);
+  l.d_min_Ns_per_m = value(ipc::param::kDMin);
+  l.d_max_Ns_per_m = value(ipc::param::kDMax);
   return l;
 }
 
@@ -415,14 +413,14 @@ AppModel::Range AppModel::AllowedRange(const ParamEntry& e) const {
     const ParamEntry* p = FindParam(name);
     return p != nullptr ? p->value : kNaN;
   };
-  const double c = current("spring_damper.c_N_per_m", c_N_per_m_);
-  const double d = current("spring_damper.d_Ns_per_m", d_Ns_per_m_);
-  if (e.name == "spring_damper.c_N_per_m") narrow(l.c_min_N_per_m, l.c_max_N_per_m);
-  if (e.name == "spring_damper.d_Ns_per_m") narrow(l.d_min_Ns_per_m, l.d_max_Ns_per_m);
-  if (e.name == "limits.c_min_N_per_m") narrow(kNaN, c);
-  if (e.name == "limits.c_max_N_per_m") narrow(c, kNaN);
-  if (e.name == "limits.d_min_Ns_per_m") narrow(kNaN, d);
-  if (e.name == "limits.d_max_Ns_per_m") narrow(d, kNaN);
+  const double c = current(ipc::param::kC, c_N_per_m_);
+  const double d = current(ipc::param::kD, d_Ns_per_m_);
+  if (e.name == ipc::param::kC) narrow(l.c_min_N_per_m, l.c_max_N_per_m);
+  if (e.name == ipc::param::kD) narrow(l.d_min_Ns_per_m, l.d_max_Ns_per_m);
+  if (e.name == ipc::param::kCMin) narrow(kNaN, c);
+  if (e.name == ipc::param::kCMax) narrow(c, kNaN);
+  if (e.name == ipc::param::kDMin) narrow(kNaN, d);
+  if (e.name == ipc::param::kDMax) narrow(d, kNaN);
   return r;
 }
 
@@ -441,7 +439,7 @@ void AppModel::RequestParamAsTyped(const std::string& name, double value, double
 }
 
 double AppModel::JogRate_m_s() const {
-  const ParamEntry* p = FindParam("spring_base.jog_rate_max_m_s");
+  const ParamEntry* p = FindParam(ipc::param::kJogRateMax);
   return p != nullptr && std::isfinite(p->value) && p->value > 0 ? p->value
                                                                  : config_.jog_rate_default_m_s;
 }

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "boomdamp/ipc/protocol.hpp"
 #include "session_data.hpp"
 #include "time_series.hpp"
 #include "tune.hpp"
@@ -23,8 +24,9 @@ const char* DampingStateName(DampingState s);  // "STANDBY", "DAMPING", "FAULT",
 // Accepts the daemon's spelling in any case ("standby", "DAMPING", ...).
 DampingState ParseDampingState(const std::string& s);
 
-enum class Role : std::uint8_t { kOperator, kTechnician };
-const char* RoleName(Role r);
+// The daemon's roles (ipc::role_name() names them); a connected HMI is an operator or a
+// technician, never kNone (the daemon refuses a client without a role before its welcome).
+using Role = ipc::Role;
 enum class Screen : std::uint8_t { kOperator, kTechnician };
 // The technician screen on a small display: one page at a time (on a wide one, all at once).
 enum class TechPage : std::uint8_t { kLimits, kSettings, kSessions };

@@ -458,7 +458,8 @@ int main(int argc, char** argv) {
   if (o.list_scenes) {
     for (const SceneSpec& s : Scenes()) {
       std::printf("%-26s %dx%d %-5s %-10s %s\n", s.name.c_str(), s.width_px, s.height_px,
-                  s.night ? "night" : "day", RoleName(s.role), s.description.c_str());
+                  s.night ? "night" : "day", boomdamp::ipc::role_name(s.role),
+                  s.description.c_str());
     }
     return 0;
   }

@@ -20,10 +20,10 @@ void DrawLimitsPanel(AppModel& m, ViewContext& ctx, Rect r) {
     const char* label;
     const char* unit;
   };
-  const Row rows[] = {{"limits.c_min_N_per_m", "c min", "kN/m"},
-                      {"limits.c_max_N_per_m", "c max", "kN/m"},
-                      {"limits.d_min_Ns_per_m", "d min", "kN\xC2\xB7s/m"},
-                      {"limits.d_max_Ns_per_m", "d max", "kN\xC2\xB7s/m"}};
+  const Row rows[] = {{ipc::param::kCMin, "c min", "kN/m"},
+                      {ipc::param::kCMax, "c max", "kN/m"},
+                      {ipc::param::kDMin, "d min", "kN\xC2\xB7s/m"},
+                      {ipc::param::kDMax, "d max", "kN\xC2\xB7s/m"}};
   const float right = r.pos.x + r.size.x - ctx.Px(12);
   const float avail = r.pos.y + r.size.y - ctx.Px(8) - c.y;
   const float row_h = std::max(avail / 4.0f, kMinTouch_px + ctx.Px(4));

@@ -4,10 +4,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "boomdamp/safety/watchdog.hpp"
 #include "boomdamp/toml_reader.hpp"
 
 using boomdamp::ConfigError;
@@ -171,4 +173,58 @@ TEST(IpcConfig, HashDiffersWithContent) {
   EXPECT_NE(boomdamp::daemon::fnv1a64("a = 1"), boomdamp::daemon::fnv1a64("a = 2"));
   EXPECT_EQ(boomdamp::daemon::fnv1a64(""), 0xcbf29ce484222325ULL);
   EXPECT_EQ(boomdamp::daemon::fnv1a64("a"), 0xaf63dc4c8601ec8cULL);  // the published FNV-1a vector
+}
+
+// Issue 21, item 4: every watchdog threshold is declared once (safety::kWatchdogThresholds), and
+// that declaration is what the config reads and what its errors say.
+TEST(WatchdogConfigKeys, EveryThresholdIsAKeyOfTheConfig) {
+  using boomdamp::safety::kWatchdogThresholds;
+  using boomdamp::safety::WatchdogConfig;
+  using boomdamp::safety::WatchdogThreshold;
+  const WatchdogConfig defaults;
+  std::string table = "[watchdog]\n";
+  std::vector<double> want;
+  for (const WatchdogThreshold& t : kWatchdogThresholds) {
+    // Halfway from the default to an end of its range: read, and not the default.
+    const double end = t.get(defaults) < t.max ? t.max : t.min;
+    double v = 0.5 * (t.get(defaults) + end);
+    if (t.kind == WatchdogThreshold::Kind::kCount) v = std::floor(v);
+    want.push_back(v);
+    std::ostringstream line;
+    line.precision(17);
+    line << t.key << " = " << v;
+    if (t.kind != WatchdogThreshold::Kind::kCount && v == std::floor(v)) line << ".0";
+    table += line.str() + "\n";
+  }
+  ConfigFile f(table);
+  const auto cfg = load_daemon_config(f.path());
+  for (std::size_t i = 0; i < kWatchdogThresholds.size(); ++i) {
+    const WatchdogThreshold& t = kWatchdogThresholds[i];
+    EXPECT_NEAR(t.get(cfg.watchdog), want[i], 1e-6 * std::abs(want[i])) << t.key;
+    EXPECT_NE(t.get(cfg.watchdog), t.get(defaults)) << t.key << ": the default, not read";
+    EXPECT_TRUE(t.in_range(t.get(defaults))) << t.key;
+    EXPECT_EQ(boomdamp::safety::find_watchdog_threshold(t.field), &t);
+    EXPECT_STRNE(t.why, "") << t.key;
+  }
+}
+
+TEST(WatchdogConfigKeys, AnErrorNamesTheRangeAndWhy) {
+  EXPECT_NE(error_of("[watchdog]\nforce_step_max_N = 10.0\n")
+                .find("key 'watchdog.force_step_max_N': must be [100, 1e+06] N (per frame; above "
+                      "the gauges' noise (300 N) and the boom's own steps), got 10"),
+            std::string::npos)
+      << error_of("[watchdog]\nforce_step_max_N = 10.0\n");
+  EXPECT_NE(
+      error_of("[watchdog]\nposition_frozen_frames = 5\n").find("must be 0 (off) or [10, 100000]"),
+      std::string::npos);
+  EXPECT_NE(error_of("[watchdog]\nhmi_heartbeat_timeout_ms = 250.0\n")
+                .find("must be [20, 200] ms (a jog needs a heartbeat this fresh"),
+            std::string::npos);
+  // In range alone, but not with the others: 0.2 mm/s for 100 frames is 4 encoder steps.
+  EXPECT_NE(error_of("[watchdog]\nposition_frozen_min_speed_m_s = 2e-4\n")
+                .find("key 'watchdog.position_frozen_min_speed_m_s': together with the other keys"),
+            std::string::npos);
+  EXPECT_NE(error_of("[watchdog]\nforce_frozen_frames = 10.5\n").find("must be an integer"),
+            std::string::npos);
+  EXPECT_EQ(error_of("[watchdog]\nforce_frozen_frames = 0\n"), "") << "0 switches it off";
 }

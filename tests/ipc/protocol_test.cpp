@@ -6,6 +6,8 @@
 
 #include <string>
 
+#include "boomdamp/control/params.hpp"
+
 namespace ipc = boomdamp::ipc;
 using nlohmann::json;
 using Status = ipc::FrameDecoder::Status;
@@ -197,4 +199,15 @@ TEST(SocketPath, DefaultsFollowTheEnvironment) {
   ::setenv("XDG_RUNTIME_DIR", "/nonexistent-runtime", 1);
   EXPECT_EQ(ipc::client_socket_path(), "/run/boomdamp/boomdampd.sock");
   ::unsetenv("XDG_RUNTIME_DIR");
+}
+
+// Issue 21, item 4: a client's parameter names come from the protocol, and each is the daemon's.
+TEST(ParamNames, EveryNameAClientUsesIsInTheDaemonsTable) {
+  for (const char* name : boomdamp::ipc::param::kAll) {
+    bool found = false;
+    for (const boomdamp::control::ParamSpec& s : boomdamp::control::kParamSpecs) {
+      found = found || std::string(s.section) + "." + std::string(s.key) == name;
+    }
+    EXPECT_TRUE(found) << name;
+  }
 }

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -145,66 +146,40 @@ void read_store(TableReader& t, StoreConfig& c) {
 
 using safety::kNsPerMs;
 using safety::WatchdogConfig;
+using safety::WatchdogThreshold;
 
-// [watchdog] keys. Ranges live in safety::validate(WatchdogConfig), which names the field; times
-// are written in ms in the file and kept in ns.
-struct DoubleKey {
-  const char* key;
-  double WatchdogConfig::*field;
-};
-struct CountKey {
-  const char* key;
-  std::uint32_t WatchdogConfig::*field;
-};
-struct TimeKey {
-  const char* key;
-  std::uint64_t WatchdogConfig::*field;
-};
-constexpr DoubleKey kWatchdogDoubles[] = {
-    {"position_margin_m", &WatchdogConfig::position_margin_m},
-    {"force_max_abs_N", &WatchdogConfig::force_max_abs_N},
-    {"pressure_max_Pa", &WatchdogConfig::pressure_max_Pa},
-    {"position_step_max_m", &WatchdogConfig::position_step_max_m},
-    {"force_step_max_N", &WatchdogConfig::force_step_max_N},
-    {"pressure_step_max_Pa", &WatchdogConfig::pressure_step_max_Pa},
-    {"position_frozen_min_speed_m_s", &WatchdogConfig::position_frozen_min_speed_m_s},
-    {"force_tolerance_N", &WatchdogConfig::force_tolerance_N},
-    {"force_tolerance_fraction", &WatchdogConfig::force_tolerance_fraction},
-    {"period_tolerance_fraction", &WatchdogConfig::period_tolerance_fraction},
-    {"stroke_end_margin_m", &WatchdogConfig::stroke_end_margin_m},
-};
-constexpr CountKey kWatchdogCounts[] = {
-    {"force_frozen_frames", &WatchdogConfig::force_frozen_frames},
-    {"pressure_frozen_frames", &WatchdogConfig::pressure_frozen_frames},
-    {"position_frozen_frames", &WatchdogConfig::position_frozen_frames},
-    {"rx_errors_max", &WatchdogConfig::rx_errors_max},
-    {"jitter_events_max", &WatchdogConfig::jitter_events_max},
-    {"overrun_max", &WatchdogConfig::overrun_max},
-    {"overrun_window_cycles", &WatchdogConfig::overrun_window_cycles},
-};
-constexpr TimeKey kWatchdogTimes[] = {
-    {"force_implausible_persistence_ms", &WatchdogConfig::force_implausible_persistence_ns},
-    {"rx_error_window_ms", &WatchdogConfig::rx_error_window_ns},
-    {"jitter_window_ms", &WatchdogConfig::jitter_window_ns},
-    {"valve_response_grace_ms", &WatchdogConfig::valve_response_grace_ns},
-    {"hmi_heartbeat_timeout_ms", &WatchdogConfig::hmi_heartbeat_timeout_ns},
-};
+// "[0.05, 5] m/s", "0 (off) or [10, 100000]": a threshold's range as the config error and the
+// docs say it.
+std::string range_text(const WatchdogThreshold& t) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%s[%g, %g]%s%s", t.zero_is_off ? "0 (off) or " : "", t.min, t.max,
+                t.unit[0] ? " " : "", t.unit);
+  return buf;
+}
 
+// [watchdog] keys: one per entry of safety::kWatchdogThresholds, which also gives the range and
+// the reason an error names. The cross checks (the frozen encoder's travel, the stroke-end margin
+// against the stroke) are validate()'s, named the same way.
 void read_watchdog(TableReader& t, WatchdogConfig& w) {
-  for (const DoubleKey& k : kWatchdogDoubles) w.*(k.field) = t.get_double(k.key, w.*(k.field));
-  for (const CountKey& k : kWatchdogCounts) {
-    w.*(k.field) = static_cast<std::uint32_t>(t.get_int(k.key, w.*(k.field), 0, 1000000));
-  }
-  for (const TimeKey& k : kWatchdogTimes) {
-    const double ms = t.get_double(k.key, static_cast<double>(w.*(k.field)) / kNsPerMs, 0, 600e3);
-    w.*(k.field) = static_cast<std::uint64_t>(ms * kNsPerMs);
+  for (const WatchdogThreshold& th : safety::kWatchdogThresholds) {
+    if (!t.has(th.key)) continue;
+    const double v =
+        th.kind == WatchdogThreshold::Kind::kCount
+            ? static_cast<double>(t.get_int(th.key, 0, std::numeric_limits<std::int32_t>::min(),
+                                            std::numeric_limits<std::int32_t>::max()))
+            : t.get_double(th.key, th.get(w));
+    if (!th.in_range(v)) {
+      char got[32];
+      std::snprintf(got, sizeof got, "%g", v);
+      t.fail(th.key, "must be " + range_text(th) + " (" + th.why + "), got " + got);
+    }
+    th.set(w, v);
   }
   if (const char* bad = safety::validate(w)) {
-    // Name the key as written in the file (times are in ms there).
-    std::string key = bad;
-    if (key.size() > 3 && key.ends_with("_ns")) key = key.substr(0, key.size() - 3) + "_ms";
-    t.fail(key,
-           "out of its allowed range (see daemon/safety/include/boomdamp/safety/watchdog.hpp)");
+    const WatchdogThreshold* th = safety::find_watchdog_threshold(bad);
+    t.fail(th != nullptr ? th->key : bad,
+           th != nullptr ? std::string("together with the other keys: ") + th->why
+                         : std::string("out of its allowed range"));
   }
 }
 
@@ -335,6 +310,18 @@ DaemonConfig load_daemon_config(const std::string& path) {
 
 DaemonConfig parse_daemon_config(std::string_view text, const std::string& name) {
   return config_from_table(TableReader::parse_text(text, name), name, text);
+}
+
+std::string watchdog_thresholds_markdown() {
+  std::string out = "| [watchdog] key | default | range | why |\n|---|---|---|---|\n";
+  const safety::WatchdogConfig defaults;
+  for (const WatchdogThreshold& t : safety::kWatchdogThresholds) {
+    char def[48];
+    std::snprintf(def, sizeof def, "%g%s%s", t.get(defaults), t.unit[0] ? " " : "", t.unit);
+    out +=
+        std::string("| `") + t.key + "` | " + def + " | " + range_text(t) + " | " + t.why + " |\n";
+  }
+  return out;
 }
 
 }  // namespace boomdamp::daemon

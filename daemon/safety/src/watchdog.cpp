@@ -54,20 +54,125 @@ bool finite(double v) { return std::isfinite(v); }
 
 }  // namespace
 
+namespace {
+using W = WatchdogConfig;
+using K = WatchdogThreshold::Kind;
+constexpr WatchdogThreshold real(const char* key, double W::*f, double lo, double hi,
+                                 const char* unit, const char* why) {
+  return {key, key, K::kReal, f, nullptr, nullptr, lo, hi, false, unit, why};
+}
+constexpr WatchdogThreshold count(const char* key, std::uint32_t W::*f, double lo, double hi,
+                                  bool zero_is_off, const char* why) {
+  return {key, key, K::kCount, nullptr, f, nullptr, lo, hi, zero_is_off, "", why};
+}
+constexpr WatchdogThreshold time(const char* key, const char* field, std::uint64_t W::*f,
+                                 double lo_ms, double hi_ms, const char* why) {
+  return {key, field, K::kTimeMs, nullptr, nullptr, f, lo_ms, hi_ms, false, "ms", why};
+}
+constexpr double kBudgetMax = kBudgetCapacity - 1;
+}  // namespace
+
+// The reasons in full are the comments on WatchdogConfig's fields; these are their one line.
+const std::array<WatchdogThreshold, 26> kWatchdogThresholds = {{
+    real("position_margin_m", &W::position_margin_m, 0, 0.5, "m",
+         "beyond either end by more than this: the encoder lost its reference"),
+    real("force_max_abs_N", &W::force_max_abs_N, 1e3, 5e5, "N",
+         "the gauges' full scale is 500 kN (the DBC's range)"),
+    real("pressure_max_Pa", &W::pressure_max_Pa, 1e6, 6e7, "Pa",
+         "the relief valves open at 35 MPa: more is a sensor fault"),
+    real("position_step_max_m", &W::position_step_max_m, 1e-4, 0.1, "m",
+         "per frame; 2 mm in 2 ms is six times the fastest the valve moves the piston"),
+    real("force_step_max_N", &W::force_step_max_N, 100, 1e6, "N",
+         "per frame; above the gauges' noise (300 N) and the boom's own steps"),
+    real("pressure_step_max_Pa", &W::pressure_step_max_Pa, 1e4, 6e7, "Pa",
+         "per frame; a chamber cannot compress faster"),
+    count("force_frozen_frames", &W::force_frozen_frames, 10, 100'000, true,
+          "one value bit for bit this many frames is a stuck amplifier; 0 = off"),
+    count("pressure_frozen_frames", &W::pressure_frozen_frames, 10, 100'000, true,
+          "as the force, for p0, p_A, p_B each; 0 = off"),
+    count("position_frozen_frames", &W::position_frozen_frames, 10, 100'000, true,
+          "no encoder step in this many frames while driven; 0 = off"),
+    real("position_frozen_min_speed_m_s", &W::position_frozen_min_speed_m_s, 1e-4, 1, "m/s",
+         "driven at least this fast, and the frames at it must cover 10 encoder steps"),
+    real("force_tolerance_N", &W::force_tolerance_N, 0, 1e6, "N",
+         "gauges vs p_A*A_A - p_B*A_B: friction, zero error, noise and skew fit in it"),
+    real("force_tolerance_fraction", &W::force_tolerance_fraction, 0, 1, "",
+         "and this fraction of the hydraulic force on top"),
+    time("force_implausible_persistence_ms", "force_implausible_persistence_ns",
+         &W::force_implausible_persistence_ns, 0, 10'000,
+         "the disagreement must last this long to count"),
+    count("rx_errors_max", &W::rx_errors_max, 0, kBudgetMax, false,
+          "bad frames of one kind bridged per window (an event budget holds 63)"),
+    time("rx_error_window_ms", "rx_error_window_ns", &W::rx_error_window_ns, 1, 60'000,
+         "the window of rx_errors_max"),
+    real("period_tolerance_fraction", &W::period_tolerance_fraction, 0.05, 5, "",
+         "an arrival off the DBC period by more than this fraction is one jitter event"),
+    count("jitter_events_max", &W::jitter_events_max, 0, kBudgetMax, false,
+          "jitter events per window (an event budget holds 63)"),
+    time("jitter_window_ms", "jitter_window_ns", &W::jitter_window_ns, 1, 60'000,
+         "the window of jitter_events_max"),
+    time("valve_response_grace_ms", "valve_response_grace_ns", &W::valve_response_grace_ns, 10,
+         5'000, "the valve's reaction plus its 10 ms status period"),
+    count("overrun_max", &W::overrun_max, 0, kBudgetMax, false,
+          "missed deadlines per window (an event budget holds 63)"),
+    count("overrun_window_cycles", &W::overrun_window_cycles, 1, 1'000'000, false,
+          "the window of overrun_max, in loop cycles"),
+    real("oscillation_velocity_swing_m_s", &W::oscillation_velocity_swing_m_s, 1e-4, 1, "m/s",
+         "a v_set swing this large is one reversal of the valve loop"),
+    count("oscillation_reversals_max", &W::oscillation_reversals_max, 2, kBudgetMax, false,
+          "reversals per window while driven: 12 in 1 s is 6 Hz, above the boom's modes"),
+    time("oscillation_window_ms", "oscillation_window_ns", &W::oscillation_window_ns, 100, 10'000,
+         "the window of oscillation_reversals_max"),
+    time("hmi_heartbeat_timeout_ms", "hmi_heartbeat_timeout_ns", &W::hmi_heartbeat_timeout_ns, 20,
+         200, "a jog needs a heartbeat this fresh: 200 ms is the requirement"),
+    real("stroke_end_margin_m", &W::stroke_end_margin_m, 0, 0.5, "m",
+         "the piston this near either end while driven stops, and under half the stroke"),
+}};
+
+double WatchdogThreshold::get(const WatchdogConfig& c) const noexcept {
+  switch (kind) {
+    case Kind::kReal:
+      return c.*real;
+    case Kind::kCount:
+      return c.*count;
+    case Kind::kTimeMs:
+      return static_cast<double>(c.*time_ns) / kNsPerMs;
+  }
+  return 0;
+}
+
+void WatchdogThreshold::set(WatchdogConfig& c, double value) const noexcept {
+  switch (kind) {
+    case Kind::kReal:
+      c.*real = value;
+      break;
+    case Kind::kCount:
+      c.*count = static_cast<std::uint32_t>(value);
+      break;
+    case Kind::kTimeMs:
+      c.*time_ns = static_cast<std::uint64_t>(std::llround(value * kNsPerMs));
+  }
+}
+
+bool WatchdogThreshold::in_range(double v) const noexcept {
+  if (kind == Kind::kCount && zero_is_off && v == 0) return true;
+  return v >= min && v <= max;  // NaN fails both
+}
+
+const WatchdogThreshold* find_watchdog_threshold(std::string_view name) noexcept {
+  for (const WatchdogThreshold& t : kWatchdogThresholds) {
+    if (name == t.key || name == t.field) return &t;
+  }
+  return nullptr;
+}
+
 const char* validate(const WatchdogConfig& c) noexcept {
   if (!in_range(c.stroke_m, 0.05, 10)) return "stroke_m";
   if (!in_range(c.area_A_m2, 1e-4, 1)) return "area_A_m2";
   if (!in_range(c.area_B_m2, 1e-5, c.area_A_m2)) return "area_B_m2";
-  if (!in_range(c.position_margin_m, 0, 0.5)) return "position_margin_m";
-  if (!in_range(c.force_max_abs_N, 1e3, 5e5)) return "force_max_abs_N";
-  if (!in_range(c.pressure_max_Pa, 1e6, 6e7)) return "pressure_max_Pa";
-  if (!in_range(c.position_step_max_m, 1e-4, 0.1)) return "position_step_max_m";
-  if (!in_range(c.force_step_max_N, 100, 1e6)) return "force_step_max_N";
-  if (!in_range(c.pressure_step_max_Pa, 1e4, 6e7)) return "pressure_step_max_Pa";
-  if (!frames_ok(c.force_frozen_frames)) return "force_frozen_frames";
-  if (!frames_ok(c.pressure_frozen_frames)) return "pressure_frozen_frames";
-  if (!frames_ok(c.position_frozen_frames)) return "position_frozen_frames";
-  if (!in_range(c.position_frozen_min_speed_m_s, 1e-4, 1)) return "position_frozen_min_speed_m_s";
+  for (const WatchdogThreshold& t : kWatchdogThresholds) {
+    if (!t.in_range(t.get(c))) return t.field;
+  }
   if (c.position_frozen_frames != 0) {
     // The piston must have travelled at least 10 encoder steps before "no step seen" means
     // anything; fewer and quantisation alone could explain a still reading.
@@ -77,38 +182,7 @@ const char* validate(const WatchdogConfig& c) noexcept {
                             (can::kCylStateDesc.period_ms * 1e-3);
     if (travel_m < 10 * pos.factor) return "position_frozen_min_speed_m_s";
   }
-  if (!in_range(c.force_tolerance_N, 0, 1e6)) return "force_tolerance_N";
-  if (!in_range(c.force_tolerance_fraction, 0, 1)) return "force_tolerance_fraction";
-  if (!in_range(c.force_implausible_persistence_ns, 0, 10 * kNsPerS)) {
-    return "force_implausible_persistence_ns";
-  }
-  if (c.rx_errors_max >= kBudgetCapacity) return "rx_errors_max";
-  if (!in_range(c.rx_error_window_ns, kNsPerMs, 60 * kNsPerS)) return "rx_error_window_ns";
-  if (!in_range(c.period_tolerance_fraction, 0.05, 5)) return "period_tolerance_fraction";
-  if (c.jitter_events_max >= kBudgetCapacity) return "jitter_events_max";
-  if (!in_range(c.jitter_window_ns, kNsPerMs, 60 * kNsPerS)) return "jitter_window_ns";
-  if (!in_range(c.valve_response_grace_ns, 10 * kNsPerMs, 5 * kNsPerS)) {
-    return "valve_response_grace_ns";
-  }
-  if (c.overrun_max >= kBudgetCapacity) return "overrun_max";
-  if (c.overrun_window_cycles < 1 || c.overrun_window_cycles > 1'000'000) {
-    return "overrun_window_cycles";
-  }
-  if (!in_range(c.oscillation_velocity_swing_m_s, 1e-4, 1)) {
-    return "oscillation_velocity_swing_m_s";
-  }
-  if (c.oscillation_reversals_max < 2 || c.oscillation_reversals_max >= kBudgetCapacity) {
-    return "oscillation_reversals_max";
-  }
-  if (!in_range(c.oscillation_window_ns, 100 * kNsPerMs, 10 * kNsPerS)) {
-    return "oscillation_window_ns";
-  }
-  if (!in_range(c.hmi_heartbeat_timeout_ns, 20 * kNsPerMs, 200 * kNsPerMs)) {
-    return "hmi_heartbeat_timeout_ns";
-  }
-  if (!in_range(c.stroke_end_margin_m, 0, 0.5) || !(c.stroke_end_margin_m < 0.5 * c.stroke_m)) {
-    return "stroke_end_margin_m";
-  }
+  if (!(c.stroke_end_margin_m < 0.5 * c.stroke_m)) return "stroke_end_margin_m";
   return nullptr;
 }
 

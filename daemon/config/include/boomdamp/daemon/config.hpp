@@ -100,6 +100,9 @@ std::string default_config_path();
 // $XDG_STATE_HOME/boomdamp/sessions.db, else ~/.local/state/boomdamp/sessions.db for a user
 // other than root, else /var/lib/boomdamp/sessions.db.
 std::string default_store_path();
+// The [watchdog] keys as a Markdown table (key, default, range, why) from
+// safety::kWatchdogThresholds: `boomdampd --watchdog-thresholds`, for the docs.
+std::string watchdog_thresholds_markdown();
 // FNV-1a, 64 bit: cheap, stable, enough to tell two config files apart (not a security hash).
 std::uint64_t fnv1a64(std::string_view bytes) noexcept;
 

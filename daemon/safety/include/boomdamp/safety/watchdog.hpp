@@ -22,6 +22,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string_view>
 
 #include "boomdamp/can/codec.hpp"
 #include "boomdamp/can/rx_monitor.hpp"
@@ -37,7 +38,8 @@ inline constexpr std::uint64_t kNsPerMs = 1'000'000;
 // Capacity of every event budget; a budget's max_events may be at most kBudgetCapacity - 1.
 inline constexpr std::size_t kBudgetCapacity = 64;
 
-// Every threshold of the watchdog, with its unit in its name. Ranges are enforced by validate();
+// Every threshold of the watchdog, with its unit in its name, and why it is what it is. Ranges
+// are declared once, in kWatchdogThresholds (below), and enforced by validate();
 // the defaults fit the default machine (assets/plants/default.toml, assets/config/boomdampd.toml):
 // 500 Hz sensor frames, strain-gauge noise 300 N (1 sigma), pressure noise 20 kPa, a 1.5 m stroke.
 struct WatchdogConfig {
@@ -49,28 +51,28 @@ struct WatchdogConfig {
   // ---- Physical ranges (X_out_of_range). ----
   // Position valid in [-margin, stroke + margin]: the encoder's zero is "fully retracted", so a
   // reading beyond either end by more than its reference error means a lost reference.
-  double position_margin_m = 0.01;  // [0, 0.5]
+  double position_margin_m = 0.01;
   // |rod force| above this is a saturated or broken strain-gauge bridge: the sensor's full scale is
   // 500 kN (the DBC range); a real load that high is beyond the relief valves anyway.
-  double force_max_abs_N = 480e3;  // [1e3, 5e5]
+  double force_max_abs_N = 480e3;
   // Any of p0, p_A, p_B above this: the secondary relief valves open at 35 MPa, so more is a
   // sensor fault. (No lower bound: the signals are unsigned on the bus, 0 Pa is a valid reading.)
-  double pressure_max_Pa = 40e6;  // [1e6, 6e7]
+  double pressure_max_Pa = 40e6;
 
   // ---- Sample-to-sample steps beyond plausibility (X_noisy), between consecutive frames. ----
   // 2 mm in 2 ms is 1 m/s, six times the fastest the valve can move the piston (0.17 m/s).
-  double position_step_max_m = 2e-3;  // [1e-4, 0.1]
+  double position_step_max_m = 2e-3;
   // 10 kN: 300 N noise makes steps of ~2.5 kN at most (6 sigma of a difference); the boom's
   // vibration changes the force by < 1 kN per frame and pumping shocks by a few kN.
-  double force_step_max_N = 10e3;  // [100, 1e6]
+  double force_step_max_N = 10e3;
   // 8 MPa: 20 kPa noise is far below; a chamber of the cylinder cannot compress that fast.
-  double pressure_step_max_Pa = 8e6;  // [1e4, 6e7]
+  double pressure_step_max_Pa = 8e6;
 
   // ---- Frozen sensors (X_frozen): one value, bit for bit, in this many frames in a row. ----
   // Noise changes force (300 N at 1 N/bit) and pressures (20 kPa at 1 kPa/bit) in every frame, so a
   // value that repeats for 100 frames (0.2 s) comes from a stuck amplifier or a sender replaying
   // its last sample with a live counter. 0 disables a check: do that for a sensor whose noise is
-  // below one bit. [0 or 10, 100000]
+  // below one bit.
   std::uint32_t force_frozen_frames = 100;
   std::uint32_t pressure_frozen_frames = 100;  // p0, p_A, p_B each
   // The incremental encoder legitimately repeats its count whenever the piston is still, so a
@@ -82,22 +84,22 @@ struct WatchdogConfig {
   // seen. If the piston truly does not move although commanded (no supply pressure, valve stuck)
   // that is a fault of its own kind and reported the same way: damping is not working.
   // validate() requires min_speed * frames * CYL_STATE period >= 10 encoder steps.
-  std::uint32_t position_frozen_frames = 100;   // [0 or 10, 100000]
-  double position_frozen_min_speed_m_s = 5e-3;  // [1e-4, 1]
+  std::uint32_t position_frozen_frames = 100;
+  double position_frozen_min_speed_m_s = 5e-3;
 
   // ---- force_implausible: strain-gauge force F vs the hydraulic force F_h = p_A*A_A - p_B*A_B.
   // They differ by seal friction (~1 kN), the gauges' zero error (~0.8 kN), noise and the two
   // messages' sampling skew, so only |F - F_h| > tolerance_N + tolerance_fraction * |F_h| held
   // for longer than the persistence time counts. Evaluated only while both messages are fresh.
-  double force_tolerance_N = 10e3;                                  // [0, 1e6]
-  double force_tolerance_fraction = 0.1;                            // [0, 1]
-  std::uint64_t force_implausible_persistence_ns = 100 * kNsPerMs;  // [0, 10 s]
+  double force_tolerance_N = 10e3;
+  double force_tolerance_fraction = 0.1;
+  std::uint64_t force_implausible_persistence_ns = 100 * kNsPerMs;
 
   // ---- Receive errors (X_bad_checksum, X_bad_counter, X_wrong_length), per message and kind.
   // A single bad frame is bridged: it is not used, and the message's timeout (5 periods) covers the
   // gap. More than rx_errors_max errors of one kind within rx_error_window_ns means the link or
   // the sender is broken. The counter gap that follows a corrupt frame is charged to the corrupt
-  // frame only (one cause, one fault). [0, 63], [1 ms, 60 s]
+  // frame only (one cause, one fault).
   std::uint32_t rx_errors_max = 2;
   std::uint64_t rx_error_window_ns = 1000 * kNsPerMs;
 
@@ -108,18 +110,17 @@ struct WatchdogConfig {
   // (whether or not a cycle saw it), and so is the burst of frames a stalled sender queued
   // behind it: neither counts as jitter (a stall then holds for the resume settle time, not for
   // the jitter window). rx_time_ns must be the kernel's receive stamp, not the loop's time: the
-  // loop reads frames only once per tick. [0.05, 5], [0, 63], [1 ms, 60 s]
+  // loop reads frames only once per tick.
   double period_tolerance_fraction = 0.5;
   std::uint32_t jitter_events_max = 20;
   std::uint64_t jitter_window_ns = 1000 * kNsPerMs;
 
   // ---- valve_not_responding: VALVE_STATUS (fresh) says neutral while we send enable, or active
   // while we do not, for longer than this. Covers the valve's reaction plus its 10 ms status
-  // period. (A silent valve is valve_status_timeout, not reported twice.) [10 ms, 5 s]
+  // period. (A silent valve is valve_status_timeout, not reported twice.)
   std::uint64_t valve_response_grace_ns = 100 * kNsPerMs;
 
   // ---- loop_overrun: more than overrun_max overruns within overrun_window_cycles cycles.
-  // [0, 63], [1, 1000000]
   std::uint32_t overrun_max = 5;
   std::uint32_t overrun_window_cycles = 500;
 
@@ -138,20 +139,45 @@ struct WatchdogConfig {
   // reversals in any second in every scenario of assets/scenarios (pumping-resonant and pump-start
   // the most); the 8 Hz spool with c = 6e6, d = 3e5 oscillates at 8.3 Hz, 17 a second.
   // tests/safety/watchdog_test.cpp, OscillationMonitor, has the synthetic cases.
-  // [0.0001, 1] m/s, [2, 63], [100 ms, 10 s]
   double oscillation_velocity_swing_m_s = 0.005;
   std::uint32_t oscillation_reversals_max = 12;
   std::uint64_t oscillation_window_ns = 1000 * kNsPerMs;
 
   // ---- hmi_heartbeat_lost: while the operator jogs, a heartbeat at most this old is required.
   // The heartbeat is fresh while its age is below the timeout: at exactly 200 ms motion stops.
-  // [20 ms, 200 ms] (200 ms is the requirement, so the range ends there).
+  // 200 ms is the requirement, so the range ends there.
   std::uint64_t hmi_heartbeat_timeout_ns = 200 * kNsPerMs;
 
-  // ---- stroke_end: piston within this of either end while the valve is driven. [0, 0.5], and
-  // less than half the stroke.
+  // ---- stroke_end: piston within this of either end while the valve is driven; less than half
+  // the stroke.
   double stroke_end_margin_m = 0.02;
 };
+
+// One threshold of WatchdogConfig, declared once: its key in the daemon config's [watchdog] table
+// (a time is written in ms there and kept in ns), the range validate() enforces, its unit and
+// why. The config loader, validate(), the config error (which names the range and the reason)
+// and `boomdampd --watchdog-thresholds` (the table for the docs) all read kWatchdogThresholds.
+// The cylinder's geometry is not among them: it is the controller's (with_controller_geometry()).
+struct WatchdogThreshold {
+  enum class Kind : std::uint8_t { kReal, kCount, kTimeMs };
+  const char* key;    // the config key
+  const char* field;  // the WatchdogConfig field (what validate() names)
+  Kind kind;
+  double WatchdogConfig::*real;
+  std::uint32_t WatchdogConfig::*count;
+  std::uint64_t WatchdogConfig::*time_ns;
+  double min, max;   // in the key's unit (ms for a time)
+  bool zero_is_off;  // a count of 0 switches the check off; else min..max
+  const char* unit;
+  const char* why;  // the range's reason, one line
+  // The value in the key's unit, and set from it.
+  double get(const WatchdogConfig& c) const noexcept;
+  void set(WatchdogConfig& c, double value) const noexcept;
+  bool in_range(double value) const noexcept;
+};
+extern const std::array<WatchdogThreshold, 26> kWatchdogThresholds;
+// By config key or field name; nullptr if none.
+const WatchdogThreshold* find_watchdog_threshold(std::string_view key_or_field) noexcept;
 
 // nullptr if valid, else the name of the first field that is out of its range (a static string).
 const char* validate(const WatchdogConfig& config) noexcept;

@@ -126,7 +126,8 @@
 //   peaks (daemon/ipc/include/boomdamp/server/kpi.hpp); decay_time_s and damping_ratio only from
 //   a free decay (valid), null otherwise, and reason says why: waiting (no decay measured since
 //   damping started or stopped acting), calm (no swing of 3 kN), not_decaying (a push going on),
-//   irregular (uneven swings, not one mode ringing). skipped: telemetry messages this client missed because it did not read fast enough.
+//   irregular (uneven swings, not one mode ringing). skipped: telemetry messages this client missed
+//   because it did not read fast enough.
 // {"v":1,"type":"event","t_s":x,"kind":KIND, ...}   every event of the audit log, as it happens:
 //   state_changed {"from","to","fault"?}   fault_raised / fault_cleared {"fault","code"}
 //   acknowledged {}   request_refused {"request","reason"}      (from the supervisor)
@@ -155,6 +156,7 @@
 // role: refused at hello and audited. On TCP the role is [ipc] tcp_role once the token matches.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <nlohmann/json.hpp>
@@ -217,6 +219,22 @@ inline constexpr std::string_view kBusy = "busy";
 inline constexpr std::string_view kTimeout = "timeout";
 inline constexpr std::string_view kDropped = "dropped";  // the daemon gave up on a slow reader
 }  // namespace error_code
+
+// The parameters a client addresses by name ("params", "set_param"): the names of the daemon's
+// table (control::kParamSpecs, "section.key"), here so that a client does not spell them itself.
+// tests/ipc checks each against the table.
+namespace param {
+inline constexpr const char* kC = "spring_damper.c_N_per_m";
+inline constexpr const char* kD = "spring_damper.d_Ns_per_m";
+inline constexpr const char* kCMin = "limits.c_min_N_per_m";
+inline constexpr const char* kCMax = "limits.c_max_N_per_m";
+inline constexpr const char* kDMin = "limits.d_min_Ns_per_m";
+inline constexpr const char* kDMax = "limits.d_max_Ns_per_m";
+inline constexpr const char* kJogRateMax = "spring_base.jog_rate_max_m_s";
+inline constexpr const char* kStroke = "cylinder.stroke_m";
+inline constexpr std::array<const char*, 8> kAll = {kC,    kD,    kCMin,       kCMax,
+                                                    kDMin, kDMax, kJogRateMax, kStroke};
+}  // namespace param
 
 enum class Role : std::uint8_t { kNone, kOperator, kTechnician };
 const char* role_name(Role r) noexcept;  // "none", "operator", "technician"
