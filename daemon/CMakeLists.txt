@@ -41,14 +41,23 @@ add_library(boomdamp_store STATIC
   store/src/store.cpp
   store/src/reader.cpp)
 target_include_directories(boomdamp_store PUBLIC store/include)
-target_link_libraries(boomdamp_store PUBLIC boomdamp_loop boomdamp_ipc SQLite::SQLite3 Threads::Threads)
+target_link_libraries(boomdamp_store PUBLIC boomdamp_config boomdamp_safety boomdamp_ipc
+                      SQLite::SQLite3 Threads::Threads)
+
+# The hub: drains the RT loop's rings into its sinks (files, store; the IPC server's sink is the
+# server's), with the live KPIs.
+add_library(boomdamp_hub STATIC
+  hub/src/hub.cpp
+  hub/src/kpi.cpp)
+target_include_directories(boomdamp_hub PUBLIC hub/include)
+target_link_libraries(boomdamp_hub PUBLIC boomdamp_loop boomdamp_store)
 
 add_library(boomdamp_server STATIC
-  ipc/src/kpi.cpp
   ipc/src/roles.cpp
-  ipc/src/server.cpp)
+  ipc/src/server.cpp
+  ipc/src/status.cpp)
 target_include_directories(boomdamp_server PUBLIC ipc/include)
-target_link_libraries(boomdamp_server PUBLIC boomdamp_store boomdamp_ipc boomdamp_loop)
+target_link_libraries(boomdamp_server PUBLIC boomdamp_hub boomdamp_store boomdamp_ipc boomdamp_loop)
 target_link_libraries(boomdampd PRIVATE boomdamp_server)
 
 # build/bin/boomdampctl: one source file, the daemon through its socket.

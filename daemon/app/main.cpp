@@ -5,8 +5,8 @@
 // Threads:
 //   RT     DaemonLoop::cycle at the loop rate (SCHED_FIFO when permitted).
 //   hub    (the main thread) drains the RT thread's rings every 5 ms: events, telemetry and frames
-//          to the files, to the session store's rings and to the IPC thread's ring; computes the
-//          live KPIs; feeds systemd's watchdog; turns signals into requests.
+//          to the files, to the session store's rings and to the IPC thread's ring, with the
+//          live KPIs (daemon/hub); feeds systemd's watchdog; turns signals into requests.
 //   IPC    the HMI / boomdampctl socket (daemon/ipc/include/boomdamp/server/server.hpp).
 //   store  the SQLite writer (daemon/store/include/boomdamp/store/store.hpp).
 // Nothing the hub, IPC or store threads do can make the RT thread wait: they meet it only through
@@ -39,10 +39,11 @@
 #include "boomdamp/bus/candump.hpp"
 #include "boomdamp/can/bus_load.hpp"
 #include "boomdamp/daemon/config.hpp"
+#include "boomdamp/hub/hub.hpp"
 #include "boomdamp/loop/daemon_loop.hpp"
 #include "boomdamp/loop/realtime.hpp"
-#include "boomdamp/server/kpi.hpp"
 #include "boomdamp/server/server.hpp"
+#include "boomdamp/server/status.hpp"
 #include "boomdamp/store/store.hpp"
 #include "boomdamp/toml_reader.hpp"
 
@@ -84,27 +85,6 @@ double unix_now_s() {
   clock_gettime(CLOCK_REALTIME, &ts);
   return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
 }
-
-// Wake-up latency percentiles over the last `n` telemetry samples (one second), for the HMI.
-class WakeWindow {
- public:
-  explicit WakeWindow(std::size_t n) : samples_(std::max<std::size_t>(n, 1), 0) {}
-  void add(std::uint64_t ns) {
-    samples_[next_++ % samples_.size()] = ns;
-    count_ = std::min(count_ + 1, samples_.size());
-  }
-  std::uint64_t percentile(double q) {
-    if (count_ == 0) return 0;
-    scratch_.assign(samples_.begin(), samples_.begin() + static_cast<std::ptrdiff_t>(count_));
-    const auto k = static_cast<std::ptrdiff_t>(std::lround(q * static_cast<double>(count_ - 1)));
-    std::nth_element(scratch_.begin(), scratch_.begin() + k, scratch_.end());
-    return scratch_[static_cast<std::size_t>(k)];
-  }
-
- private:
-  std::vector<std::uint64_t> samples_, scratch_;
-  std::size_t next_ = 0, count_ = 0;
-};
 
 void print_bus_load(double rate_hz) {
   std::printf("bus load at a %.0f Hz loop, worst-case bit stuffing:\n", rate_hz);
@@ -248,100 +228,20 @@ int main(int argc, char** argv) try {
                rt.fifo ? ", SCHED_FIFO" : "", rt.locked ? ", memory locked" : "",
                cfg.ipc.socket_path.c_str(), cfg.store.enabled ? cfg.store.path.c_str() : "off");
 
-  if (telemetry) {
-    std::fprintf(telemetry,
-                 "t_s,state,first_fault,rod_force_N,piston_position_m,piston_velocity_m_s,"
-                 "v_set_m_s,valve_command,valve_enable,spring_base_m,p0_Pa,p_A_Pa,p_B_Pa,"
-                 "c_N_per_m,d_Ns_per_m,wake_latency_us\n");
-  }
-  boomdamp::bus::CandumpWriter candump(record != nullptr ? record : stdout);
-  const std::string iface(bus->name());
-
-  // Writer thread work, here on the main thread: drain rings, feed systemd, handle requests.
+  // The hub, here on the main thread: drains the RT rings into the files, the store and the IPC
+  // server (daemon/hub/include/boomdamp/hub/hub.hpp); between drains, systemd and requests.
+  boomdamp::hub::Hub hub(*loop, cfg.telemetry.rate_hz, t0);
+  boomdamp::hub::FileSink files(events, telemetry, record, std::string(bus->name()), t0);
+  boomdamp::hub::StoreSink store_sink(store, cfg.store.telemetry_rate_hz, t0);
+  boomdamp::server::IpcSink ipc_sink(ipc, store);
+  // Order: the store before the IPC server, so that an outcome counts its cycle's events.
+  hub.add(files);
+  hub.add(store_sink);
+  hub.add(ipc_sink);
   bool ready_sent = false, engaged_once = false;
   std::uint64_t last_cycles = 0;
   auto next_engage = std::chrono::steady_clock::now();
   const auto started = std::chrono::steady_clock::now();
-  boomdamp::server::KpiEstimator kpi;
-  boomdamp::server::EpisodeTracker episodes;
-  WakeWindow wake_window(static_cast<std::size_t>(cfg.telemetry.rate_hz));
-  safety::FaultSet active_faults;
-  // Store decimation: telemetry.rate_hz samples in, store.telemetry_rate_hz rows out.
-  const double store_period_s =
-      cfg.store.telemetry_rate_hz > 0 ? 1.0 / cfg.store.telemetry_rate_hz : 0;
-  double next_store_t_s = 0;
-  std::array<boomdamp::loop::RequestOutcome, 64> outcomes{};
-  auto drain = [&] {
-    // The outcomes first: the RT thread pushes a cycle's events before its outcomes, so every
-    // event of the cycles whose outcomes are taken here is in the event ring by now.
-    std::size_t n_outcomes = 0;
-    while (n_outcomes < outcomes.size() && loop->request_outcomes().pop(outcomes[n_outcomes])) {
-      ++n_outcomes;
-    }
-    boomdamp::loop::LoggedEvent le;
-    while (loop->events().pop(le)) {
-      const boomdamp::store::EventRow row = boomdamp::store::event_row(le);
-      const std::string line = boomdamp::store::event_json(row, t0).dump();
-      if (events) std::fprintf(events, "%s\n", line.c_str());
-      std::fprintf(stderr, "boomdampd: %s\n", line.c_str());
-      if (le.event.kind == safety::EventKind::kFaultRaised) active_faults.set(le.event.fault);
-      if (le.event.kind == safety::EventKind::kFaultCleared) active_faults.reset(le.event.fault);
-      store.push_hub_event(row);
-      boomdamp::server::HubItem item;
-      item.kind = boomdamp::server::HubItem::Kind::kEvent;
-      item.event = row;
-      ipc.push(item);
-    }
-    boomdamp::loop::TelemetrySample s;
-    std::vector<boomdamp::loop::TelemetrySample> batch;
-    while (loop->telemetry().pop(s)) {
-      batch.push_back(s);
-      wake_window.add(s.wake_latency_ns);
-      if (!telemetry) continue;
-      std::fprintf(telemetry,
-                   "%.4f,%u,%u,%.1f,%.6f,%.5f,%.5f,%.5f,%d,%.6f,%.0f,%.0f,%.0f,%.0f,%.0f,%.1f\n",
-                   (s.t_ns - t0) * 1e-9, s.state, s.first_fault, s.rod_force_N, s.piston_position_m,
-                   s.piston_velocity_m_s, s.v_set_m_s, s.valve_command, s.valve_enable ? 1 : 0,
-                   s.spring_base_m, s.supply_pressure_Pa, s.pressure_A_Pa, s.pressure_B_Pa,
-                   s.c_N_per_m, s.d_Ns_per_m, s.wake_latency_ns * 1e-3);
-    }
-    if (!batch.empty()) {
-      const std::uint64_t p50 = wake_window.percentile(0.5), p99 = wake_window.percentile(0.99);
-      for (const auto& ts : batch) {
-        const double t_s = (ts.t_ns - t0) * 1e-9;
-        // A damping episode's KPIs run on through DEGRADED: damping acts all along.
-        const bool damping = ts.state == static_cast<std::uint8_t>(safety::State::kDamping) ||
-                             ts.state == static_cast<std::uint8_t>(safety::State::kDegraded);
-        const boomdamp::server::Kpi& k = kpi.update(t_s, ts.rod_force_N, damping);
-        if (auto row = episodes.update(ts.t_ns, damping, k)) store.push_kpi(*row);
-        if (store_period_s > 0 && t_s + 0.25 * store_period_s >= next_store_t_s) {
-          next_store_t_s = std::max(next_store_t_s + store_period_s, t_s + 0.5 * store_period_s);
-          store.push_telemetry(boomdamp::store::telemetry_row(ts));
-        }
-        boomdamp::server::HubItem item;
-        item.kind = boomdamp::server::HubItem::Kind::kTelemetry;
-        item.sample = ts;
-        item.kpi = k;
-        item.faults = active_faults.words();
-        item.wake_p50_ns = p50;
-        item.wake_p99_ns = p99;
-        ipc.push(item);
-      }
-    }
-    boomdamp::loop::LoggedFrame lf;
-    while (loop->frames().pop(lf)) candump.write(iface, {lf.frame, lf.t_ns});
-    for (std::FILE* f : {events, telemetry, record}) {
-      if (f) std::fflush(f);
-    }
-    for (std::size_t i = 0; i < n_outcomes; ++i) {
-      boomdamp::server::HubItem item;
-      item.kind = boomdamp::server::HubItem::Kind::kOutcome;
-      item.outcome = outcomes[i];
-      item.store_events = store.hub_events_pushed();
-      ipc.push(item);
-    }
-    ipc.notify();
-  };
   // --test-hooks only: on SIGRTMIN, overrun_max + 10 stalls of 4 periods each. The RT thread
   // takes one stall per cycle; this thread re-arms it within 0.2 ms of being taken, long before
   // the stalled cycle ends, so that every cycle of the burst overruns.
@@ -370,7 +270,7 @@ int main(int argc, char** argv) try {
   while (!g_stop.load()) {
     // 5 ms: replies to damping commands wait for the events of the cycles after the request.
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    drain();
+    hub.drain();
     if (++tick % 4 != 0) continue;
     const auto& st = loop->status();
     const std::uint64_t cycles = st.cycles.load();
@@ -405,8 +305,8 @@ int main(int argc, char** argv) try {
   if (hook_thread.joinable()) hook_thread.join();
   loop->send_hold();
   sd_notify(0, "STOPPING=1");
-  drain();
-  if (auto row = episodes.finish(boomdamp::bus::monotonic_now_ns())) store.push_kpi(*row);
+  hub.drain();
+  hub.finish(boomdamp::bus::monotonic_now_ns());
   ipc.stop();
   store.stop();
   const boomdamp::store::StoreHealth store_health = store.health();
@@ -424,7 +324,13 @@ int main(int argc, char** argv) try {
       if (const auto n = wd.episodes(info.fault)) faults[info.name] = n;
     }
     auto us = [](std::uint64_t ns) { return ns * 1e-3; };
-    const json j{
+    // What the IPC status says of the loop, the store and the server (server/status.hpp), and
+    // what only the end of the run knows: the loop's timing, the rings, the fault episodes.
+    json j = boomdamp::server::loop_status_json(loop->status());
+    json ipc_json = boomdamp::server::ipc_stats_json(ipc_stats);
+    ipc_json["socket"] = cfg.ipc.socket_path;
+    ipc_json["hub_dropped"] = ipc.hub_dropped();
+    j.update(json{
         {"version", BOOMDAMP_VERSION},
         {"cycles", timing.cycles},
         {"overruns", timing.overruns},
@@ -447,38 +353,12 @@ int main(int argc, char** argv) try {
           {"p99", us(loop->end_to_end().percentile_ns(0.99))},
           {"max", us(loop->end_to_end().max_ns())},
           {"count", loop->end_to_end().count()}}},
-        {"state", safety::state_name(static_cast<safety::State>(loop->status().state.load()))},
-        {"first_fault",
-         safety::fault_name(static_cast<safety::Fault>(loop->status().first_fault.load()))},
-        {"hold_cause",
-         safety::fault_name(static_cast<safety::Fault>(loop->status().hold_cause.load()))},
-        {"holds", loop->status().holds.load()},
-        {"sensor_lost", safety::sensor_group_name(
-                            static_cast<safety::SensorGroup>(loop->status().sensor_lost.load()))},
         {"fault_episodes", faults},
-        {"tx_frames", loop->status().tx_frames.load()},
-        {"tx_errors", loop->status().tx_errors.load()},
-        {"rx_frames", loop->status().rx_frames.load()},
         {"telemetry_dropped", loop->telemetry().dropped()},
         {"events_dropped", loop->events().dropped()},
         {"frames_dropped", loop->frames().dropped()},
         {"bus_load_1mbit", load.fraction},
-        {"store",
-         {{"enabled", store_health.enabled},
-          {"ok", store_health.ok},
-          {"error", store_health.error},
-          {"path", store_health.path},
-          {"session_id", store_health.session_id},
-          {"rows_written", store_health.rows_written},
-          {"dropped", store_health.dropped},
-          {"commits", store_health.commits},
-          {"last_commit_ms", store_health.last_commit_ms},
-          {"queue_high_water", store_health.queue_high_water},
-          {"telemetry_ring_high_water", store_health.telemetry_ring_high_water},
-          {"telemetry_ring_capacity", store_health.telemetry_ring_capacity},
-          {"event_ring_high_water", store_health.event_ring_high_water},
-          {"event_ring_capacity", store_health.event_ring_capacity},
-          {"kpi_ring_high_water", store_health.kpi_ring_high_water}}},
+        {"store", boomdamp::server::store_health_json(store_health, store_health.session_id)},
         // The RT thread's rings to the hub: the most records each held at once, of its capacity.
         {"rt_rings",
          {{"telemetry_high_water", loop->telemetry().high_water()},
@@ -487,18 +367,8 @@ int main(int argc, char** argv) try {
           {"events_capacity", loop->events().capacity()},
           {"frames_high_water", loop->frames().high_water()},
           {"frames_capacity", loop->frames().capacity()}}},
-        {"ipc",
-         {{"socket", cfg.ipc.socket_path},
-          {"clients_accepted", ipc_stats.clients_accepted},
-          {"clients_refused", ipc_stats.clients_refused},
-          {"clients_dropped", ipc_stats.clients_dropped},
-          {"telemetry_sent", ipc_stats.telemetry_sent},
-          {"telemetry_skipped", ipc_stats.telemetry_skipped},
-          {"commands", ipc_stats.commands},
-          {"commands_refused", ipc_stats.commands_refused},
-          {"protocol_errors", ipc_stats.protocol_errors},
-          {"hub_dropped", ipc.hub_dropped()}}},
-    };
+        {"ipc", ipc_json},
+    });
     std::ofstream(status_path) << j.dump(2) << "\n";
   }
   // A write error of buffered output shows only here: the recorded files are incomplete.

@@ -192,6 +192,16 @@ TEST(DaemonLoop, ImplausibleForceDegradesToTheForceFromThePressures) {
   while (r.loop().telemetry().pop(s)) last = s;
   EXPECT_NEAR(last.rod_force_N, 170.3e3, 1.5e3);
   EXPECT_EQ(last.state, static_cast<std::uint8_t>(State::kDegraded));
+  // Each sample carries its cycle's active conditions (issue 21, item 3): a client's fault list
+  // does not depend on having seen every raised/cleared event.
+  safety::FaultSet carried;
+  for (std::size_t w = 0; w < last.faults.size(); ++w) {
+    for (int b = 0; b < 64; ++b) {
+      if (last.faults[w] >> b & 1U) carried.set(static_cast<safety::Fault>(w * 64 + b));
+    }
+  }
+  EXPECT_TRUE(carried.test(safety::Fault::kForceImplausible));
+  EXPECT_EQ(last.faults, r.loop().supervisor().output().active.words());
 }
 
 TEST(DaemonLoop, EventsAndTelemetryReachTheRings) {

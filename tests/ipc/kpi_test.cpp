@@ -1,6 +1,6 @@
 // The live KPI estimator against synthetic force signals with known decay, at the telemetry rate
 // and with the strain gauges' noise; and the per-episode summary.
-#include "boomdamp/server/kpi.hpp"
+#include "boomdamp/hub/kpi.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include <random>
 #include <vector>
 
-using namespace boomdamp::server;
+using namespace boomdamp::hub;
 
 namespace {
 

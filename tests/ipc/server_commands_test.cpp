@@ -230,7 +230,7 @@ TEST_F(ServerCommands, EveryDampingReplyIsTheSupervisorsAnswerForThatRequest) {
       while (loop_->events().pop(le)) {
         boomdamp::server::HubItem item;
         item.kind = boomdamp::server::HubItem::Kind::kEvent;
-        item.event = boomdamp::store::event_row(le);
+        item.event = boomdamp::store::event_row(le.t_ns, le.event);
         store_->push_hub_event(item.event);
         server_->push(item);
       }

@@ -25,6 +25,7 @@
 #include "boomdamp/control/params.hpp"
 #include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/safety/fault.hpp"
+#include "boomdamp/server/status.hpp"
 #include "boomdamp/store/reader.hpp"
 
 namespace boomdamp::server {
@@ -477,47 +478,21 @@ void IpcServer::run() {
     json params = json::object();
     for (const control::ParamSpec& s : control::kParamSpecs)
       params[param_name(s)] = im.params.*(s.field);
-    const auto st = static_cast<safety::Fault>(status.first_fault.load());
-    return json{
+    json j = loop_status_json(status);
+    j.update(json{
         {"version", version_},
-        {"state", state_text(status.state.load())},
-        {"first_fault", safety::fault_name(st)},
-        {"fault_action", safety::fault_action(st)},
-        {"hold_cause", safety::fault_name(static_cast<safety::Fault>(status.hold_cause.load()))},
-        {"holds", status.holds.load()},
-        {"sensor_lost", sensor_lost_text(status.sensor_lost.load())},
         {"faults", fault_names(im.faults)},
         {"fault_details", fault_details(im.faults)},
-        {"sensors_ready", status.sensors_ready.load()},
-        {"valve",
-         {{"state", status.valve_state.load()}, {"fault_code", status.valve_fault_code.load()}}},
-        {"cycles", status.cycles.load()},
-        {"overruns", status.overruns.load()},
         {"uptime_s", t_s_of(mono_ns())},
         {"role", ipc::role_name(c.role)},
         {"params", params},
         {"jog_rate_m_s", im.jog_rate},
         {"clients", im.clients.size()},
         {"telemetry_rate_hz", telemetry_rate_hz},
-        {"store",
-         {{"enabled", sh.enabled},
-          {"ok", sh.ok},
-          {"error", sh.error},
-          {"path", sh.path},
-          {"session_id", store_.session_id()},
-          {"rows_written", sh.rows_written},
-          {"dropped", sh.dropped},
-          {"backlog", sh.backlog},
-          {"queue_high_water", sh.queue_high_water},
-          {"telemetry_ring_high_water", sh.telemetry_ring_high_water},
-          {"telemetry_ring_capacity", sh.telemetry_ring_capacity}}},
-        {"ipc",
-         {{"clients_accepted", im.stats.clients_accepted},
-          {"clients_refused", im.stats.clients_refused},
-          {"clients_dropped", im.stats.clients_dropped},
-          {"telemetry_sent", im.stats.telemetry_sent},
-          {"telemetry_skipped", im.stats.telemetry_skipped}}},
-    };
+        {"store", store_health_json(sh, store_.session_id())},
+        {"ipc", ipc_stats_json(im.stats)},
+    });
+    return j;
   };
 
   // ---- parameters ----
@@ -1160,7 +1135,7 @@ void IpcServer::run() {
               {"decay_time_s", h.kpi.valid ? finite_or_null(h.kpi.decay_time_s) : json(nullptr)},
               {"damping_ratio", h.kpi.valid ? finite_or_null(h.kpi.damping_ratio) : json(nullptr)},
               {"valid", h.kpi.valid},
-              {"reason", kpi_reason_name(h.kpi.reason)}}},
+              {"reason", hub::kpi_reason_name(h.kpi.reason)}}},
             {"store", {{"ok", im.store_health.ok}, {"error", im.store_health.error}}},
         };
       }
@@ -1410,6 +1385,32 @@ void IpcServer::run() {
   for (auto& [id, c] : im.clients) {
     if (c->welcomed) audit_event("client_disconnected", who_of(*c), "", "daemon stopping", c->peer);
   }
+}
+
+void IpcSink::on_event(const loop::LoggedEvent& /*e*/, const store::EventRow& row) {
+  HubItem item;
+  item.kind = HubItem::Kind::kEvent;
+  item.event = row;
+  ipc_.push(item);
+}
+
+void IpcSink::on_telemetry(const hub::TelemetryItem& t) {
+  HubItem item;
+  item.kind = HubItem::Kind::kTelemetry;
+  item.sample = t.sample;
+  item.kpi = t.kpi;
+  item.faults = t.sample.faults;
+  item.wake_p50_ns = t.wake_p50_ns;
+  item.wake_p99_ns = t.wake_p99_ns;
+  ipc_.push(item);
+}
+
+void IpcSink::on_outcome(const loop::RequestOutcome& outcome) {
+  HubItem item;
+  item.kind = HubItem::Kind::kOutcome;
+  item.outcome = outcome;
+  item.store_events = store_.hub_events_pushed();
+  ipc_.push(item);
 }
 
 }  // namespace boomdamp::server

@@ -250,6 +250,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     s.hold_cause = safety::fault_code(so.hold_cause);
     s.sensor_lost = static_cast<std::uint8_t>(so.lost);
     s.valve_fault_code = status_.valve_fault_code.load(std::memory_order_relaxed);
+    s.faults = so.active.words();
     telemetry_.push(s);
   }
 

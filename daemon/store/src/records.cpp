@@ -21,10 +21,9 @@ const char* event_kind_name(safety::EventKind k) noexcept {
   return "unknown";
 }
 
-EventRow event_row(const loop::LoggedEvent& le) noexcept {
-  const safety::Event& e = le.event;
+EventRow event_row(std::uint64_t t_ns, const safety::Event& e) noexcept {
   EventRow r;
-  r.t_ns = le.t_ns;
+  r.t_ns = t_ns;
   copy_text(r.kind, event_kind_name(e.kind));
   switch (e.kind) {
     case safety::EventKind::kStateChanged:
@@ -77,20 +76,6 @@ json event_json(const EventRow& e, std::uint64_t t0_ns) {
   if (e.detail[0] != '\0') j["detail"] = e.detail;
   if (e.who.present) j["who"] = who_json(e.who);
   return j;
-}
-
-TelemetryRow telemetry_row(const loop::TelemetrySample& s) noexcept {
-  TelemetryRow r;
-  r.t_ns = s.t_ns;
-  r.rod_force_N = s.rod_force_N;
-  r.piston_position_m = s.piston_position_m;
-  r.piston_velocity_m_s = s.piston_velocity_m_s;
-  r.v_set_m_s = s.v_set_m_s;
-  r.valve_command = s.valve_command;
-  r.spring_base_m = s.spring_base_m;
-  r.state = s.state;
-  r.valve_enable = s.valve_enable;
-  return r;
 }
 
 }  // namespace boomdamp::store

@@ -28,9 +28,10 @@
 #include <thread>
 #include <vector>
 
+#include "boomdamp/hub/hub.hpp"
+#include "boomdamp/hub/kpi.hpp"
 #include "boomdamp/loop/daemon_loop.hpp"
 #include "boomdamp/rt/spsc_ring.hpp"
-#include "boomdamp/server/kpi.hpp"
 #include "boomdamp/server/roles.hpp"
 #include "boomdamp/store/records.hpp"
 #include "boomdamp/store/store.hpp"
@@ -43,7 +44,7 @@ struct HubItem {
   Kind kind = Kind::kTelemetry;
   // kTelemetry
   loop::TelemetrySample sample;
-  Kpi kpi;
+  hub::Kpi kpi;
   std::array<std::uint64_t, 4> faults{};  // active conditions, safety::FaultSet::words() layout
   std::uint64_t wake_p50_ns = 0, wake_p99_ns = 0;  // over the last second of samples
   // kEvent
@@ -105,6 +106,22 @@ class IpcServer {
   std::atomic<bool> stop_{false};
   std::thread thread_;
   std::unique_ptr<Impl> impl_;
+};
+
+// The hub's sink into the server: telemetry (with its KPIs and active faults), events and the
+// loop's outcomes as HubItems; an outcome carries how many events the hub had handed the store
+// by then, so that its reply waits for them to be committed.
+class IpcSink final : public hub::Sink {
+ public:
+  IpcSink(IpcServer& ipc, store::SessionStore& store) : ipc_(ipc), store_(store) {}
+  void on_event(const loop::LoggedEvent& e, const store::EventRow& row) override;
+  void on_telemetry(const hub::TelemetryItem& item) override;
+  void on_outcome(const loop::RequestOutcome& outcome) override;
+  void flush() override { ipc_.notify(); }
+
+ private:
+  IpcServer& ipc_;
+  store::SessionStore& store_;
 };
 
 }  // namespace boomdamp::server

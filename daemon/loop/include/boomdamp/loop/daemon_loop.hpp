@@ -64,6 +64,9 @@ struct TelemetrySample {
   std::uint8_t sensor_lost = 0;       // safety::SensorGroup damping does without (DEGRADED)
   std::uint8_t valve_fault_code = 0;  // the valve's own code from its last VALVE_STATUS
   bool valve_enable = false;
+  // Every active condition of this cycle (safety::FaultSet::words()): carried in each sample, so a
+  // raised or cleared event lost from a ring cannot leave a client's fault list wrong.
+  std::array<std::uint64_t, 4> faults{};
 };
 
 struct LoggedEvent {

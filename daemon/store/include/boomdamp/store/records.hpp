@@ -16,7 +16,7 @@
 #include <string_view>
 
 #include "boomdamp/ipc/protocol.hpp"
-#include "boomdamp/loop/daemon_loop.hpp"
+#include "boomdamp/safety/supervisor.hpp"
 
 namespace boomdamp::store {
 
@@ -67,15 +67,13 @@ struct KpiRow {
   std::uint32_t estimates = 0;  // decrement estimates the medians come from
 };
 
-// The supervisor's event as a row (kind names as in boomdampd's --events JSON lines).
-EventRow event_row(const loop::LoggedEvent& e) noexcept;
+// The supervisor's event at t_ns as a row (kind names as in boomdampd's --events JSON lines).
+EventRow event_row(std::uint64_t t_ns, const safety::Event& e) noexcept;
 const char* event_kind_name(safety::EventKind k) noexcept;
 
 // The "event" message body without v/type: {"t_s","kind",...} (protocol.hpp). t0_ns: the daemon's
 // start, so that t_s is on the clock of telemetry and the session's rows.
 nlohmann::json event_json(const EventRow& e, std::uint64_t t0_ns);
 nlohmann::json who_json(const Who& w);
-
-TelemetryRow telemetry_row(const loop::TelemetrySample& s) noexcept;
 
 }  // namespace boomdamp::store

@@ -123,7 +123,7 @@
 //   t_s: seconds since the daemon started (CLOCK_MONOTONIC), the same clock as events and the
 //   session's telemetry rows. data_age_ms: age of this sample when it was queued for this client.
 //   wake_p50/p99_us: wake-up latency of the RT loop over the last second. kpi: from the force
-//   peaks (daemon/ipc/include/boomdamp/server/kpi.hpp); decay_time_s and damping_ratio only from
+//   peaks (daemon/hub/include/boomdamp/hub/kpi.hpp); decay_time_s and damping_ratio only from
 //   a free decay (valid), null otherwise, and reason says why: waiting (no decay measured since
 //   damping started or stopped acting), calm (no swing of 3 kN), not_decaying (a push going on),
 //   irregular (uneven swings, not one mode ringing). skipped: telemetry messages this client missed

@@ -38,7 +38,7 @@
 
 #include "boomdamp/store/records.hpp"
 
-namespace boomdamp::server {
+namespace boomdamp::hub {
 
 struct KpiConfig {
   double filter_hz = 8;           // first-order low-pass before peak detection
@@ -122,4 +122,4 @@ class EpisodeTracker {
   double last_amplitude_ = NAN;
 };
 
-}  // namespace boomdamp::server
+}  // namespace boomdamp::hub

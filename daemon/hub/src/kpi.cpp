@@ -1,9 +1,9 @@
-#include "boomdamp/server/kpi.hpp"
+#include "boomdamp/hub/kpi.hpp"
 
 #include <algorithm>
 #include <numbers>
 
-namespace boomdamp::server {
+namespace boomdamp::hub {
 
 void KpiEstimator::reset() { *this = KpiEstimator(cfg_); }
 
@@ -228,4 +228,4 @@ std::optional<store::KpiRow> EpisodeTracker::finish(std::uint64_t t_ns) {
   return close(t_ns);
 }
 
-}  // namespace boomdamp::server
+}  // namespace boomdamp::hub
