@@ -43,7 +43,7 @@ boomdamp_fuzz_target(plant_config boomdamp_sim_config)
 boomdamp_fuzz_target(scenario boomdamp_sim_config)
 
 # The IPC server behind its socket: the daemon's libraries, in this process.
-foreach(lib boomdamp_loop boomdamp_store boomdamp_server)
+foreach(lib boomdamp_loop boomdamp_store boomdamp_hub boomdamp_server)
   target_compile_options(${lib} PRIVATE ${fuzz_compile})
   target_link_options(${lib} INTERFACE -fsanitize=${BOOMDAMP_FUZZ_SANITIZERS})
 endforeach()
