@@ -53,6 +53,7 @@ target_include_directories(boomdamp_hub PUBLIC hub/include)
 target_link_libraries(boomdamp_hub PUBLIC boomdamp_loop boomdamp_store)
 
 add_library(boomdamp_server STATIC
+  ipc/src/param_check.cpp
   ipc/src/roles.cpp
   ipc/src/server.cpp
   ipc/src/status.cpp)

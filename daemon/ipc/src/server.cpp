@@ -25,6 +25,7 @@
 #include "boomdamp/control/params.hpp"
 #include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/safety/fault.hpp"
+#include "boomdamp/server/param_check.hpp"
 #include "boomdamp/server/status.hpp"
 #include "boomdamp/store/reader.hpp"
 
@@ -105,12 +106,6 @@ json fault_details(const std::array<std::uint64_t, 4>& words) {
     }
   }
   return out;
-}
-
-std::string range_text(double lo, double hi, std::string_view unit) {
-  std::string s = "[" + ipc::format_number(lo) + ", " + ipc::format_number(hi) + "]";
-  if (!unit.empty()) s += " " + std::string(unit);
-  return s;
 }
 
 std::string param_name(const control::ParamSpec& s) {
@@ -638,29 +633,15 @@ void IpcServer::run() {
         refuse(c, id, cmd, ipc::code::kInvalid, "set needs a number c_N_per_m and/or d_Ns_per_m");
         return;
       }
-      control::ControllerParams next = im.params;
-      if (c_new) {
-        if (!(*c_new >= im.params.c_min_N_per_m && *c_new <= im.params.c_max_N_per_m)) {
-          refuse(c, id, cmd, ipc::code::kRefused,
-                 "c_N_per_m " + ipc::format_number(*c_new) + " outside " +
-                     range_text(im.params.c_min_N_per_m, im.params.c_max_N_per_m, "N/m"));
-          return;
-        }
-        next.c_N_per_m = *c_new;
-      }
-      if (d_new) {
-        if (!(*d_new >= im.params.d_min_Ns_per_m && *d_new <= im.params.d_max_Ns_per_m)) {
-          refuse(c, id, cmd, ipc::code::kRefused,
-                 "d_Ns_per_m " + ipc::format_number(*d_new) + " outside " +
-                     range_text(im.params.d_min_Ns_per_m, im.params.d_max_Ns_per_m, "N*s/m"));
-          return;
-        }
-        next.d_Ns_per_m = *d_new;
-      }
-      if (const std::string err = control::validate(next); !err.empty()) {
-        refuse(c, id, cmd, ipc::code::kRefused, err);
+      std::vector<ParamChange> changes;
+      if (c_new) changes.push_back({control::find_param(ipc::param::kC), *c_new});
+      if (d_new) changes.push_back({control::find_param(ipc::param::kD), *d_new});
+      const ParamDecision d = check_param_changes(im.params, c.role, changes);
+      if (!d.ok) {
+        refuse(c, id, cmd, d.code, d.text);
         return;
       }
+      const control::ControllerParams& next = d.next;
       apply_params(
           c, id, cmd, next,
           ipc::make_reply(id, {{"c_N_per_m", next.c_N_per_m}, {"d_Ns_per_m", next.d_Ns_per_m}}));
@@ -681,38 +662,14 @@ void IpcServer::run() {
         refuse(c, id, cmd, ipc::code::kInvalid, "unknown parameter '" + name + "'");
         return;
       }
-      if (spec->access == control::Access::kTechnician && c.role != ipc::Role::kTechnician) {
-        refuse(c, id, cmd, ipc::code::kForbidden,
-               name + " is a technician parameter; your role is " + ipc::role_name(c.role));
+      const ParamChange change{spec, *value};
+      const ParamDecision d = check_param_changes(im.params, c.role, {&change, 1});
+      if (!d.ok) {
+        refuse(c, id, cmd, d.code, d.text);
         return;
       }
-      if (!(*value >= spec->min && *value <= spec->max)) {
-        refuse(c, id, cmd, ipc::code::kRefused,
-               name + " " + ipc::format_number(*value) + " outside " +
-                   range_text(spec->min, spec->max, spec->unit));
-        return;
-      }
-      control::ControllerParams next = im.params;
-      if (spec->field == &control::ControllerParams::c_N_per_m &&
-          !(*value >= next.c_min_N_per_m && *value <= next.c_max_N_per_m)) {
-        refuse(c, id, cmd, ipc::code::kRefused,
-               "c_N_per_m " + ipc::format_number(*value) + " outside " +
-                   range_text(next.c_min_N_per_m, next.c_max_N_per_m, "N/m"));
-        return;
-      }
-      if (spec->field == &control::ControllerParams::d_Ns_per_m &&
-          !(*value >= next.d_min_Ns_per_m && *value <= next.d_max_Ns_per_m)) {
-        refuse(c, id, cmd, ipc::code::kRefused,
-               "d_Ns_per_m " + ipc::format_number(*value) + " outside " +
-                   range_text(next.d_min_Ns_per_m, next.d_max_Ns_per_m, "N*s/m"));
-        return;
-      }
-      const double old = next.*(spec->field);
-      next.*(spec->field) = *value;
-      if (const std::string err = control::validate(next); !err.empty()) {
-        refuse(c, id, cmd, ipc::code::kRefused, err);
-        return;
-      }
+      const double old = im.params.*(spec->field);
+      const control::ControllerParams& next = d.next;
       apply_params(c, id, cmd, next,
                    ipc::make_reply(id, {{"name", name}, {"old", old}, {"value", *value}}));
       return;

@@ -58,15 +58,15 @@ namespace {
 using W = WatchdogConfig;
 using K = WatchdogThreshold::Kind;
 constexpr WatchdogThreshold real(const char* key, double W::*f, double lo, double hi,
-                                 const char* unit, const char* why) {
+                                 const char* unit, const char* why) noexcept {
   return {key, key, K::kReal, f, nullptr, nullptr, lo, hi, false, unit, why};
 }
 constexpr WatchdogThreshold count(const char* key, std::uint32_t W::*f, double lo, double hi,
-                                  bool zero_is_off, const char* why) {
+                                  bool zero_is_off, const char* why) noexcept {
   return {key, key, K::kCount, nullptr, f, nullptr, lo, hi, zero_is_off, "", why};
 }
 constexpr WatchdogThreshold time(const char* key, const char* field, std::uint64_t W::*f,
-                                 double lo_ms, double hi_ms, const char* why) {
+                                 double lo_ms, double hi_ms, const char* why) noexcept {
   return {key, field, K::kTimeMs, nullptr, nullptr, f, lo_ms, hi_ms, false, "ms", why};
 }
 constexpr double kBudgetMax = kBudgetCapacity - 1;
