@@ -250,6 +250,10 @@ void AppModel::OnSession(SessionData session, double now_s) {
   (void)now_s;
   selected_session_ = session.summary.id;
   session_ = std::move(session);
+  auto analysis = std::make_shared<SessionAnalysis>();
+  analysis->episodes = FindEpisodes(session_->samples);
+  analysis->comparison = CompareEpisodes(session_->samples, analysis->episodes);
+  session_analysis_ = std::move(analysis);
   Touch();
 }
 

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -265,6 +266,8 @@ class AppModel {
   const std::vector<SessionSummary>& sessions() const { return sessions_; }
   bool sessions_requested() const { return sessions_requested_; }
   const std::optional<SessionData>& session() const { return session_; }
+  // The loaded session's episodes and what the report compares (nullptr without a session).
+  const SessionAnalysis* session_analysis() const { return session_analysis_.get(); }
   std::int64_t selected_session() const { return selected_session_; }
 
   // Feedback for a control: "damping", "c", "d", "ack", "jog", "param:<name>", "sessions",
@@ -354,6 +357,7 @@ class AppModel {
   std::vector<SessionSummary> sessions_;
   bool sessions_requested_ = false;
   std::optional<SessionData> session_;
+  std::shared_ptr<const SessionAnalysis> session_analysis_;
   std::int64_t selected_session_ = -1;
 
   std::uint64_t next_id_ = 1;

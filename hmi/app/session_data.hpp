@@ -129,6 +129,13 @@ EpisodeComparison CompareEpisodes(const std::vector<SessionSample>& samples,
                                   const std::vector<Episode>& episodes,
                                   const DecayAnalysis& analysis = {});
 
+// A session's episodes and their comparison, computed once when the session arrives (not per
+// frame). Held behind a pointer: the comparison points into `episodes`.
+struct SessionAnalysis {
+  std::vector<Episode> episodes;
+  EpisodeComparison comparison;
+};
+
 struct SessionData {
   SessionSummary summary;
   std::vector<SessionSample> samples;  // ascending t

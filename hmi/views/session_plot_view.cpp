@@ -78,10 +78,9 @@ void DrawSessionPlotPanel(AppModel& m, ViewContext& ctx, Rect r) {
     lo = std::min(lo, x.force_N), hi = std::max(hi, x.force_N);
   lo *= 1e-3, hi *= 1e-3;
   NiceRange(&lo, &hi, 5);
-  const std::vector<Episode> eps = FindEpisodes(s.samples);
   // KPI line: the largest free decay off and on (what the report compares), "—" and the reason
   // for a kind without one; one line each where both do not fit on one.
-  const EpisodeComparison cmp = CompareEpisodes(s.samples, eps);
+  const EpisodeComparison& cmp = m.session_analysis()->comparison;
   std::vector<std::string> parts;
   for (bool on : {false, true}) {
     if ((on ? cmp.on : cmp.off) == nullptr) continue;
