@@ -58,8 +58,8 @@ struct TelemetryRow {
   bool valve_enable = false;
 };
 
-// One damping episode (DAMPING entered .. left) with its KPIs (daemon/ipc/kpi.hpp). NaN = no
-// estimate in that episode (no oscillation above the noise).
+// One damping episode (DAMPING entered .. left) with its KPIs (boomdamp/hub/kpi.hpp). NaN = no
+// valid estimate in that episode (no free decay above the noise).
 struct KpiRow {
   std::uint64_t start_ns = 0, end_ns = 0;
   double amplitude_start_N = NAN, amplitude_max_N = NAN, amplitude_end_N = NAN;
