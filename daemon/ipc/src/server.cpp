@@ -1065,8 +1065,8 @@ void IpcServer::run() {
             {"pressure_B_Pa", s.pressure_B_Pa},
             {"spring_base_m", s.spring_base_m},
             {"state", state_text(s.state)},
-            {"faults", fault_names(h.faults)},
-            {"fault_details", fault_details(h.faults)},
+            {"faults", fault_names(h.sample.faults)},
+            {"fault_details", fault_details(h.sample.faults)},
             {"first_fault", safety::fault_name(first)},
             {"fault_action", safety::fault_action(first)},
             {"hold_cause", safety::fault_name(static_cast<safety::Fault>(s.hold_cause))},
@@ -1277,7 +1277,7 @@ void IpcServer::run() {
     while (budget-- > 0 && hub_.pop(h)) {
       switch (h.kind) {
         case HubItem::Kind::kTelemetry:
-          im.faults = h.faults;
+          im.faults = h.sample.faults;
           im.wake_p50_ns = h.wake_p50_ns;
           im.wake_p99_ns = h.wake_p99_ns;
           send_telemetry(h);
@@ -1356,7 +1356,6 @@ void IpcSink::on_telemetry(const hub::TelemetryItem& t) {
   item.kind = HubItem::Kind::kTelemetry;
   item.sample = t.sample;
   item.kpi = t.kpi;
-  item.faults = t.sample.faults;
   item.wake_p50_ns = t.wake_p50_ns;
   item.wake_p99_ns = t.wake_p99_ns;
   ipc_.push(item);

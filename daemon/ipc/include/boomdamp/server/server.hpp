@@ -43,9 +43,8 @@ struct HubItem {
   enum class Kind : std::uint8_t { kTelemetry, kEvent, kOutcome };
   Kind kind = Kind::kTelemetry;
   // kTelemetry
-  loop::TelemetrySample sample;
+  loop::TelemetrySample sample;  // with its cycle's active faults (sample.faults)
   hub::Kpi kpi;
-  std::array<std::uint64_t, 4> faults{};  // active conditions, safety::FaultSet::words() layout
   std::uint64_t wake_p50_ns = 0, wake_p99_ns = 0;  // over the last second of samples
   // kEvent
   store::EventRow event;
