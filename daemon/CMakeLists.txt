@@ -52,11 +52,18 @@ add_library(boomdamp_hub STATIC
 target_include_directories(boomdamp_hub PUBLIC hub/include)
 target_link_libraries(boomdamp_hub PUBLIC boomdamp_loop boomdamp_store)
 
+# The IPC server: the poll loop (server.cpp) around parts that are tested alone: the pure command
+# handler (command.cpp, with param_check.cpp), the replies that wait (pending.cpp), a client's
+# socket and send queue (connection.cpp), the telemetry message (telemetry_json.cpp).
 add_library(boomdamp_server STATIC
+  ipc/src/command.cpp
+  ipc/src/connection.cpp
   ipc/src/param_check.cpp
+  ipc/src/pending.cpp
   ipc/src/roles.cpp
   ipc/src/server.cpp
-  ipc/src/status.cpp)
+  ipc/src/status.cpp
+  ipc/src/telemetry_json.cpp)
 target_include_directories(boomdamp_server PUBLIC ipc/include)
 target_link_libraries(boomdamp_server PUBLIC boomdamp_hub boomdamp_store boomdamp_ipc boomdamp_loop)
 target_link_libraries(boomdampd PRIVATE boomdamp_server)

@@ -7,6 +7,7 @@
 #   plant_config    the simulator's plant loader
 #   scenario        the simulator's scenario loader (and the excitation it describes)
 #   ipc_server      boomdampd's IPC server in-process behind its Unix socket: bytes -> requests
+#   ipc_command     the server's command handler directly: bytes -> decisions, at full speed
 # scripts/fuzz builds, replays the corpus (corpus/<target>/) and fuzzes; see its header.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "BOOMDAMP_FUZZ needs clang (libFuzzer): CXX=clang++ cmake ...")
@@ -48,4 +49,5 @@ foreach(lib boomdamp_loop boomdamp_store boomdamp_hub boomdamp_server)
   target_link_options(${lib} INTERFACE -fsanitize=${BOOMDAMP_FUZZ_SANITIZERS})
 endforeach()
 boomdamp_fuzz_target(ipc_server boomdamp_server)
+boomdamp_fuzz_target(ipc_command boomdamp_server)
 target_compile_definitions(fuzz_ipc_server PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")

@@ -71,15 +71,22 @@ def ipc():
         ("unsubscribe", {}), ("status", {}), ("sessions", {"limit": 10}),
         ("session", {"id": 1, "telemetry": True, "max_rows": 1000}),
     ]
+    def server_side(name, data):
+        # ipc_server sends the hello itself; ipc_command takes the same input (byte 0 is its
+        # context: role, state, ...).
+        write("ipc_server", name, data)
+        write("ipc_command", name, data)
+
     stream = fr(hello)
     for n, (cmd, args) in enumerate(commands):
         msg = {"v": 1, "type": "command", "id": n + 1, "cmd": cmd, **args}
         write("ipc_frame", f"cmd-{cmd}-{n}", b"\x00" + fr(hello) + fr(msg))
-        # ipc_server sends the hello itself.
-        write("ipc_server", f"cmd-{cmd}-{n}", b"\x00" + fr(msg))
+        server_side(f"cmd-{cmd}-{n}", b"\x00" + fr(msg))
         stream += fr(msg)
     write("ipc_frame", "session-all-commands", b"\x07" + stream)
-    write("ipc_server", "session-all-commands", b"\x07" + stream[len(fr(hello)):])
+    server_side("session-all-commands", b"\x07" + stream[len(fr(hello)):])
+    # A technician while damping (byte 0: role bit 0, state 1 in bits 1-3), the jog running.
+    write("ipc_command", "technician-damping", b"\x43" + stream[len(fr(hello)):])
     refusals = [
         {"v": 1, "type": "command", "id": 1, "cmd": "set", "c_N_per_m": 9e9},
         {"v": 1, "type": "command", "id": 2, "cmd": "set_param", "name": "nope", "value": 1},
@@ -89,9 +96,9 @@ def ipc():
         {"v": 1, "type": "telemetry"},
         hello,
     ]
-    write("ipc_server", "refusals", b"\x00" + b"".join(fr(m) for m in refusals))
-    write("ipc_server", "bad-length", b"\x00" + struct.pack("<I", 0))
-    write("ipc_server", "bad-version", b"\x00" + fr({"v": 2, "type": "command", "id": 1}))
+    server_side("refusals", b"\x00" + b"".join(fr(m) for m in refusals))
+    server_side("bad-length", b"\x00" + struct.pack("<I", 0))
+    server_side("bad-version", b"\x00" + fr({"v": 2, "type": "command", "id": 1}))
     write("ipc_frame", "hello-tcp-token",
           b"\x00" + fr({**hello, "token": "s3cret"}))
     daemon_side = [

@@ -1,6 +1,10 @@
 // boomdampd's IPC server: the protocol of shared/ipc/include/boomdamp/ipc/protocol.hpp on a Unix
 // socket (and optionally TCP), run by one thread of its own — never the RT thread.
 //
+// The parts, each tested alone (tests/ipc): command.hpp decides what a command asks (pure),
+// pending.hpp holds the replies that wait, connection.hpp is one client's socket and send queue,
+// telemetry_json.hpp writes the telemetry, status.hpp the status. This thread carries it out.
+//
 // Inputs. damping and ack become loop::LoopRequests with an id of this server's in the loop's
 // request queue (an SPSC ring); the loop answers each id with the supervisor's outcome, which the
 // hub brings back after the events of that cycle. Jog, heartbeats and parameters are writes of

@@ -1,0 +1,42 @@
+// The telemetry message, and the fault lists that telemetry and the status share. Pure: a sample
+// with its KPIs and what the server knows beside it in, the protocol's JSON out (the keys of
+// shared/ipc/include/boomdamp/ipc/protocol.hpp). Per client the server only adds "skipped".
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "boomdamp/control/params.hpp"
+#include "boomdamp/hub/kpi.hpp"
+#include "boomdamp/loop/daemon_loop.hpp"
+
+namespace boomdamp::server {
+
+// The active faults (a bit per safety::fault_code) by name, in the fault table's order.
+nlohmann::json fault_names(const std::array<std::uint64_t, 4>& words);
+
+// The active conditions as the cab display shows them: most important first (those that latch the
+// valve to neutral and block re-engaging, then the transients that pause damping, then those that
+// stop motion, then warnings; by code within a class), each with its class and the operator's
+// sentence. The first fault the supervisor latched may be long cleared while another is active:
+// this says which block now.
+nlohmann::json fault_details(const std::array<std::uint64_t, 4>& words);
+
+// What goes into a telemetry message beside the sample and its KPIs.
+struct TelemetryContext {
+  std::uint64_t t0_ns = 0;                         // the daemon's time zero: t_s counts from it
+  std::uint64_t now_ns = 0;                        // CLOCK_MONOTONIC when encoded: the data's age
+  std::uint64_t wake_p50_ns = 0, wake_p99_ns = 0;  // over the last second of samples
+  std::uint64_t cycles = 0, overruns = 0;
+  bool sensors_ready = false;
+  const control::ControllerParams* params = nullptr;  // the running set: its c/d limits
+  bool store_ok = true;
+  std::string store_error;
+};
+
+nlohmann::json telemetry_json(const loop::TelemetrySample& sample, const hub::Kpi& kpi,
+                              const TelemetryContext& ctx);
+
+}  // namespace boomdamp::server

@@ -1,0 +1,135 @@
+// The telemetry message (issue 21, item 2): every key the HMI and boomdampctl read, from one
+// sample, its KPIs and what the server adds; the KPIs' figures only when they are valid; the
+// faults from the sample's own active set, most important first.
+#include "boomdamp/server/telemetry_json.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "boomdamp/safety/fault.hpp"
+
+using boomdamp::hub::Kpi;
+using boomdamp::hub::KpiReason;
+using boomdamp::loop::TelemetrySample;
+using boomdamp::server::fault_details;
+using boomdamp::server::telemetry_json;
+using boomdamp::server::TelemetryContext;
+namespace safety = boomdamp::safety;
+
+namespace {
+
+void set_fault(std::array<std::uint64_t, 4>* words, safety::Fault f) {
+  const auto c = safety::fault_code(f);
+  (*words)[c / 64] |= std::uint64_t{1} << (c % 64);
+}
+
+}  // namespace
+
+TEST(TelemetryJson, EveryKeyFromTheSampleAndTheContext) {
+  TelemetrySample s;
+  s.t_ns = 3'500'000'000ULL;
+  s.rod_force_N = 170e3;
+  s.piston_position_m = 0.7;
+  s.valve_enable = true;
+  s.state = static_cast<std::uint8_t>(safety::State::kDamping);
+  s.c_N_per_m = 9.3e5;
+  s.d_Ns_per_m = 1.2e6;
+  Kpi kpi;
+  kpi.amplitude_N = 12e3;
+  kpi.decay_time_s = 2.5;
+  kpi.damping_ratio = 0.08;
+  kpi.valid = true;
+  kpi.reason = KpiReason::kValid;
+  boomdamp::control::ControllerParams params;
+  params.c_min_N_per_m = 3e5;
+  params.d_max_Ns_per_m = 4e6;
+  TelemetryContext ctx;
+  ctx.t0_ns = 1'000'000'000ULL;
+  ctx.now_ns = 3'502'000'000ULL;
+  ctx.wake_p50_ns = 20'000;
+  ctx.wake_p99_ns = 80'000;
+  ctx.cycles = 2500;
+  ctx.overruns = 1;
+  ctx.sensors_ready = true;
+  ctx.params = &params;
+  ctx.store_ok = false;
+  ctx.store_error = "disk full";
+
+  const auto j = telemetry_json(s, kpi, ctx);
+  EXPECT_EQ(j["type"], "telemetry");
+  EXPECT_DOUBLE_EQ(j["t_s"].get<double>(), 2.5);
+  EXPECT_EQ(j["rod_force_N"], 170e3);
+  EXPECT_EQ(j["valve_enable"], true);
+  EXPECT_EQ(j["state"], "damping");
+  EXPECT_EQ(j["limits"]["c_min_N_per_m"], 3e5);
+  EXPECT_EQ(j["limits"]["d_max_Ns_per_m"], 4e6);
+  EXPECT_EQ(j["loop"]["cycles"], 2500);
+  EXPECT_DOUBLE_EQ(j["loop"]["wake_p99_us"].get<double>(), 80.0);
+  EXPECT_EQ(j["link"]["sensors_ready"], true);
+  EXPECT_DOUBLE_EQ(j["link"]["data_age_ms"].get<double>(), 2.0);
+  EXPECT_EQ(j["kpi"]["decay_time_s"], 2.5);
+  EXPECT_EQ(j["kpi"]["valid"], true);
+  EXPECT_EQ(j["kpi"]["reason"], "valid");
+  EXPECT_EQ(j["store"]["ok"], false);
+  EXPECT_EQ(j["store"]["error"], "disk full");
+  EXPECT_TRUE(j["faults"].empty());
+  for (const char* key :
+       {"piston_velocity_m_s", "v_set_m_s", "valve_command", "supply_pressure_Pa", "pressure_A_Pa",
+        "pressure_B_Pa", "spring_base_m", "fault_details", "first_fault", "fault_action",
+        "hold_cause", "sensor_lost", "valve_fault_code", "c_N_per_m", "d_Ns_per_m"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+}
+
+TEST(TelemetryJson, KpiFiguresOnlyWhenValid) {
+  TelemetrySample s;
+  Kpi kpi;
+  kpi.amplitude_N = 1e3;
+  kpi.decay_time_s = 40;  // a leftover of an earlier estimate
+  kpi.damping_ratio = 0.01;
+  kpi.valid = false;
+  kpi.reason = KpiReason::kCalm;
+  TelemetryContext ctx;
+  auto j = telemetry_json(s, kpi, ctx);
+  EXPECT_TRUE(j["kpi"]["decay_time_s"].is_null());
+  EXPECT_TRUE(j["kpi"]["damping_ratio"].is_null());
+  EXPECT_EQ(j["kpi"]["reason"], "calm");
+  EXPECT_EQ(j["kpi"]["amplitude_N"], 1e3);
+  // Valid but not finite (no estimate yet): null, never NaN in JSON.
+  kpi.valid = true;
+  kpi.decay_time_s = NAN;
+  j = telemetry_json(s, kpi, ctx);
+  EXPECT_TRUE(j["kpi"]["decay_time_s"].is_null());
+  EXPECT_EQ(j["kpi"]["damping_ratio"], 0.01);
+  // A sample newer than "now" (clocks read in the other order): age 0, not a huge number.
+  s.t_ns = 10;
+  ctx.now_ns = 5;
+  EXPECT_EQ(telemetry_json(s, kpi, ctx)["link"]["data_age_ms"], 0.0);
+}
+
+TEST(TelemetryJson, TheSamplesFaultsMostImportantFirst) {
+  // One of each class, set in the table's reverse order: the details come latching first.
+  std::array<std::uint64_t, 4> words{};
+  std::array<const safety::FaultInfo*, 4> one{};
+  for (const safety::FaultInfo& f : safety::kFaultTable) {
+    auto& slot = one[static_cast<std::size_t>(f.fault_class)];
+    if (slot == nullptr) slot = &f;
+  }
+  for (const safety::FaultInfo* f : one) {
+    ASSERT_NE(f, nullptr);
+    set_fault(&words, f->fault);
+  }
+  TelemetrySample s;
+  s.faults = words;
+  const auto j = telemetry_json(s, Kpi{}, TelemetryContext{});
+  ASSERT_EQ(j["faults"].size(), 4U);
+  const auto details = fault_details(words);
+  ASSERT_EQ(details.size(), 4U);
+  EXPECT_EQ(details[0]["class"], "latching");
+  EXPECT_EQ(details[1]["class"], "transient");
+  EXPECT_EQ(details[2]["class"], "motion_stop");
+  EXPECT_EQ(details[3]["class"], "warning");
+  for (const auto& d : details) EXPECT_FALSE(d["action"].get<std::string>().empty());
+  EXPECT_EQ(j["fault_details"], details);
+}
