@@ -16,6 +16,9 @@ target_include_directories(boomdamp_sim PUBLIC include)
 target_link_libraries(boomdamp_sim PUBLIC boomdamp_sim_config boomdamp_shared boomdamp_can boomdamp_control boomdamp_config Eigen3::Eigen)
 # Eigen's dense kernels dominate the simulator's cost; keep them optimised in every build type.
 target_compile_options(boomdamp_sim PRIVATE -O2)
+# The plant's derivative at -O3: its element-wise loops over the modes vectorise (bit for bit the
+# same results, no reassociation), 5 % of a lockstep run.
+set_source_files_properties(src/plant.cpp PROPERTIES COMPILE_OPTIONS -O3)
 
 # The machine as a CAN node, pure (no bus, no clock): `serve` runs it in real time, the lockstep
 # in simulated time.

@@ -33,6 +33,21 @@ double compliance_integral(const CylinderConfig& c, double p_Pa) {
          c.air_fraction * std::pow(kAtmosphere_Pa / p, 1.0 / c.air_polytropic_exponent);
 }
 
+// cos and sin of the hinge angle's offset from the linearisation, which stays below
+// relinearise_deg (a few degrees): below 0.05 rad their Taylor series to the 10th power is exact
+// to rounding (the first term left out is < 1e-21 of the value) and costs a tenth of a sincos
+// call, which was 5 % of a lockstep run. Larger angles (a coarse relinearise_deg) take the calls.
+inline void small_angle_cos_sin(double a, double& c, double& s) {
+  if (!(std::abs(a) < 0.05)) {
+    c = std::cos(a);
+    s = std::sin(a);
+    return;
+  }
+  const double a2 = a * a;
+  s = a * (1 - a2 / 6 * (1 - a2 / 20 * (1 - a2 / 42 * (1 - a2 / 72))));
+  c = 1 - a2 / 2 * (1 - a2 / 12 * (1 - a2 / 30 * (1 - a2 / 56 * (1 - a2 / 90))));
+}
+
 // The bulk-modulus table: 10 kPa apart (linear interpolation is then ~2e-4 off the formula at
 // tank pressure, far closer above), up to 50 MPa (beyond every relief setting).
 constexpr double kModulusTableStep_Pa = 1e4;
@@ -94,6 +109,7 @@ Plant::Plant(const PlantConfig& config, PlantOptions options) : cfg_(config), op
       modulus_table_Pa_[i] =
           effective_bulk_modulus_Pa(*cfg_.cylinder, static_cast<double>(i) * kModulusTableStep_Pa);
     }
+    modulus_table_last_ = static_cast<double>(modulus_table_Pa_.size() - 1);
   }
   prepare_linearisation();
   reset_static();
@@ -113,6 +129,9 @@ void Plant::prepare_linearisation() {
   }
   const int h = model_.frame.has_hinge ? 1 : 0;
   const int n = model_.n_modes();
+  const double zeta = opt_.structural_damping ? cfg_.structure.modal_damping_ratio : 0.0;
+  modal_stiffness_ = model_.omega_rad_s.array().square();
+  modal_damping_ = 2 * zeta * model_.omega_rad_s.array();
   const Eigen::MatrixXd& M = model_.M_r;
   if (M.rows() != nq_ || n + h != nq_) return;
   if ((M.bottomRightCorner(n, n) - Eigen::MatrixXd::Identity(n, n)).cwiseAbs().maxCoeff() > 1e-9) {
@@ -150,10 +169,17 @@ void Plant::solve_mass(const Eigen::VectorXd& Q, Eigen::Ref<Eigen::VectorXd> out
     out = Q;
     return;
   }
+  // Plain loops: for the ~10 entries of the reduced model, Eigen's expression set-up for a dot
+  // product and an axpy on Ref blocks cost more than the arithmetic (7 % of a lockstep run).
   const int n = model_.n_modes();
-  const double a = (Q(0) - mass_coupling_.dot(Q.tail(n))) * hinge_schur_inv_;
-  out(0) = a;
-  out.tail(n) = Q.tail(n) - a * mass_coupling_;
+  const double* b = mass_coupling_.data();
+  const double* qe = Q.data() + 1;
+  double bq = 0;
+  for (int i = 0; i < n; ++i) bq += b[i] * qe[i];
+  const double a = (Q(0) - bq) * hinge_schur_inv_;
+  double* o = out.data();
+  o[0] = a;
+  for (int i = 0; i < n; ++i) o[1 + i] = qe[i] - a * b[i];
 }
 
 double Plant::area_A_m2() const { return cfg_.cylinder ? cfg_.cylinder->piston_area_m2 : 0; }
@@ -184,12 +210,12 @@ double Plant::valve_opening(double spool) const {
   return 0.0;
 }
 
-double Plant::bulk_modulus_Pa(double p_Pa) const {
-  const CylinderConfig& c = *cfg_.cylinder;
-  if (modulus_table_Pa_.empty()) return c.oil_bulk_modulus_Pa;
+inline double Plant::bulk_modulus_Pa(double p_Pa) const {
+  if (modulus_table_Pa_.empty()) return cfg_.cylinder->oil_bulk_modulus_Pa;
+  // Five calls per derivative: inline, and one range test.
   const double f = p_Pa / kModulusTableStep_Pa;
-  const size_t i = static_cast<size_t>(std::max(0.0, f));
-  if (!(f >= 1) || i + 1 >= modulus_table_Pa_.size()) return effective_bulk_modulus_Pa(c, p_Pa);
+  if (!(f >= 1 && f < modulus_table_last_)) return effective_bulk_modulus_Pa(*cfg_.cylinder, p_Pa);
+  const auto i = static_cast<size_t>(f);
   const double w = f - static_cast<double>(i);
   return (1 - w) * modulus_table_Pa_[i] + w * modulus_table_Pa_[i + 1];
 }
@@ -256,6 +282,17 @@ void Plant::reset_static() {
   x_(idx_supply()) = c.supply_pressure_Pa;
   V_A0_ = c.dead_volume_A_m3 + area_A_m2() * y;
   V_B0_ = c.dead_volume_B_m3 + area_B_m2() * (c.stroke_m - y);
+  auto reference = [&](double p_ref, double V0) {
+    OilReference r;
+    r.p_Pa = p_ref;
+    r.V_m3 = V0;
+    r.G = compliance_integral(c, p_ref);
+    r.integrand =
+        p_ref * V0 * std::exp(-(compliance_integral(c, p_ref) - r.G)) / bulk_modulus_Pa(p_ref);
+    return r;
+  };
+  oil_ref_A_ = reference(p_A0_, V_A0_);
+  oil_ref_B_ = reference(p_B0_, V_B0_);
   tip_z0_ = 0;
   tip_z0_ = truth().tip_z_m;
 }
@@ -274,7 +311,9 @@ Eigen::VectorXd Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& i
 }
 
 void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::VectorXd& dx) const {
-  dx.setZero();
+  // The mechanical part is written whole below (q' = qdot, qdot' by solve_mass or the bench's
+  // sled); of the hydraulics only what the configuration has.
+  dx.tail<kHydraulicStates>().setZero();
   dx.head(nq_) = x.segment(nq_, nq_);
   const bool hinge = !opt_.bench && model_.frame.has_hinge;
   Eigen::VectorXd& Q = Q_;
@@ -288,8 +327,7 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
     if (opt_.bench) {
       y = x(0);
     } else {
-      cos_dq = std::cos(x(0));
-      sin_dq = std::sin(x(0));
+      small_angle_cos_sin(x(0), cos_dq, sin_dq);
       have_dq = true;
       linkage_at(cos_dq, sin_dq, y, r);
     }
@@ -397,15 +435,20 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
   const int h = hinge ? 1 : 0;
   const int n = model_.n_modes();
   if (hinge) {
-    if (!have_dq) cos_dq = std::cos(x(0)), sin_dq = std::sin(x(0));
+    if (!have_dq) small_angle_cos_sin(x(0), cos_dq, sin_dq);
     // gravity_moment_Nm(theta_ref_ + x(0)), with the rotation's cos/sin already at hand.
     const Eigen::Vector2d& cm = model_.frame.outboard_cm_m;
     Q(0) -= cfg_.gravity_m_s2 * model_.frame.outboard_mass_kg * (cos_dq * cm.x() - sin_dq * cm.y());
   }
-  for (int i = 0; i < n; ++i) {
-    const double w = model_.omega_rad_s(i);
-    const double zeta = opt_.structural_damping ? cfg_.structure.modal_damping_ratio : 0.0;
-    Q(h + i) += model_.gravity_eta(i) - w * w * x(h + i) - 2 * zeta * w * x(nq_ + h + i);
+  {
+    // Omega^2 and 2 zeta Omega of each mode, from prepare_linearisation().
+    const double* k = modal_stiffness_.data();
+    const double* c = modal_damping_.data();
+    const double* g = model_.gravity_eta.data();
+    const double* eta = x.data() + h;
+    const double* eta_dot = x.data() + nq_ + h;
+    double* q = Q.data() + h;
+    for (int i = 0; i < n; ++i) q[i] += g[i] - k[i] * eta[i] - c[i] * eta_dot[i];
   }
   if (in.tip_force_N != 0) Q += model_.tip_w_q * in.tip_force_N;
   if (in.line_pressure_Pa != 0 || in.line_inertial_pressure_Pa != 0 ||
@@ -570,13 +613,18 @@ Truth Plant::truth() const {
   };
   // With air the modulus depends on pressure: integral of p dV/dp' dp' from p_ref to p along the
   // closed chamber's V(p') = V0 exp(-(G(p') - G(p_ref))), by Simpson's rule.
-  auto oil_with_air = [&](double p_ref, double V0, double p) {
+  // The reference end (G0 and the integrand there) is the same at every call: from
+  // reset_static().
+  auto oil_with_air = [&](const OilReference& ref, double p) {
     constexpr int kIntervals = 6;  // smooth integrand; 6 and 16 intervals agree to 1e-5
-    const double G0 = compliance_integral(c, p_ref), dp = (p - p_ref) / kIntervals;
+    const double p_ref = ref.p_Pa, V0 = ref.V_m3, G0 = ref.G;
+    const double dp = (p - p_ref) / kIntervals;
     double sum = 0;
     for (int i = 0; i <= kIntervals; ++i) {
       const double pi = p_ref + i * dp;
-      const double f = pi * V0 * std::exp(-(compliance_integral(c, pi) - G0)) / bulk_modulus_Pa(pi);
+      const double f =
+          i == 0 ? ref.integrand
+                 : pi * V0 * std::exp(-(compliance_integral(c, pi) - G0)) / bulk_modulus_Pa(pi);
       sum += (i == 0 || i == kIntervals) ? f : (i % 2 ? 4 * f : 2 * f);
     }
     return sum * dp / 3;
@@ -584,7 +632,7 @@ Truth Plant::truth() const {
   const double VA = c.dead_volume_A_m3 + area_A_m2() * y;
   const double VB = c.dead_volume_B_m3 + area_B_m2() * (c.stroke_m - y);
   t.oil_energy_J = c.air_fraction > 0
-                       ? oil_with_air(p_A0_, V_A0_, t.p_A_Pa) + oil_with_air(p_B0_, V_B0_, t.p_B_Pa)
+                       ? oil_with_air(oil_ref_A_, t.p_A_Pa) + oil_with_air(oil_ref_B_, t.p_B_Pa)
                        : oil(p_A0_, V_A0_, VA) + oil(p_B0_, V_B0_, VB);
   return t;
 }

@@ -159,6 +159,11 @@ class Plant {
   double theta_ref_ = 0;  // hinge angle of the current linearisation
   double tip_z0_ = 0;
   double p_A0_ = 0, p_B0_ = 0, V_A0_ = 0, V_B0_ = 0;  // oil energy reference
+  // A chamber's oil energy reference with air: the compliance integral G and p V / K_eff there.
+  struct OilReference {
+    double p_Pa = 0, V_m3 = 0, G = 0, integrand = 0;
+  };
+  OilReference oil_ref_A_, oil_ref_B_;
   int relinearisations_ = 0;
   // prepare_linearisation()'s cache.
   Eigen::Vector2d lk_base_m_{0, 0};         // the cylinder's base pivot
@@ -166,7 +171,10 @@ class Plant {
   bool arrow_mass_ = false;                 // M_r's modal block is the identity
   Eigen::VectorXd mass_coupling_;           // M_r(1:, 0): hinge-mode coupling (hinge only)
   double hinge_schur_inv_ = 0;              // 1 / (M_r(0,0) - b.b)
+  Eigen::VectorXd modal_stiffness_;         // Omega_i^2 of the retained modes
+  Eigen::VectorXd modal_damping_;           // 2 zeta Omega_i (0 without structural damping)
   std::vector<double> modulus_table_Pa_;    // K_eff at i * kModulusTableStep_Pa (air only)
+  double modulus_table_last_ = 0;           // its last index: interpolated below it
   // RK4 scratch, allocated once.
   mutable Eigen::VectorXd k1_, k2_, k3_, k4_, tmp_, Q_;
 };
