@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """boomdampd on a CAN bus with the simulator as the machine (real processes, UDP bus on loopback).
 Usage: bus_integration.py BIN_DIR ASSETS_DIR TEST [--update-refs]
-TEST: decay | kill9 | faults | replay"""
+TEST: decay | kill9 | faults | replay | pumping"""
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -74,6 +75,77 @@ def test_decay(bin_dir, assets, _):
     assert live["settle_time_s"] <= 2.0 * ref_settle + 1.0, live
     assert live["force_amplitude_N"] <= 1.5 * ref["force_amplitude_N"], live
     assert abs(live["static_force_N"] - 170.5e3) < 5e3, live
+
+
+def pumping_scenario(assets, directory, start_s=4.0, pump_s=20.0):
+    """pumping-resonant (strokes at the first mode, line full) cut short: 20 s of pumping from
+    4 s, so that the daemon has engaged before the first stroke."""
+    src = open(f"{assets}/scenarios/pumping-resonant.toml").read().splitlines()
+    out = []
+    for line in src:
+        key = line.split("=")[0].strip()
+        if key == "duration_s":
+            line = f"duration_s = {start_s + pump_s + 2:g}"
+        elif key == "start_s":
+            line = f"start_s = {start_s:g}"
+        elif key == "end_s":
+            line = f"end_s = {start_s + pump_s:g}"
+        out.append(line)
+    path = os.path.join(directory, "pumping.toml")
+    with open(path, "w") as f:
+        f.write("\n".join(out) + "\n")
+    return path, start_s, start_s + pump_s
+
+
+def tip_rms(rows, start_s, end_s):
+    """tip_rms_m of sim/src/metrics.cpp: RMS of z - z_static over [start_s, end_s], z_static the
+    tip before the excitation."""
+    before = [r["tip_z_m"] for r in rows if start_s - 1.0 <= r["t_s"] < start_s]
+    during = [r["tip_z_m"] for r in rows if start_s <= r["t_s"] <= end_s]
+    assert before and during, "the truth log does not cover the pumping"
+    z0 = sum(before) / len(before)
+    return (sum((z - z0) ** 2 for z in during) / len(during)) ** 0.5
+
+
+def test_pumping(bin_dir, assets, _):
+    """Concrete pumping at resonance through the real processes: `serve` runs the pump's line
+    loads on its own clock, boomdampd damps them over the bus. The boom's tip moves as in the
+    lockstep with damping on, and far less than with it off."""
+    directory = tempfile.mkdtemp(prefix="boomdamp-it-pump-")
+    scenario, start_s, end_s = pumping_scenario(assets, directory)
+    ref = {}
+    for damping in ("on", "off"):
+        out = subprocess.check_output([f"{bin_dir}/boomdamp-sim", "run", "--plant",
+                                       f"{assets}/plants/default.toml", "--scenario", scenario,
+                                       "--damping", damping, "--json"])
+        ref[damping] = json.loads(out)["tip_rms_m"]
+    live = None
+    for _attempt in range(3):  # as test_decay: a sensor-node stall can latch a fault on this VM
+        rig = Rig(bin_dir, assets, daemon_args=["--engage"], sim_args=["--scenario", scenario])
+        try:
+            rig.wait_state("damping", 10)
+            assert rig.sim_status()["sim_time_s"] < start_s, "engaged only after pumping began"
+            rig.wait(lambda: rig.sim_status()["sim_time_s"] > end_s + 0.5, end_s + 15,
+                     "the end of the pumping")
+            rows = rig.truth()
+            # A HOLD (a sensor frame late on this shared VM) pauses damping for some 10 ms and
+            # resumes by itself: the run still measures the damping. A fault does not.
+            left = [e for e in rig.event_list() if e["kind"] == "state_changed"
+                    and e.get("to") in ("fault", "standby")]
+        finally:
+            rig.close()
+        if left:
+            print("attempt discarded: the daemon left damping during it (%s)" % left[0])
+            continue
+        live = tip_rms(rows, start_s, end_s)
+        break
+    assert live is not None, "three attempts in a row lost damping to a fault"
+    print("tip rms over 20 s of resonant pumping: lockstep off %.3f m, on %.3f m; live on %.3f m"
+          % (ref["off"], ref["on"], live))
+    assert ref["off"] > 4 * ref["on"], ref  # the scenario is one the damping matters in
+    assert live <= 1.6 * ref["on"], (live, ref)
+    assert live >= 0.5 * ref["on"], (live, ref)  # the strokes did reach the boom
+    shutil.rmtree(directory, ignore_errors=True)
 
 
 def test_kill9(bin_dir, assets, _):
@@ -291,7 +363,7 @@ def test_replay(bin_dir, assets, argv):
 def main():
     bin_dir, assets, name = sys.argv[1:4]
     {"decay": test_decay, "kill9": test_kill9, "faults": test_faults,
-     "replay": test_replay}[name](bin_dir, assets, sys.argv[4:])
+     "replay": test_replay, "pumping": test_pumping}[name](bin_dir, assets, sys.argv[4:])
     print(f"integration.{name}: 1 passed, 0 failed")
 
 
