@@ -51,7 +51,7 @@ PlantNode::PlantNode(const PlantConfig& config, const NodeOptions& options)
                               static_cast<double>(opt_.period_ns);
   every_[idx(TxMessage::kValveStatus)] =
       static_cast<std::uint32_t>(std::max(1.0, std::round(status_ticks)));
-  truth_ = plant_.truth();
+  truth_ = plant_.truth(/*with_oil_energy=*/false);
 }
 
 void PlantNode::on_frame(const can::Frame& frame, std::uint64_t rx_sim_ns,
@@ -224,7 +224,7 @@ void PlantNode::tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept {
   const double t = now_s();
   faults_.expire(t);
   update_valve(t, now_mono_ns);
-  truth_ = plant_.truth();
+  truth_ = plant_.truth(/*with_oil_energy=*/false);
   sensors_.update(t, truth_);
   emit(TxMessage::kCylState, t, out);
   emit(TxMessage::kCylPressures, t, out);

@@ -134,7 +134,8 @@ class PlantNode {
   }
   std::uint32_t valve_status_every() const noexcept { return every_[2]; }
 
-  // As of the last tick (before its plant step): what the sensors and the valve saw.
+  // As of the last tick (before its plant step): what the sensors and the valve saw. Without the
+  // oil's energy (NaN): plant().oil_energy_J() of its pressures and position gives it.
   const Truth& truth() const noexcept { return truth_; }
   const PlantInputs& inputs() const noexcept { return inputs_; }
   const ValveView& valve() const noexcept { return valve_; }

@@ -386,7 +386,10 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
       const double s = out.spring_base_m - tr.piston_position_m;
       storage += 0.5 * out.c_N_per_m * s * s + out.preload_N * s;
     } else {
-      storage += tr.oil_energy_J;
+      // The node's truth comes without it: the oil's energy of that sample, only where needed.
+      storage +=
+          truck ? truck->node().plant().oil_energy_J(tr.p_A_Pa, tr.p_B_Pa, tr.piston_position_m)
+                : tr.oil_energy_J;
     }
     const bool free_decay = !popt.bench && t >= ex_end_s && cmd.jog_rate_m_s == 0;
     if (free_decay) {

@@ -545,7 +545,7 @@ void Plant::relinearise(double hinge_angle_rad) {
   ++relinearisations_;
 }
 
-Truth Plant::truth() const {
+Truth Plant::truth(bool with_oil_energy) const {
   Truth t;
   t.time_s = t_s_;
   const bool hinge = !opt_.bench && model_.frame.has_hinge;
@@ -606,6 +606,14 @@ Truth Plant::truth() const {
     const double v = x_(nq_);
     t.boom_energy_J = 0.5 * cfg_.bench.load_mass_kg * v * v;
   }
+  t.oil_energy_J = with_oil_energy ? oil_energy_J(t.p_A_Pa, t.p_B_Pa, y) : std::nan("");
+  return t;
+}
+
+double Plant::oil_energy_J(double p_A_Pa, double p_B_Pa, double piston_position_m) const {
+  if (!cfg_.cylinder) return 0;
+  const CylinderConfig& c = *cfg_.cylinder;
+  const double y = piston_position_m;
   // Energy in the oil of a closed chamber: -integral p dV with p = p0 + E ln(V0/V).
   auto oil = [&](double p_ref, double V0, double V) {
     const double E = c.oil_bulk_modulus_Pa;
@@ -631,10 +639,8 @@ Truth Plant::truth() const {
   };
   const double VA = c.dead_volume_A_m3 + area_A_m2() * y;
   const double VB = c.dead_volume_B_m3 + area_B_m2() * (c.stroke_m - y);
-  t.oil_energy_J = c.air_fraction > 0
-                       ? oil_with_air(oil_ref_A_, t.p_A_Pa) + oil_with_air(oil_ref_B_, t.p_B_Pa)
-                       : oil(p_A0_, V_A0_, VA) + oil(p_B0_, V_B0_, VB);
-  return t;
+  return c.air_fraction > 0 ? oil_with_air(oil_ref_A_, p_A_Pa) + oil_with_air(oil_ref_B_, p_B_Pa)
+                            : oil(p_A0_, V_A0_, VA) + oil(p_B0_, V_B0_, VB);
 }
 
 }  // namespace boomdamp::sim

@@ -41,7 +41,8 @@ struct Truth {
   double lever_arm_m = 0;                             // d(stroke)/d(angle)
   double tip_z_m = 0;        // vertical tip displacement from the start pose
   double boom_energy_J = 0;  // kinetic + elastic + gravity (mechanical part only)
-  double oil_energy_J = 0;   // energy stored in compressed oil (valve closed reference)
+  double oil_energy_J = 0;   // energy stored in compressed oil (valve closed reference); NaN
+                             // when not computed (Plant::truth(false), PlantNode::truth())
 };
 
 // The ideal passive element of seed eq. 7 in place of the hydraulics: the rod force is exactly
@@ -87,7 +88,12 @@ class Plant {
   // Advances by dt_s in fixed sub-steps of config.time_step_s (classical RK4).
   void step(double dt_s, const PlantInputs& in);
 
-  Truth truth() const;
+  // `with_oil_energy` false leaves Truth::oil_energy_J NaN: its Simpson integral (with air, a pow
+  // and an exp per point) was 5 % of a lockstep run, whose sensors never read it.
+  Truth truth(bool with_oil_energy = true) const;
+  // Energy in the compressed oil of the two chambers (Truth::oil_energy_J) at these pressures and
+  // this piston position: what truth() gives, for a Truth taken without it.
+  double oil_energy_J(double p_A_Pa, double p_B_Pa, double piston_position_m) const;
   double time_s() const { return t_s_; }
   const PlantConfig& config() const { return cfg_; }
   const ReducedModel& model() const { return model_; }
