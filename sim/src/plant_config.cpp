@@ -267,6 +267,7 @@ PlantConfig plant_from_table(const toml::table& root, const std::string& path) {
     l.filled = pr->get_bool("filled", l.filled);
     l.in_link_mass = pr->get_bool("in_link_mass", l.in_link_mass);
     l.end_hose_length_m = pr->get_double("end_hose_length_m", l.end_hose_length_m, 0, 20);
+    l.dogleg_offset_m = pr->get_double("dogleg_offset_m", l.dogleg_offset_m, -2, 2);
     pr->finish();
     p.pipeline = l;
     for (size_t i = 0; i < p.links.size(); ++i) {

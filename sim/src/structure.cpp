@@ -123,6 +123,7 @@ FrameModel assemble_frame(const PlantConfig& plant, double hinge_angle_rad) {
       rot0 = prev_rot;  // rigid joint
     }
     if (is_hinge) f.hinge_node = static_cast<int>(f.nodes.size()) - 1;
+    if (i > 0) f.joints.push_back({static_cast<int>(f.nodes.size()) - 1, prev_rot, rot0});
 
     const int n_el = link.elements > 0 ? link.elements : plant.structure.elements_per_link;
     const double le = link.length_m / n_el;
@@ -256,6 +257,7 @@ LineLoadShapes line_load_shapes(const PlantConfig& plant, const FrameModel& f) {
   // Walk the nodes from the base: the line runs along each element; a change of direction between
   // consecutive elements is a bend at their common node.
   double s = 0;
+  std::vector<double> s_node(f.nodes.size(), 0.0);  // the line's length from the base
   Eigen::Vector2d e_prev(0, 0);
   for (size_t k = 1; k < f.nodes.size(); ++k) {
     const Eigen::Vector2d d(f.nodes[k].x_m - f.nodes[k - 1].x_m,
@@ -277,7 +279,27 @@ LineLoadShapes line_load_shapes(const PlantConfig& plant, const FrameModel& f) {
     add(out.friction, k - 1, 0.5 * shear);
     add(out.friction, k, 0.5 * shear);
     s += le;
+    s_node[k] = s;
     e_prev = e;
+  }
+  // The doglegs: at each joint the line steps off its offset into the swivel on the pin and back,
+  // two opposite elbows whose forces p A (e_in - e_out) sum to the joint's bend (above) and whose
+  // moments about the pin are -p A h on the inboard link and +p A h on the outboard one, whatever
+  // the joint's angle. A rigid joint carries the couple inside itself (its two rotations are one
+  // dof: nothing); a sprung joint twists its cylinder's spring; C turns the hinge against the
+  // cylinder.
+  if (pipe.dogleg_offset_m != 0) {
+    const double h = pipe.dogleg_offset_m;
+    auto couple = [&](Eigen::VectorXd& v, const FrameModel::Joint& j, double moment) {
+      if (j.rot_in >= 0) v(j.rot_in) -= moment;
+      if (j.rot_out >= 0) v(j.rot_out) += moment;
+    };
+    for (const FrameModel::Joint& j : f.joints) {
+      const double fall = 1.0 - s_node[static_cast<size_t>(j.node)] / L;
+      couple(out.friction, j, fall * A * h);
+      couple(out.inertia, j, fall * A * h);
+      couple(out.momentum, j, h);
+    }
   }
   // The end hose hangs straight down from the tip: its turn, its wall shear and its jet, all
   // carried by the tip (a hose transmits them in tension).

@@ -244,6 +244,45 @@ TEST(Pumping, BendForceOfOnePressurePulse) {
   EXPECT_NEAR(sum.y(), 0, 1e-12);
 }
 
+TEST(Pumping, DoglegCoupleAcrossEachJoint) {
+  // The default boom (A 9, B 8.5, C 8.5, D 9 m, all horizontal, hose 4 m: L = 39 m) with its line
+  // h = 0.35 m beside the links' axis. At the C hinge, 17.5 m down the line, the friction
+  // pressure is p (1 - 17.5/39) = 0.551282 p, and the doglegs' couple on the hinge coordinate per
+  // Pa at the base is
+  //   0.551282 * A h = 0.551282 * 0.0122718 * 0.35 = 2.36785e-3 N m / Pa,
+  // per Pa of momentum flux h = 0.35 m. At 6.5 MPa: 15.39 kN m, which the C-cylinder (lever arm
+  // 1.06066 m at C = 0, see StaticCForceAgainstTheMomentBalance) takes as 14.51 kN.
+  const PlantConfig with = load_plant(kAssets + "/plants/default.toml");
+  ASSERT_TRUE(with.pipeline.has_value());
+  ASSERT_NEAR(with.pipeline->dogleg_offset_m, 0.35, 1e-12);
+  PlantConfig without = with;
+  without.pipeline->dogleg_offset_m = 0;
+  const ReducedModel a = reduce(with, 0), b = reduce(without, 0);
+  const double per_Pa = a.line_q(0, 0) - b.line_q(0, 0);
+  EXPECT_NEAR(per_Pa / 2.36785e-3, 1.0, 1e-5);
+  EXPECT_NEAR((a.line_q(0, 1) - b.line_q(0, 1)) / 2.36785e-3, 1.0, 1e-5);  // inertia: the same
+  EXPECT_NEAR(a.line_q(0, 2) - b.line_q(0, 2), 0.35, 1e-9);                // momentum: h
+  Plant plant(with);
+  double stroke = 0, lever = 0;
+  plant.linkage(plant.static_hinge_angle_rad(), stroke, lever);
+  EXPECT_NEAR(6.5e6 * per_Pa / lever / 14.51e3, 1.0, 1e-3);
+  // At the sprung joints B and D the couple is -M on the inboard rotation and +M on the outboard
+  // one; nothing at the turret (the riser is left out).
+  const FrameModel f = assemble_frame(with, 0);
+  const LineLoadShapes la = line_load_shapes(with, f), lb = line_load_shapes(without, f);
+  ASSERT_EQ(f.joints.size(), 3U);
+  const double A = std::numbers::pi / 4 * 0.125 * 0.125;
+  const double s_joint[3] = {9.0, 17.5, 26.0};
+  for (int k = 0; k < 3; ++k) {
+    const FrameModel::Joint& j = f.joints[static_cast<size_t>(k)];
+    ASSERT_NE(j.rot_in, j.rot_out) << "every joint of this boom is sprung or the hinge";
+    const double M = (1 - s_joint[k] / 39.0) * A * 0.35;
+    EXPECT_NEAR(la.friction(j.rot_in) - lb.friction(j.rot_in), -M, 1e-12) << k;
+    EXPECT_NEAR(la.friction(j.rot_out) - lb.friction(j.rot_out), M, 1e-12) << k;
+  }
+  EXPECT_NEAR((la.friction - lb.friction).sum(), 0, 1e-15);
+}
+
 Excitation pump(double rate_m3_h) {
   Excitation e;
   e.kind = ExcitationKind::kPumping;

@@ -147,6 +147,11 @@ struct PipelineConfig {
   // The end hose (rubber, hanging from the tip): its concrete is part of [tip] mass_kg; its length
   // only sets where the line pressure falls to zero (sim/PUMPING.md).
   double end_hose_length_m = 4.0;
+  // The doglegs at the joints B, C, D: the line runs beside the links' axis at this offset (+: on
+  // the side of the links' local +z, the top of a boom laid out horizontally) and passes each
+  // joint through a swivel on the pin, two opposite elbows: the pressure puts a couple p A h
+  // across the joint (sim/PUMPING.md). 0: the line on the axis, no dogleg.
+  double dogleg_offset_m = 0;
   double area_m2() const;        // inner cross-section
   double concrete_kg_m() const;  // concrete per metre of a full line
   // What the line adds to every link's mass per length (negative: concrete taken off).

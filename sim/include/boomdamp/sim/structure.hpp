@@ -29,6 +29,14 @@ struct FrameModel {
   std::vector<Node> nodes;
   std::vector<int> node_u, node_w;  // dof index of each node's translations (-1 = fixed)
   int tip_node = 0;
+  // The joints between links (B, C, D; not the turret's): the node, the rotation dof of the
+  // inboard link's end and of the outboard link's base (the same dof at a rigid joint; a spring
+  // between them at a sprung one; at C the free hinge's).
+  struct Joint {
+    int node = 0;
+    int rot_in = -1, rot_out = -1;
+  };
+  std::vector<Joint> joints;
   // Locked-hinge transformation: full = L * locked (identity without a cylinder).
   Eigen::MatrixXd L;
   // Hinge data (valid with a cylinder).
