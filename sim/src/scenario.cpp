@@ -227,6 +227,19 @@ PumpFlow pump_flow(const Excitation& e, double t_s, double first_mode_hz) {
   PumpFlow p;
   const double T = pump_stroke_period_s(e, first_mode_hz);
   p.stroke_period_s = T;
+  if (t_s >= e.end_s && t_s < e.end_s + e.ramp_time_s && e.end_s > e.start_s) {
+    // The pump stops: the pistons slow down as at a stroke's end, from whatever the flow was at
+    // end_s. (Cut off in one step, the line pressure's couple at the doglegs put a 10 kN step
+    // into the rod force in one frame, which the watchdog rightly took for a broken gauge.)
+    const PumpFlow at_end = pump_flow(e, std::nextafter(e.end_s, e.start_s), first_mode_hz);
+    const double a = std::numbers::pi * (t_s - e.end_s) / e.ramp_time_s;
+    const double q_end = at_end.flow_m3_s;
+    p.stroke = at_end.stroke;
+    p.fraction = at_end.fraction * 0.5 * (1 + std::cos(a));
+    p.flow_m3_s = q_end * 0.5 * (1 + std::cos(a));
+    p.dflow_m3_s2 = -q_end * 0.5 * std::numbers::pi / e.ramp_time_s * std::sin(a);
+    return p;
+  }
   if (t_s < e.start_s || t_s >= e.end_s) return p;
   const double k = std::floor((t_s - e.start_s) / T);
   p.stroke = static_cast<long>(k);

@@ -45,7 +45,11 @@ struct Excitation {
   }
   // When the boom is left to itself after this excitation: a load step's transient starts at the
   // step, the others' free response at their end.
-  double free_from_s() const { return kind == ExcitationKind::kTipLoadStep ? start_s : end_s; }
+  // When the boom is free of it: a load step stays; a pump stops ramp_time_s after end_s.
+  double free_from_s() const {
+    if (kind == ExcitationKind::kTipLoadStep) return start_s;
+    return kind == ExcitationKind::kPumping ? end_s + ramp_time_s : end_s;
+  }
 };
 
 enum class ActionKind { kDampingOn, kDampingOff, kJog };
