@@ -19,6 +19,7 @@ target_compile_definitions(boomdamp_config PRIVATE
 
 add_library(boomdamp_loop STATIC
   loop/src/timing.cpp
+  loop/src/phase_lock.cpp
   loop/src/daemon_loop.cpp
   loop/src/realtime.cpp)
 target_include_directories(boomdamp_loop PUBLIC loop/include)

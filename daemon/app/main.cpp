@@ -217,7 +217,9 @@ int main(int argc, char** argv) try {
   std::thread rt_thread([&] {
     if (!no_rt) rt = boomdamp::loop::setup_realtime(cfg.loop);
     rt_started.store(true);
-    boomdamp::loop::run_loop(*loop, cfg.loop.rate_hz, g_stop, timing, stall_ns);
+    const boomdamp::loop::PhaseLockConfig lock = boomdamp::loop::phase_lock_config(cfg.loop);
+    boomdamp::loop::run_loop(*loop, cfg.loop.rate_hz, g_stop, timing, stall_ns,
+                             cfg.loop.phase_lock ? &lock : nullptr);
   });
   while (!rt_started.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   for (const std::string& w : rt.warnings)
@@ -353,6 +355,12 @@ int main(int argc, char** argv) try {
           {"p99", us(loop->end_to_end().percentile_ns(0.99))},
           {"max", us(loop->end_to_end().max_ns())},
           {"count", loop->end_to_end().count()}}},
+        {"phase_lock",
+         {{"enabled", cfg.loop.phase_lock},
+          {"locked", timing.phase_locked},
+          {"locks", timing.phase_locks},
+          {"lag_us", cfg.loop.phase_lock_lag_us},
+          {"error_us", static_cast<double>(timing.phase_error_ns) * 1e-3}}},
         {"fault_episodes", faults},
         {"telemetry_dropped", loop->telemetry().dropped()},
         {"events_dropped", loop->events().dropped()},

@@ -201,6 +201,15 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
         static_cast<int>(loop->get_int("rt_priority", cfg.loop.rt_priority, 1, 99));
     cfg.loop.cpu = static_cast<int>(loop->get_int("cpu", cfg.loop.cpu, -1, 1023));
     cfg.loop.lock_memory = loop->get_bool("lock_memory", cfg.loop.lock_memory);
+    cfg.loop.phase_lock = loop->get_bool("phase_lock", cfg.loop.phase_lock);
+    cfg.loop.phase_lock_lag_us =
+        loop->get_double("phase_lock_lag_us", cfg.loop.phase_lock_lag_us, 20, 5000);
+    cfg.loop.phase_lock_max_step_us =
+        loop->get_double("phase_lock_max_step_us", cfg.loop.phase_lock_max_step_us, 1, 200);
+    if (cfg.loop.phase_lock_lag_us * 1e-6 >= 0.5 / cfg.loop.rate_hz) {
+      loop->fail("phase_lock_lag_us", "must be under half the loop's period (" +
+                                          std::to_string(0.5e6 / cfg.loop.rate_hz) + " us)");
+    }
     loop->finish();
   }
   if (auto bus = r.get_table("bus")) {

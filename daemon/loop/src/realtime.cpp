@@ -8,6 +8,8 @@
 #include <cerrno>
 #include <cstring>
 
+#include "boomdamp/loop/phase_lock.hpp"
+
 namespace boomdamp::loop {
 namespace {
 
@@ -73,9 +75,19 @@ RealtimeReport setup_realtime(const daemon::LoopConfig& config) {
   return r;
 }
 
+PhaseLockConfig phase_lock_config(const daemon::LoopConfig& config) {
+  PhaseLockConfig c;
+  c.period_ns = static_cast<std::uint64_t>(1e9 / config.rate_hz);
+  c.lag_ns = static_cast<std::uint64_t>(config.phase_lock_lag_us * 1e3);
+  c.max_step_ns = static_cast<std::uint64_t>(config.phase_lock_max_step_us * 1e3);
+  return c;
+}
+
 void run_loop(DaemonLoop& loop, double rate_hz, const std::atomic<bool>& stop, LoopTiming& timing,
-              std::atomic<std::uint64_t>& stall_ns, std::uint64_t max_cycles) {
+              std::atomic<std::uint64_t>& stall_ns, const PhaseLockConfig* phase_lock,
+              std::uint64_t max_cycles) {
   const auto period = static_cast<std::uint64_t>(1e9 / rate_hz);
+  PhaseLock lock(phase_lock != nullptr ? *phase_lock : PhaseLockConfig{});
   std::uint64_t next = now_ns() + period;
   bool overrun = false;
   while (!stop.load(std::memory_order_relaxed)) {
@@ -94,6 +106,14 @@ void run_loop(DaemonLoop& loop, double rate_hz, const std::atomic<bool>& stop, L
     const std::uint64_t done = now_ns();
     timing.cycle.add(done - woke);
     ++timing.cycles;
+    // The next deadline, nudged towards the cylinder frames' phase (a few us at most).
+    if (phase_lock != nullptr) {
+      const std::int64_t nudge = lock.update(woke, loop.cyl_state_rx_ns());
+      next = static_cast<std::uint64_t>(static_cast<std::int64_t>(next) + nudge);
+      timing.phase_locked = lock.locked();
+      timing.phase_locks = lock.locks();
+      timing.phase_error_ns = lock.error_ns();
+    }
     // Skip every deadline already past: the loop keeps its phase and reports the miss.
     next += period;
     overrun = false;

@@ -21,6 +21,12 @@ struct LoopConfig {
   int rt_priority = 80;     // SCHED_FIFO priority when permitted (1..99)
   int cpu = -1;             // pin the RT thread to this CPU, -1 = no pinning
   bool lock_memory = true;  // mlockall + prefaulted stack when permitted
+  // The deadlines locked to the cylinder frames' arrival (loop/phase_lock.hpp): the loop wakes
+  // phase_lock_lag_us after each CYL_STATE frame, nudging a deadline by at most
+  // phase_lock_max_step_us a cycle; false: free-running on the daemon's clock.
+  bool phase_lock = true;
+  double phase_lock_lag_us = 200;
+  double phase_lock_max_step_us = 50;
 };
 
 struct BusConfig {

@@ -124,6 +124,11 @@ class DaemonLoop {
   // Sensor frame received (its bus timestamp) -> the valve command of that cycle handed to the
   // bus: the daemon's end-to-end latency. Read by the non-RT side only after the loop stopped.
   const LatencyHistogram& end_to_end() const { return e2e_; }
+  // The bus receive stamp of the newest CYL_STATE the last cycle took (0: none, or a bus without
+  // real stamps): what the phase lock steers by.
+  std::uint64_t cyl_state_rx_ns() const noexcept {
+    return stamp_with_cycle_time_ ? 0 : newest_sensor_rx_ns_;
+  }
   const safety::Supervisor& supervisor() const { return supervisor_; }
   // The control law's output of the last cycle (before the output check): for the lockstep and
   // tests, which look at every cycle where telemetry carries every fifth.

@@ -9,6 +9,7 @@
 
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/loop/daemon_loop.hpp"
+#include "boomdamp/loop/phase_lock.hpp"
 #include "boomdamp/loop/timing.hpp"
 
 namespace boomdamp::loop {
@@ -26,7 +27,11 @@ RealtimeReport setup_realtime(const daemon::LoopConfig& config);
 
 // Runs cycles until `stop`, or `max_cycles` (0 = no limit). `stall_ns` is a test hook: a nonzero
 // value makes the next cycle busy-wait that long (an RT thread stalled by something else).
+// `phase_lock` (nullptr: free-running) steers each deadline to the cylinder frames.
 void run_loop(DaemonLoop& loop, double rate_hz, const std::atomic<bool>& stop, LoopTiming& timing,
-              std::atomic<std::uint64_t>& stall_ns, std::uint64_t max_cycles = 0);
+              std::atomic<std::uint64_t>& stall_ns, const PhaseLockConfig* phase_lock = nullptr,
+              std::uint64_t max_cycles = 0);
+// [loop]'s phase_lock keys as the lock's config (its period from rate_hz).
+PhaseLockConfig phase_lock_config(const daemon::LoopConfig& config);
 
 }  // namespace boomdamp::loop

@@ -33,6 +33,10 @@ struct LoopTiming {
   LatencyHistogram cycle;  // CPU time of one cycle (read .. write), wall clock
   std::uint64_t cycles = 0;
   std::uint64_t overruns = 0;  // deadlines missed entirely (the cycle ran past the next one)
+  // The phase lock (phase_lock.hpp), as of the last cycle.
+  bool phase_locked = false;
+  std::uint64_t phase_locks = 0;    // times it locked (again)
+  std::int64_t phase_error_ns = 0;  // frame -> wake less the lag wanted
 };
 
 }  // namespace boomdamp::loop
