@@ -148,8 +148,8 @@ def test_pumping(bin_dir, assets, _):
           % (ref["off"], ref["on"], live))
     assert ref["off"] > 4 * ref["on"], ref  # the scenario is one the damping matters in
     # Idle, live equals the lockstep to 1 % (0.121 vs 0.121 m, three runs); once, in a full ctest,
-    # 0.195 m (1.61x) with no state change: a stalled sensor node delays frames by periods without
-    # the HOLD that 10 ms would trip. 2x still tells damped (0.12) from undamped (0.76).
+    # 0.195 m (1.61x) without a fault (its HOLDs, if any, were not printed then): on this VM the
+    # sensor node stalls now and then. 2x still tells damped (0.12) from undamped (0.76 m).
     assert live <= 2.0 * ref["on"], (live, ref)
     assert live >= 0.5 * ref["on"], (live, ref)  # the strokes did reach the boom
     shutil.rmtree(directory, ignore_errors=True)
