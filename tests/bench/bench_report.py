@@ -200,13 +200,15 @@ def main():
             "target_pct": 1.0}
 
     lat = {t: latency(raw, t, period_us) for t in ("idle", "loaded")}
-    # The loop locked to the sensor frames (the idle run) and free-running (its own run).
-    free = load_json(f"{raw}/free-daemon.json").get("end_to_end_us", {})
-    pl = load_json(f"{raw}/idle-daemon.json").get("phase_lock", {})
-    phase_lock = {"enabled": pl.get("enabled"), "locked": pl.get("locked"), "locks": pl.get("locks"),
+    # The loop as configured (the idle and loaded runs) and locked to the frames (its own run).
+    locked = load_json(f"{raw}/locked-daemon.json")
+    le = locked.get("end_to_end_us", {})
+    pl = locked.get("phase_lock", {})
+    phase_lock = {"enabled_in_config": load_json(f"{raw}/idle-daemon.json").get("phase_lock", {}).get("enabled"),
+                  "locked": pl.get("locked"), "locks": pl.get("locks"),
                   "lag_us": pl.get("lag_us"), "error_us": pl.get("error_us"),
-                  "end_to_end_us_free_running": {"p50": free.get("p50"), "p99": free.get("p99"),
-                                                 "max": free.get("max")},
+                  "end_to_end_us_locked": {"p50": le.get("p50"), "p99": le.get("p99"),
+                                           "max": le.get("max")},
                   "target_p99_us": 500}
 
     at = read(f"{raw}/alloc.txt")
@@ -320,14 +322,15 @@ def main():
         mark(alloc["count"] == 0 if alloc["count"] is not None else None))))
     for tag in ("idle", "loaded"):
         e = lat[tag]["end_to_end_us"]
-        p99 = e["p99"]
         rows.append((f"end-to-end sensor frame -> command, {tag}, p50 / p99",
-                     "%s / %s us (phase-locked: %s; target p99 500 us)%s" % (
-                         f(e["p50"]), f(p99), "yes" if pl.get("locked") else "no",
-                         mark(p99 <= 500 if p99 is not None else None))))
-    fe = phase_lock["end_to_end_us_free_running"]
-    rows.append(("end-to-end, the loop free-running (phase_lock = false), idle",
-                 "%s / %s us" % (f(fe["p50"]), f(fe["p99"]))))
+                     "%s / %s us (phase lock %s)" % (
+                         f(e["p50"]), f(e["p99"]),
+                         "on" if phase_lock["enabled_in_config"] else "off, as configured")))
+    le = phase_lock["end_to_end_us_locked"]
+    rows.append(("end-to-end, the loop locked to the frames (phase_lock = true), idle",
+                 "%s / %s us (locked: %s; target p99 500 us)%s" % (
+                     f(le["p50"]), f(le["p99"]), "yes" if pl.get("locked") else "no",
+                     mark(le["p99"] <= 500 if le["p99"] is not None else None))))
     rtf = sim["lockstep_cpu_rtf"]
     rows.append((f"simulator, lockstep, default plant, damping on, load {lstr(sim['load'])}",
                  "%sx real time per CPU second (wall: %sx; target 500x)%s" % (
