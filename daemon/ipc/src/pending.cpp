@@ -22,19 +22,26 @@ std::size_t PendingReplies::waiting(std::uint64_t client) const {
   return it == per_client_.end() ? 0 : it->second;
 }
 
-void PendingReplies::add_reply(std::uint64_t client, std::int64_t id, std::string cmd,
-                               const store::Who& who, json reply, AuditSeq audit,
-                               std::uint64_t now_ns) {
+PendingReplies::Entry PendingReplies::entry(std::uint64_t client, std::int64_t id, std::string cmd,
+                                            const store::Who& who, Awaits awaits, AuditSeq audit,
+                                            std::uint64_t now_ns) {
   Entry e;
   e.client = client;
   e.id = id;
   e.cmd = std::move(cmd);
   e.who = who;
-  e.awaits = Awaits::kStore;
-  e.loop_done = true;
-  e.reply = std::move(reply);
+  e.awaits = awaits;
   e.audit = audit;
   e.deadline_ns = now_ns + kTimeoutNs;
+  return e;
+}
+
+void PendingReplies::add_reply(std::uint64_t client, std::int64_t id, std::string cmd,
+                               const store::Who& who, json reply, AuditSeq audit,
+                               std::uint64_t now_ns) {
+  Entry e = entry(client, id, std::move(cmd), who, Awaits::kStore, audit, now_ns);
+  e.loop_done = true;
+  e.reply = std::move(reply);
   add(std::move(e));
 }
 
@@ -42,32 +49,18 @@ void PendingReplies::add_loop_request(std::uint64_t client, std::int64_t id, std
                                       const store::Who& who, safety::Request request,
                                       std::uint64_t loop_request, AuditSeq audit,
                                       std::uint64_t now_ns) {
-  Entry e;
-  e.client = client;
-  e.id = id;
-  e.cmd = std::move(cmd);
-  e.who = who;
-  e.awaits = Awaits::kLoopOutcome;
+  Entry e = entry(client, id, std::move(cmd), who, Awaits::kLoopOutcome, audit, now_ns);
   e.request = request;
   e.loop_request = loop_request;
-  e.audit = audit;
-  e.deadline_ns = now_ns + kTimeoutNs;
   add(std::move(e));
 }
 
 void PendingReplies::add_params(std::uint64_t client, std::int64_t id, std::string cmd,
                                 const store::Who& who, json reply, std::uint64_t params_gen,
                                 AuditSeq audit, std::uint64_t now_ns) {
-  Entry e;
-  e.client = client;
-  e.id = id;
-  e.cmd = std::move(cmd);
-  e.who = who;
-  e.awaits = Awaits::kParamsTaken;
+  Entry e = entry(client, id, std::move(cmd), who, Awaits::kParamsTaken, audit, now_ns);
   e.params_gen = params_gen;
   e.reply = std::move(reply);
-  e.audit = audit;
-  e.deadline_ns = now_ns + kTimeoutNs;
   add(std::move(e));
 }
 

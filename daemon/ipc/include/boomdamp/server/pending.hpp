@@ -104,6 +104,9 @@ class PendingReplies {
   std::size_t waiting(std::uint64_t client) const;
 
  private:
+  // What every entry has: who waits, for what, and until when.
+  static Entry entry(std::uint64_t client, std::int64_t id, std::string cmd, const store::Who& who,
+                     Awaits awaits, AuditSeq audit, std::uint64_t now_ns);
   void add(Entry e);
   void forget(std::uint64_t client);
 
