@@ -303,8 +303,19 @@ def degraded_case(rig, sub, kind, spec, fault, budget_ms, why, mark, start_s, in
               % (held_ms, budget_ms, MARGIN_MS))
     time.sleep(1.0)
     after = [m for m in sub.telemetry(mark) if m["t_s"] > tel[0]["t_s"]]
-    check(after and all(m["state"] == "degraded" and m["valve_enable"] for m in after),
-          "damping did not go on degraded: %r" % sorted({(m["state"], m["valve_enable"]) for m in after}))
+    check(after and all(m["state"] == "degraded" for m in after),
+          "left degraded: %r" % sorted({m["state"] for m in after}))
+    # The valve is held for one cycle at each change of source. An injected constant p_A
+    # changes it twice (force_implausible, then pressure_a_frozen 100 frames later), and a
+    # telemetry sample may fall on that second held cycle: a held sample is allowed next to a
+    # change of sensor_lost, nowhere else.
+    lost_seq = [tel[0].get("sensor_lost")] + [m.get("sensor_lost") for m in after]
+    changes = {i for i in range(1, len(lost_seq)) if lost_seq[i] != lost_seq[i - 1]}
+    near_change = {j for i in changes for j in (i - 2, i - 1, i)}
+    held = [i for i, m in enumerate(after) if not m["valve_enable"]]
+    check(all(i in near_change for i in held),
+          "damping did not go on degraded: the valve held in %d of %d samples, source changes at "
+          "%r, held at %r" % (len(held), len(after), sorted(changes), held))
     end_s = rig.sim_status()["sim_time_s"]
     tip, pos = tip_excursion_mm(rig, start_s, end_s)
     check(tip <= DEGRADED_TIP_BOUND_MM and pos <= DEGRADED_PISTON_BOUND_MM,

@@ -2,6 +2,7 @@
 """boomdampd on a CAN bus with the simulator as the machine (real processes, UDP bus on loopback).
 Usage: bus_integration.py BIN_DIR ASSETS_DIR TEST [--update-refs]
 TEST: decay | kill9 | faults | replay | pumping"""
+import csv
 import json
 import os
 import shutil
@@ -16,18 +17,40 @@ from rig import Rig, settle, write_test_config  # noqa: E402
 
 
 def lockstep_reference(bin_dir, assets, shake_s):
-    """The same shake in lockstep, damping on from the start: the figure to compare with."""
-    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
+    """The same shake in lockstep, damping on from the start: its metrics and its force over
+    time (t_s, rod_force_N), the figures to compare with."""
+    directory = tempfile.mkdtemp(prefix="boomdamp-it-decay-")
+    scenario = os.path.join(directory, "shake.toml")
+    series = os.path.join(directory, "lockstep.csv")
+    with open(scenario, "w") as f:
         f.write(f'name = "it-shake"\nduration_s = {shake_s + 14}\n[excitation]\nkind = "tip_shake"\n'
                 f'amplitude_N = 210\nfrequency_hz = 0\nstart_s = 2\nend_s = {2 + shake_s}\n')
     out = subprocess.check_output([f"{bin_dir}/boomdamp-sim", "run", "--plant",
-                                   f"{assets}/plants/default.toml", "--scenario", f.name,
-                                   "--damping", "on", "--json"])
-    os.unlink(f.name)
-    return json.loads(out)
+                                   f"{assets}/plants/default.toml", "--scenario", scenario,
+                                   "--damping", "on", "--json", "--csv", series])
+    with open(series) as f:
+        rows = list(csv.DictReader(f))
+    shutil.rmtree(directory)
+    return (json.loads(out), [float(r["t_s"]) for r in rows], [float(r["rod_force_N"]) for r in rows])
 
 
-def decay_run(bin_dir, assets, shake_s):
+def decay_figures(t, f, start_s, end_s, band_N=None):
+    """settle() plus the two figures the decay test compares: the limit cycle the seal friction
+    and the valve's dead band leave (the largest swing from 3 s after the shake on), and the time
+    the force takes to fall inside `band_N` for good."""
+    s = settle(t, f, start_s, end_s)
+    fs = s["static_force_N"]
+    s["limit_cycle_N"] = max(abs(x - fs) for ti, x in zip(t, f) if ti >= end_s + 3.0)
+    if band_N is not None:
+        last = end_s
+        for ti, x in zip(t, f):
+            if ti >= end_s and abs(x - fs) > band_N:
+                last = ti
+        s["decay_time_s"] = last - end_s
+    return s
+
+
+def decay_run(bin_dir, assets, shake_s, band_N):
     """One live run; None if the daemon left DAMPING during it (then it measured nothing)."""
     rig = Rig(bin_dir, assets, daemon_args=["--engage"])
     try:
@@ -47,32 +70,44 @@ def decay_run(bin_dir, assets, shake_s):
         return None
     t = [r["t_s"] for r in rows]
     f = [r["rod_force_N"] for r in rows]
-    return settle(t, f, t0, t0 + shake_s)
+    return decay_figures(t, f, t0, t0 + shake_s, band_N)
 
 
 def test_decay(bin_dir, assets, _):
-    """Tip shake with damping on decays within 1.5x of the lockstep figure."""
+    """Tip shake with damping on: live, the force decays as fast as in lockstep, to the same
+    limit cycle."""
     shake_s = 8
-    ref = lockstep_reference(bin_dir, assets, shake_s)
+    ref_json, ref_t, ref_f = lockstep_reference(bin_dir, assets, shake_s)
+    # After the decay the boom does not come to rest: the seal friction and the valve's dead band
+    # leave a limit cycle (lockstep: limit_cycle_tip_m 1.9 mm, +-650 N at the gauges; live the
+    # same). The noise-floor band (900 N) lies just above it, so the time to enter that band for
+    # good is the moment a hunting swing last touched 900 N: 0.8, 1.6 or 3.6 s in live runs
+    # of one build on a loaded machine (the swing itself 650-670 N in each). The decay is timed on
+    # a band clear of the limit cycle (twice the lockstep's, at least the noise floor), and the
+    # limit cycle is compared on its own.
+    ref = decay_figures(ref_t, ref_f, 2.0, 2.0 + shake_s)
+    band_N = max(2.0 * ref["limit_cycle_N"], ref_json["noise_floor_N"])
+    ref = decay_figures(ref_t, ref_f, 2.0, 2.0 + shake_s, band_N)
     live = None
     # Five tries: a sensor-node stall past the 10 ms timeout latches a fault now and then on a
     # loaded 2-core machine (three in a row were seen in a full parallel ctest); issue 19's
     # ride-through is what removes the cause.
     for _attempt in range(5):
-        live = decay_run(bin_dir, assets, shake_s)
+        live = decay_run(bin_dir, assets, shake_s, band_N)
         if live is not None:
             break
     assert live is not None, "five attempts in a row lost damping to a fault"
-    # rig.settle() widens the 5 % band to the noise floor, so it compares with the lockstep's
-    # figure on that band (issue 14: `settle_time_s` is now one 5 % band for off and on).
-    ref_settle = ref["settle_time_noise_floor_s"]
-    print("lockstep: settle %.2f s (noise-floor band; %.2f s on the 5 %% band), amplitude %.0f N"
-          % (ref_settle, ref["settle_time_s"], ref["force_amplitude_N"]))
-    print("live:     settle %.2f s, amplitude %.0f N" % (live["settle_time_s"], live["force_amplitude_N"]))
-    # issue 16: was 1.5x + 0.1 s; the loop now settles to the noise floor in 0.9 s in lockstep
-    # and 0.8-0.9 s live, once 2.6 s live under a full parallel ctest (the last swings of a
-    # jittered loop hover at the band's edge): 2x + 1 s is the margin a shared machine needs.
-    assert live["settle_time_s"] <= 2.0 * ref_settle + 1.0, live
+    print("lockstep: decay to %.0f N %.2f s, limit cycle %.0f N, amplitude %.0f N (settle %.2f s on"
+          " the noise-floor band, %.2f s on the 5 %% band)"
+          % (band_N, ref["decay_time_s"], ref["limit_cycle_N"], ref["force_amplitude_N"],
+             ref_json["settle_time_noise_floor_s"], ref_json["settle_time_s"]))
+    print("live:     decay to %.0f N %.2f s, limit cycle %.0f N, amplitude %.0f N (settle %.2f s on"
+          " the noise-floor band)" % (band_N, live["decay_time_s"], live["limit_cycle_N"],
+                                      live["force_amplitude_N"], live["settle_time_s"]))
+    # issue 16: a jittered loop is allowed 2x + 0.5 s on the decay.
+    assert live["decay_time_s"] <= 2.0 * ref["decay_time_s"] + 0.5, live
+    # The live loop's timing must not feed the limit cycle: within 1.5x + the noise floor.
+    assert live["limit_cycle_N"] <= 1.5 * ref["limit_cycle_N"] + ref_json["noise_floor_N"] / 3, live
     assert live["force_amplitude_N"] <= 1.5 * ref["force_amplitude_N"], live
     assert abs(live["static_force_N"] - 170.5e3) < 5e3, live
 
