@@ -30,6 +30,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -44,6 +45,7 @@
 #include "boomdamp/loop/realtime.hpp"
 #include "boomdamp/server/server.hpp"
 #include "boomdamp/server/status.hpp"
+#include "boomdamp/store/reader.hpp"
 #include "boomdamp/store/store.hpp"
 #include "boomdamp/toml_reader.hpp"
 
@@ -194,6 +196,33 @@ int main(int argc, char** argv) try {
   const double t0_unix_s = unix_now_s();
   auto loop = std::make_unique<DaemonLoop>(cfg, *bus, t0);
   loop->set_frame_logging(record != nullptr);
+
+  // The valve adaptation starts from its last estimate (issue 16 SS3): the valve on this truck
+  // does not change between two starts of the daemon. Only one learned against this config's
+  // curve counts: a new bench curve starts from nothing.
+  if (cfg.store.enabled && cfg.controller.valve_adapt_time_constant_s > 0 &&
+      std::filesystem::exists(cfg.store.path)) {
+    try {
+      boomdamp::store::SessionReader reader(cfg.store.path);
+      if (const auto detail = reader.last_event_detail("valve_adapted", "valve_adaptation")) {
+        boomdamp::control::ValveAdaptation learned;
+        std::uint32_t hash = 0;
+        if (!boomdamp::control::parse_valve_adaptation(*detail, learned, hash)) {
+          std::fprintf(stderr, "boomdampd: warning: the store's valve adaptation is unreadable "
+                               "(\"%s\"): starting from the config's curve\n", detail->c_str());
+        } else if (hash != boomdamp::control::valve_curve_hash(cfg.controller.valve_curve)) {
+          std::fprintf(stderr, "boomdampd: the store's valve adaptation was learned against "
+                               "another [valve_curve]: starting from this one\n");
+        } else {
+          loop->restore_valve_adaptation(learned);
+          std::fprintf(stderr, "boomdampd: valve adaptation restored: null %+.4f, dead band %+.4f\n",
+                       learned.null_shift(), learned.dead_band_shift());
+        }
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "boomdampd: warning: valve adaptation not restored: %s\n", e.what());
+    }
+  }
 
   boomdamp::store::SessionStore store(
       cfg.store, {BOOMDAMP_VERSION, cfg.file, cfg.file_hash, cfg.store.machine_id, t0, t0_unix_s});
@@ -362,6 +391,8 @@ int main(int argc, char** argv) try {
           {"lag_us", cfg.loop.phase_lock_lag_us},
           {"error_us", static_cast<double>(timing.phase_error_ns) * 1e-3}}},
         {"fault_episodes", faults},
+        {"valve_adaptation",
+         boomdamp::server::valve_adaptation_json(loop->status(), cfg.controller)},
         {"telemetry_dropped", loop->telemetry().dropped()},
         {"events_dropped", loop->events().dropped()},
         {"frames_dropped", loop->frames().dropped()},

@@ -164,6 +164,27 @@ void print_status(const json& st) {
                 state == 0 ? "neutral" : (state == 1 ? "active" : (state == 2 ? "FAULT" : "?")),
                 code, code == 0 ? "" : " (the valve's own code: see its data sheet)");
   }
+  if (st.contains("valve_adaptation")) {
+    // Issue 16 SS3: what the technician reads to judge the bench's curve against this valve.
+    const json& a = st["valve_adaptation"];
+    if (!a.value("enabled", false)) {
+      std::printf("valve adapt  off\n");
+    } else {
+      std::printf("valve adapt  null %+.4f, dead band %+.4f per side (edges %+.4f / %+.4f), "
+                  "learned over %.0f / %.0f s, %s\n",
+                  a.value("null_shift", 0.0), a.value("dead_band_shift", 0.0),
+                  a.value("shift_negative", 0.0), a.value("shift_positive", 0.0),
+                  a.value("excited_negative_s", 0.0), a.value("excited_positive_s", 0.0),
+                  a.value("applied", false) ? "applied" : "not applied (proposed only)");
+      std::string cmd;
+      for (const auto& v : a["proposed_valve_curve"]["command"]) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%s%.4f", cmd.empty() ? "" : ", ", v.get<double>());
+        cmd += b;
+      }
+      std::printf("             proposed [valve_curve] command = [%s]\n", cmd.c_str());
+    }
+  }
   const json& s = st["store"];
   if (!s.value("enabled", false)) {
     std::printf("store        off\n");

@@ -119,6 +119,19 @@ Telemetry ParseTelemetry(const json& m) {
     t.loop_period_max_ms = Num(*it, "wake_p99_us");
     if (t.loop_period_max_ms) *t.loop_period_max_ms *= 1e-3;
   }
+  if (const auto it = m.find("valve_adaptation"); it != m.end() && it->is_object()) {
+    ValveAdaptationInfo v;
+    const auto flag = [&](const char* key) {
+      const auto f = it->find(key);
+      return f != it->end() && f->is_boolean() && f->get<bool>();
+    };
+    v.enabled = flag("enabled");
+    v.applied = flag("applied");
+    v.null_shift = Num(*it, "null_shift").value_or(0.0);
+    v.dead_band_shift = Num(*it, "dead_band_shift").value_or(0.0);
+    v.excited_s = Num(*it, "excited_s").value_or(0.0);
+    t.valve_adaptation = v;
+  }
   return t;
 }
 

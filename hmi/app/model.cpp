@@ -192,6 +192,7 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   if (t.kpi) kpis_ = *t.kpi;
   if (t.loop_overruns) loop_overruns_ = *t.loop_overruns;
   if (t.loop_period_max_ms) loop_period_max_ms_ = *t.loop_period_max_ms;
+  if (t.valve_adaptation) valve_adaptation_ = t.valve_adaptation;
   Touch();
 }
 

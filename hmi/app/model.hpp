@@ -91,6 +91,13 @@ struct FaultDetail {
   std::string action;       // the operator's sentence
 };
 
+// The daemon's valve adaptation (issue 16 SS3), as telemetry's `valve_adaptation` says.
+struct ValveAdaptationInfo {
+  bool enabled = false, applied = false;
+  double null_shift = 0, dead_band_shift = 0;  // command units; + = wider dead band, per side
+  double excited_s = 0;                        // the time it has learned from
+};
+
 // empty and leaves the model's value as it was.
 struct Telemetry {
   std::optional<double> rod_force_N;
@@ -114,6 +121,7 @@ struct Telemetry {
   std::optional<Kpis> kpi;
   std::optional<double> loop_overruns;  // from `loop`, shown to the technician
   std::optional<double> loop_period_max_ms;
+  std::optional<ValveAdaptationInfo> valve_adaptation;  // absent from an older daemon
 };
 
 struct Alarm {
@@ -249,6 +257,7 @@ class AppModel {
   const Kpis& kpis() const { return kpis_; }
   double loop_overruns() const { return loop_overruns_; }
   double loop_period_max_ms() const { return loop_period_max_ms_; }
+  const std::optional<ValveAdaptationInfo>& valve_adaptation() const { return valve_adaptation_; }
 
   const std::vector<ParamEntry>& params() const { return params_; }
   const ParamEntry* FindParam(const std::string& name) const;
@@ -351,6 +360,7 @@ class AppModel {
   Limits telemetry_limits_;
   Kpis kpis_;
   double loop_overruns_ = kNaN;
+  std::optional<ValveAdaptationInfo> valve_adaptation_;
   double loop_period_max_ms_ = kNaN;
 
   TuneStatus tune_;

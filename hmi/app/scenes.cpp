@@ -120,6 +120,9 @@ void Feed(AppModel* m, const FeedOptions& o) {
       tm.kpi->reason = "waiting";
     }
     tm.loop_overruns = 0;
+    // What the default plant's valve teaches in a shift's work (lockstep, pumping-resonant:
+    // null +0.0055, dead band +0.0022 against the bench curve).
+    tm.valve_adaptation = ValveAdaptationInfo{true, false, 0.0055, 0.0022, 340};
     m->OnTelemetry(tm, t);
   }
 }

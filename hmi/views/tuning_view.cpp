@@ -10,11 +10,38 @@
 #include "widgets.hpp"
 
 namespace boomdamp::hmi {
+namespace {
+
+// The valve adaptation's estimate, below what the panel shows of the analysis, whatever its
+// state: where the valve on this truck has its dead band against the config's bench curve
+// (issue 16 SS3). `boomdampctl status` prints the [valve_curve] it proposes.
+void DrawValveAdaptation(const AppModel& m, ViewContext& ctx, ImVec2 at, float width) {
+  const auto& v = m.valve_adaptation();
+  if (!v) return;
+  const Palette& p = *ctx.pal;
+  char buf[200];
+  if (!v->enabled) {
+    std::snprintf(buf, sizeof buf, "valve adaptation off");
+  } else if (v->excited_s < 1.0) {
+    std::snprintf(buf, sizeof buf, "valve: nothing learned yet (damping a motion teaches it)");
+  } else {
+    std::snprintf(buf, sizeof buf,
+                  "valve: null %+.4f, dead band %+.4f per side (learned over %.0f s; %s)",
+                  v->null_shift, v->dead_band_shift, v->excited_s,
+                  v->applied ? "applied" : "proposed only");
+  }
+  TextAtWrapped(ImGui::GetWindowDrawList(), ctx.fonts.small, at,
+                ctx.link_live ? p.text_dim : p.stale, buf, width);
+  if (ctx.drawn) ctx.drawn->texts["valve_adaptation"] = buf;
+}
+
+}  // namespace
 
 void DrawTuningPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const Palette& p = *ctx.pal;
   const ImVec2 c = BeginPanel(ctx, "tuning", "TUNING SUGGESTION", r.pos, r.size);
   ImDrawList* dl = ImGui::GetWindowDrawList();
+  const float gap = ctx.Px(6);
   const TuneStatus& t = m.tune();
   const float right = r.pos.x + r.size.x - ctx.Px(12);
   float y = c.y;
@@ -23,14 +50,17 @@ void DrawTuningPanel(AppModel& m, ViewContext& ctx, Rect r) {
       TextWrapped(ctx.fonts.body, p.text_dim,
                   "No analysis: start with --plant FILE (runs boomdamp-sim tune) or --tune FILE.",
                   right - c.x);
+      DrawValveAdaptation(m, ctx, ImVec2(c.x, ImGui::GetCursorScreenPos().y + gap), right - c.x);
       EndPanel();
       return;
     case TuneState::kRunning:
       TextAt(dl, ctx.fonts.body, c, p.text_dim, ("analysing " + t.source + "\xE2\x80\xA6").c_str());
+      DrawValveAdaptation(m, ctx, ImVec2(c.x, c.y + ctx.fonts.body->FontSize + gap), right - c.x);
       EndPanel();
       return;
     case TuneState::kFailed:
       TextWrapped(ctx.fonts.body, p.fault, ("tuning failed: " + t.error).c_str(), right - c.x);
+      DrawValveAdaptation(m, ctx, ImVec2(c.x, ImGui::GetCursorScreenPos().y + gap), right - c.x);
       EndPanel();
       return;
     case TuneState::kDone:
@@ -73,6 +103,9 @@ void DrawTuningPanel(AppModel& m, ViewContext& ctx, Rect r) {
   TextAt(dl, ctx.fonts.small, ImVec2(c.x, y), p.text_dim, t.source.c_str());
 
   const float bw = ctx.Px(190), bh = std::max(ctx.touch_px, kMinTouch_px);
+  // Left of the APPLY button.
+  DrawValveAdaptation(m, ctx, ImVec2(c.x, y + ctx.fonts.small->FontSize + gap),
+                      right - bw - ctx.Px(12) - c.x);
   ImGui::SetCursorScreenPos(ImVec2(right - bw, r.pos.y + r.size.y - ctx.Px(10) - bh));
   const bool pending = m.Pending("c") || m.Pending("d");
   if (TouchButton(ctx, "tune_apply", "APPLY", ImVec2(bw, bh), StateButton(ctx, p.standby),

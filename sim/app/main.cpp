@@ -59,6 +59,11 @@ json run_json(const sim::RunResult& r) {
               {"force_rms_N", r.force_rms_N},
               {"valve_saturated_fraction", r.valve.saturated_fraction},
               {"valve_in_dead_band_fraction", r.valve.in_dead_band_fraction},
+              // Issue 16 SS3: the valve adaptation's estimate at the end, and the plant's truth.
+              {"valve_null_shift_learned", r.valve_null_shift_learned},
+              {"valve_dead_band_shift_learned", r.valve_dead_band_shift_learned},
+              {"valve_null_shift_true", r.valve_null_shift_true},
+              {"valve_dead_band_shift_true", r.valve_dead_band_shift_true},
               // The named faults the daemon's watchdog raised in the run (the valve held from
               // then on, as on the truck: nobody acknowledges in a lockstep run).
               {"faults", r.faults},

@@ -423,6 +423,14 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
   const ValveCurveConfig& vc = config.cylinder->valve_curve;
   res.valve = valve_metrics(us, actives, 1.0 - 1e-3, vc.offset, vc.dead_band);
   res.velocity_rms_error_m_s = verr_n > 0 ? std::sqrt(verr_sq / verr_n) : 0;
+  res.valve_null_shift_learned = prev_out.valve_null_shift;
+  res.valve_dead_band_shift_learned = prev_out.valve_dead_band_shift;
+  {
+    const double cfg_pos = control::invert_valve_curve(params.valve_curve, 1e-9, 0.0);
+    const double cfg_neg = control::invert_valve_curve(params.valve_curve, -1e-9, 0.0);
+    res.valve_null_shift_true = vc.offset - 0.5 * (cfg_pos + cfg_neg);
+    res.valve_dead_band_shift_true = vc.dead_band - 0.5 * (cfg_pos - cfg_neg);
+  }
   const Truth last = truck ? truck->truth() : plant->truth();
   res.final_tip_z_m = last.tip_z_m;
   res.final_piston_position_m = last.piston_position_m;

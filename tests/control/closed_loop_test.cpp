@@ -224,5 +224,29 @@ INSTANTIATE_TEST_SUITE_P(ValveOff, ModelMismatch,
                          ::testing::Values(std::pair{0.8, 0.025}, std::pair{1.2, 0.025},
                                            std::pair{0.8, -0.01}));
 
+// Issue 16 SS3: the valve adaptation learns the valve on the truck, not the bench's: after 40 s of
+// pumping at resonance its null and dead band within 0.004 of the plant's (0.0031 measured, the
+// worst of the five valves in the README), for the default valve and valves 0.02 off either way.
+struct ValveCase {
+  const char* name;
+  double dead_band_delta, offset_delta;
+};
+class ValveAdaptationLearns : public ::testing::TestWithParam<ValveCase> {};
+TEST_P(ValveAdaptationLearns, ThePlantsEdgesFromPumping) {
+  PlantConfig p = plant();
+  p.cylinder->valve_curve.dead_band += GetParam().dead_band_delta;
+  p.cylinder->valve_curve.offset += GetParam().offset_delta;
+  const RunResult r = run(p, "pumping-resonant", true);
+  EXPECT_NEAR(r.valve_null_shift_learned, r.valve_null_shift_true, 0.004);
+  EXPECT_NEAR(r.valve_dead_band_shift_learned, r.valve_dead_band_shift_true, 0.004);
+  EXPECT_TRUE(r.faults.empty()) << r.faults.front();
+}
+INSTANTIATE_TEST_SUITE_P(Valves, ValveAdaptationLearns,
+                         ::testing::Values(ValveCase{"nominal", 0, 0},
+                                           ValveCase{"wide_dead_band", 0.02, 0},
+                                           ValveCase{"null_up", 0, 0.02},
+                                           ValveCase{"null_down", 0, -0.02}),
+                         [](const auto& valve) { return std::string(valve.param.name); });
+
 }  // namespace
 }  // namespace boomdamp::sim

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """boomdampd on a CAN bus with the simulator as the machine (real processes, UDP bus on loopback).
 Usage: bus_integration.py BIN_DIR ASSETS_DIR TEST [--update-refs]
-TEST: decay | kill9 | faults | replay | pumping"""
+TEST: decay | kill9 | faults | replay | pumping | valve_adaptation"""
 import csv
 import json
 import os
@@ -110,6 +110,85 @@ def test_decay(bin_dir, assets, _):
     assert live["limit_cycle_N"] <= 1.5 * ref["limit_cycle_N"] + ref_json["noise_floor_N"] / 3, live
     assert live["force_amplitude_N"] <= 1.5 * ref["force_amplitude_N"], live
     assert abs(live["static_force_N"] - 170.5e3) < 5e3, live
+
+
+def last_adaptation(store_path):
+    """The newest valve_adapted event in the store: (detail, count of them)."""
+    import sqlite3
+    db = sqlite3.connect(f"file:{store_path}?mode=ro", uri=True)
+    try:
+        rows = db.execute("SELECT detail FROM events WHERE kind = 'valve_adapted' "
+                          "AND name = 'valve_adaptation' ORDER BY id").fetchall()
+    finally:
+        db.close()
+    return (rows[-1][0] if rows else None), len(rows)
+
+
+def test_valve_adaptation(bin_dir, assets, _):
+    """Issue 16 SS3 through the real processes: while damping a shake, boomdampd learns where the
+    default plant's valve has its dead-band edges (the P->A edge 0.01 above the config curve's),
+    logs the estimate to the session store, and starts from it after a restart; a config with
+    another valve curve does not take it."""
+    directory = tempfile.mkdtemp(prefix="boomdamp-it-adapt-")
+    store = os.path.join(directory, "sessions.sqlite")
+    rig = Rig(bin_dir, assets, daemon_args=["--engage", "--store", store])
+    try:
+        rig.wait_state("damping", 10)
+        time.sleep(1.0)
+        rig.ctl("shake 210 0 14")
+        time.sleep(16)  # the store's copy follows the estimate at most every 10 s
+        rig.stop_daemon()
+        first = json.loads(rig.read("status.json"))["valve_adaptation"]
+        detail, n_events = last_adaptation(store)
+        print("learned: null %+.4f dead band %+.4f (edges %+.4f / %+.4f, %.0f / %.0f s); "
+              "%d valve_adapted events, last: %s"
+              % (first["null_shift"], first["dead_band_shift"], first["shift_negative"],
+                 first["shift_positive"], first["excited_negative_s"], first["excited_positive_s"],
+                 n_events, detail))
+        assert first["enabled"] and not first["applied"], first
+        # The default plant's P->A edge lies 0.01 above the config's (null 0.01 + dead band
+        # 0.04 against the bench's 0.005 + 0.035); lockstep, the same shake: +0.0104.
+        assert first["excited_positive_s"] > 1.0, first
+        assert 0.004 <= first["shift_positive"] <= 0.016, first
+        assert abs(first["shift_negative"]) <= 0.006, first
+        assert detail is not None and n_events >= 1, "no valve_adapted event in the store"
+        logged = dict(zip(detail.split()[0::2], detail.split()[1::2]))
+        assert abs(float(logged["pos"]) - first["shift_positive"]) <= 0.0011, (detail, first)
+        # The proposed curve: the config's with the edges moved.
+        cmd = first["proposed_valve_curve"]["command"]
+        assert len(cmd) == 6 and abs(cmd[3] - (0.04 + first["shift_positive"])) < 1e-9, cmd
+
+        # Restart on the same store: the daemon starts from the logged estimate.
+        rig.start_daemon("--store", store)
+        rig.wait(lambda: "valve adaptation restored" in rig.read("daemon.err"), 10,
+                 "the restore message")
+        time.sleep(0.5)
+        rig.stop_daemon()
+        second = json.loads(rig.read("status.json"))["valve_adaptation"]
+        print("restarted: null %+.4f dead band %+.4f" % (second["null_shift"],
+                                                         second["dead_band_shift"]))
+        assert abs(second["shift_positive"] - float(logged["pos"])) < 1e-6, (second, detail)
+        assert abs(second["shift_negative"] - float(logged["neg"])) < 1e-6, (second, detail)
+
+        # Another bench curve in the config: learned against the old one, not taken.
+        other = os.path.join(directory, "other-curve.toml")
+        with open(rig.config) as f:
+            text = f.read()
+        assert "command = [-1.0, -0.5, -0.03, 0.04, 0.5, 1.0]" in text
+        with open(other, "w") as f:
+            f.write(text.replace("command = [-1.0, -0.5, -0.03, 0.04, 0.5, 1.0]",
+                                 "command = [-1.0, -0.5, -0.025, 0.045, 0.5, 1.0]"))
+        rig.config = other
+        rig.start_daemon("--store", store)
+        rig.wait(lambda: "learned against another [valve_curve]" in rig.read("daemon.err"), 10,
+                 "the refusal of the old estimate")
+        time.sleep(0.5)
+        rig.stop_daemon()
+        third = json.loads(rig.read("status.json"))["valve_adaptation"]
+        assert third["shift_positive"] == 0 and third["shift_negative"] == 0, third
+    finally:
+        rig.close()
+        shutil.rmtree(directory, ignore_errors=True)
 
 
 def pumping_scenario(assets, directory, start_s=4.0, pump_s=20.0):
@@ -405,7 +484,7 @@ def test_replay(bin_dir, assets, argv):
 def main():
     bin_dir, assets, name = sys.argv[1:4]
     {"decay": test_decay, "kill9": test_kill9, "faults": test_faults,
-     "replay": test_replay, "pumping": test_pumping}[name](bin_dir, assets, sys.argv[4:])
+     "replay": test_replay, "valve_adaptation": test_valve_adaptation, "pumping": test_pumping}[name](bin_dir, assets, sys.argv[4:])
     print(f"integration.{name}: 1 passed, 0 failed")
 
 

@@ -16,7 +16,8 @@ add_executable(ipc_unit_tests
   command_test.cpp
   pending_test.cpp
   connection_test.cpp
-  telemetry_json_test.cpp)
+  telemetry_json_test.cpp
+  valve_adaptation_status_test.cpp)
 target_link_libraries(ipc_unit_tests PRIVATE boomdamp_server boomdamp_config GTest::gtest_main)
 target_compile_definitions(ipc_unit_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 gtest_discover_tests(ipc_unit_tests TEST_PREFIX "ipc." PROPERTIES LABELS ipc)

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <numbers>
 
 namespace boomdamp::control {
@@ -40,6 +42,148 @@ double opening_for_velocity(const ControllerParams& p, double v, const Measureme
     area = A / phi;
   }
   return area * v / (B * std::sqrt(std::max(dp, floor)));
+}
+
+double adaptation_shift(const ValveAdaptation& a, double opening, double blend) noexcept {
+  if (!(blend > 0)) return opening >= 0 ? a.shift_positive : a.shift_negative;
+  const double w = 0.5 * (std::clamp(opening / blend, -1.0, 1.0) + 1.0);
+  return a.shift_negative + w * (a.shift_positive - a.shift_negative);
+}
+
+void adapt_valve(ValveAdaptation& a, const ControllerParams& p, const Measurements& m,
+                 double u_applied, bool enabled, double v, double dt) noexcept {
+  // The filters run on every cycle (a held valve is a command of 0: the spool goes to neutral),
+  // so that they are settled when learning begins.
+  const bool side_B = p.pressure_side_B >= 0.5;
+  const double p_meter = side_B ? m.pressure_B_Pa : m.pressure_A_Pa;
+  if (!a.u_init) {
+    a.u_spool = u_applied;
+    a.u_filter.reset(u_applied);
+    a.p_filter.reset(p_meter);
+    a.u_init = true;
+  }
+  a.u_spool += (p.lead_time_s > 0 ? 1.0 - std::exp(-dt / p.lead_time_s) : 1.0) *
+               (u_applied - a.u_spool);
+  // The velocity estimate's filter, on the command: v_est is that filter applied to the piston's
+  // velocity, so the two are compared at the same lag.
+  a.u_filter.update(a.u_spool, dt, p.velocity_filter_hz);
+  const double dp_dt = a.p_filter.update(p_meter, dt, p.velocity_filter_hz);
+  const double u_f = a.u_filter.filtered();
+  const double T = p.valve_adapt_time_constant_s, limit = p.valve_adapt_limit;
+  // The flow through the metering edge, as a piston velocity: the measured one plus what the
+  // oil's compression took (v = Q/A - V/(beta*A) dp/dt on the A side; on the B side the chamber
+  // shrinks as the piston extends). Without it the boom squeezing the oil during pumping moves
+  // the piston by ~9 mm/s with no flow, and the edges come out 0.01 off.
+  const double y = m.piston_position_m;
+  const double compression =
+      side_B ? -(p.dead_volume_B_m3 + (p.piston_area_m2 / p.area_ratio) * (p.stroke_m - y)) /
+                   (p.oil_bulk_modulus_Pa * p.piston_area_m2 / p.area_ratio) * dp_dt
+             : (p.dead_volume_A_m3 + p.piston_area_m2 * std::max(y, 0.0)) /
+                   (p.oil_bulk_modulus_Pa * p.piston_area_m2) * dp_dt;
+  const double v_flow = v + compression;
+  // Not too far from the edges: the line fit is local, the valve curve is not a line.
+  if (!(T > 0) || !enabled || !(std::abs(v_flow) >= p.valve_adapt_min_speed_m_s) ||
+      !(std::abs(v_flow) <= p.valve_adapt_max_speed_m_s)) {
+    return;
+  }
+  // The command the config's curve says gives this motion (eqs. 14-17 inverted, no blend): what
+  // was applied minus that is where the edge really lies, whatever the present estimate.
+  const double opening = opening_for_velocity(p, v_flow, m);
+  const double r = u_f - invert_valve_curve(p.valve_curve, opening, 0.0);
+  if (!std::isfinite(r) || !std::isfinite(opening)) return;
+  // Only while the command was beyond the edge (as now estimated) on the side the piston moves:
+  // inside the dead band the piston still moves as the boom squeezes the oil columns, with no
+  // flow through the valve, and those samples would teach a narrower dead band than the valve's.
+  const double edge_pos = invert_valve_curve(p.valve_curve, 1e-9, 0.0);
+  const double edge_neg = invert_valve_curve(p.valve_curve, -1e-9, 0.0);
+  const bool positive = v_flow > 0;
+  if (positive ? u_f < edge_pos + a.shift_positive : u_f > edge_neg + a.shift_negative) {
+    return;
+  }
+  EdgeFit& f = positive ? a.fit_positive : a.fit_negative;
+  const double keep = std::exp(-dt / T);
+  f.w = keep * f.w + dt;
+  f.wo = keep * f.wo + dt * opening;
+  f.woo = keep * f.woo + dt * opening * opening;
+  f.wr = keep * f.wr + dt * r;
+  f.wor = keep * f.wor + dt * opening * r;
+  (positive ? a.excited_positive_s : a.excited_negative_s) += dt;
+  // The slope is shrunk towards 0 (ridge, prior spread kSlopePrior of the opening): from a
+  // narrow spread of openings (a shake moves the piston one way only briefly) a free slope is
+  // noise, and the intercept extrapolated with it is off by as much (0.008 in a 14 s shake);
+  // from a wide one (pumping: openings 0-0.1) the fit is the plain least squares.
+  const double mean_o = f.wo / f.w, var_o = f.woo / f.w - mean_o * mean_o;
+  constexpr double kMinWeight_s = 1.0, kSlopePrior = 0.01;
+  if (f.w < std::min(kMinWeight_s, 0.5 * T)) return;
+  const double slope =
+      (f.wor / f.w - mean_o * (f.wr / f.w)) / (std::max(var_o, 0.0) + kSlopePrior * kSlopePrior);
+  const double shift = std::clamp(f.wr / f.w - slope * mean_o, -limit, limit);
+  if (!std::isfinite(shift)) return;
+  (positive ? a.shift_positive : a.shift_negative) = shift;
+  (positive ? a.slope_positive : a.slope_negative) = slope;
+  // The edges stay ordered: the A->T edge never passes the P->A edge.
+  const double gap = edge_pos - edge_neg;
+  if (a.shift_negative > a.shift_positive + gap) {
+    if (positive) {
+      a.shift_positive = a.shift_negative - gap;
+    } else {
+      a.shift_negative = a.shift_positive + gap;
+    }
+  }
+}
+
+ValveCurve proposed_valve_curve(const ValveCurve& c, const ValveAdaptation& a) noexcept {
+  ValveCurve out = c;
+  if (c.size < 2) return out;
+  // Zero-opening points above the dead band's middle belong to the P->A edge, those below it
+  // to the A->T edge.
+  const double middle = 0.5 * (invert_valve_curve(c, 1e-9, 0.0) + invert_valve_curve(c, -1e-9, 0.0));
+  for (std::size_t i = 1; i + 1 < c.size; ++i) {
+    const bool positive = c.opening[i] > 0 || (c.opening[i] == 0 && c.command[i] > middle);
+    out.command[i] = c.command[i] + (positive ? a.shift_positive : a.shift_negative);
+  }
+  // Increasing, and inside the outermost points.
+  for (std::size_t i = 1; i + 1 < c.size; ++i) {
+    out.command[i] = std::clamp(out.command[i], out.command[i - 1] + 1e-6,
+                                out.command[c.size - 1] - 1e-6 * static_cast<double>(c.size - i));
+  }
+  return out;
+}
+
+std::uint32_t valve_curve_hash(const ValveCurve& c) noexcept {
+  // FNV-1a over the points' bytes.
+  std::uint32_t h = 2166136261u;
+  const auto mix = [&](double v) {
+    unsigned char b[sizeof v];
+    std::memcpy(b, &v, sizeof v);
+    for (unsigned char x : b) h = (h ^ x) * 16777619u;
+  };
+  for (std::size_t i = 0; i < c.size; ++i) mix(c.command[i]), mix(c.opening[i]);
+  return h;
+}
+
+std::string format_valve_adaptation(const ValveAdaptation& a, std::uint32_t curve_hash) {
+  char b[128];
+  std::snprintf(b, sizeof b, "pos %+.6f neg %+.6f excited %.1f %.1f curve %08x", a.shift_positive,
+                a.shift_negative, a.excited_positive_s, a.excited_negative_s, curve_hash);
+  return b;
+}
+
+bool parse_valve_adaptation(std::string_view text, ValveAdaptation& a, std::uint32_t& curve_hash) {
+  const std::string t(text);
+  ValveAdaptation r;
+  unsigned int h = 0;
+  int n = 0;
+  if (std::sscanf(t.c_str(), "pos %lf neg %lf excited %lf %lf curve %8x%n", &r.shift_positive,
+                  &r.shift_negative, &r.excited_positive_s, &r.excited_negative_s, &h,
+                  &n) != 5 ||
+      static_cast<std::size_t>(n) != t.size() || !std::isfinite(r.shift_positive) ||
+      !std::isfinite(r.shift_negative)) {
+    return false;
+  }
+  a = r;
+  curve_hash = h;
+  return true;
 }
 
 Measurements degraded_measurements(const Measurements& m, Sensing sensing,
@@ -82,6 +226,17 @@ DampingController::DampingController(const ControllerParams& params) : p_(params
 }
 
 void DampingController::set_params(const ControllerParams& params) { p_ = params; }
+
+void DampingController::set_adaptation(const ValveAdaptation& learned) {
+  adapt_ = ValveAdaptation{};
+  const double limit = p_.valve_adapt_limit;
+  if (std::isfinite(learned.shift_positive) && std::isfinite(learned.shift_negative)) {
+    adapt_.shift_positive = std::clamp(learned.shift_positive, -limit, limit);
+    adapt_.shift_negative = std::clamp(learned.shift_negative, -limit, limit);
+  }
+  adapt_.excited_positive_s = learned.excited_positive_s;
+  adapt_.excited_negative_s = learned.excited_negative_s;
+}
 
 void DampingController::disengage() {
   active_ = false;
@@ -128,11 +283,18 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
                       std::isfinite(m.pressure_B_Pa) && std::isfinite(dt) && dt > 0;
   if (!finite) {
     disengage();
+    u_last_ = 0;
+    u_last_enabled_ = false;
     out.events = kEventNonFiniteInput;
     out.v_est_m_s = vel_.velocity_m_s();
     return out;
   }
   out.v_est_m_s = vel_.update(m.piston_position_m, dt, p_.velocity_filter_hz);
+  adapt_valve(adapt_, p_, m, u_last_, u_last_enabled_, out.v_est_m_s, dt);
+  u_last_ = 0;  // until a command is sent below
+  u_last_enabled_ = false;
+  out.valve_null_shift = adapt_.null_shift();
+  out.valve_dead_band_shift = adapt_.dead_band_shift();
   const double af = 1.0 - std::exp(-2 * std::numbers::pi * p_.force_filter_hz * dt);
   force_f_ += af * (m.rod_force_N - force_f_);
   if (!active_ && !cmd.damping_on) force_f_ = m.rod_force_N;
@@ -202,7 +364,12 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
                        p_.proportional_gain * (v_set - out.v_est_m_s) +
                        p_.integral_gain_1_per_s * err_int;
   const double opening = opening_for_velocity(p_, v_cmd, m);
+  // The config's curve; its dead-band edges moved to where the adaptation found them when it is
+  // applied (apply 1 and on).
   double u = invert_valve_curve(p_.valve_curve, opening, p_.opening_blend);
+  if (p_.valve_adapt_apply >= 0.5 && p_.valve_adapt_time_constant_s > 0) {
+    u += adaptation_shift(adapt_, opening, p_.opening_blend);
+  }
   const bool saturated = std::abs(u) >= 1.0;
   if (saturated) out.events |= kEventValveSaturated;
   u = std::clamp(u, -1.0, 1.0);
@@ -226,6 +393,8 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   // coverage: output-check end
   out.valve_command = u;
   out.valve_enable = true;
+  u_last_ = u;
+  u_last_enabled_ = !saturated;
   out.v_set_m_s = v_set;
   out.spring_base_m = y0_;
   out.spring_force_N = spring;

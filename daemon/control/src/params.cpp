@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 28> kParamSpecs = {{
+const std::array<ParamSpec, 36> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -47,6 +47,15 @@ const std::array<ParamSpec, 28> kParamSpecs = {{
      "seal friction (data sheet): subtracted from p_A*A_A - p_B*A_B against the motion when the "
      "force comes from the pressures (strain gauges lost)",
      &P::seal_friction_N},
+    {"cylinder", "oil_bulk_modulus_Pa", 1.4e9, 1e8, 3e9, "Pa", kTech,
+     "effective bulk modulus of the oil columns with their hoses (valve adaptation: the piston's "
+     "motion from the oil's compression is not flow through the valve)",
+     &P::oil_bulk_modulus_Pa},
+    {"cylinder", "dead_volume_A_m3", 2.5e-3, 0, 1, "m^3", kTech,
+     "oil between the valve and the piston, A side, piston retracted (hoses, end cap)",
+     &P::dead_volume_A_m3},
+    {"cylinder", "dead_volume_B_m3", 2.5e-3, 0, 1, "m^3", kTech,
+     "oil between the valve and the piston, B side, piston extended", &P::dead_volume_B_m3},
     {"valve", "valve_flow_coefficient", 1.8e-6, 1e-10, 1e-2, "m^3/(s*sqrt(Pa))", kTech,
      "B_V per metering edge (data sheet)", &P::valve_flow_coefficient},
     {"valve", "tank_pressure_Pa", 0.3e6, 0, 5e6, "Pa", kTech, "return line pressure",
@@ -75,6 +84,24 @@ const std::array<ParamSpec, 28> kParamSpecs = {{
      "|opening| below which the dead-band jump of the inverse curve is blended", &P::opening_blend},
     {"velocity_controller", "pressure_side_B", 0, 0, 1, "", kTech,
      "0: feed-forward from p_A (eqs. 14/15), 1: from p_B (eqs. 16/17)", &P::pressure_side_B},
+    {"valve_adaptation", "time_constant_s", 10, 0, 600, "s", kTech,
+     "the valve's dead-band edges are learned online with this time constant of excited time "
+     "(piston moving); 0 = off, the config's curve as it is",
+     &P::valve_adapt_time_constant_s},
+    {"valve_adaptation", "limit", 0.03, 0, 0.1, "", kTech,
+     "bound of the learned shift of each dead-band edge (command units)", &P::valve_adapt_limit},
+    {"valve_adaptation", "min_speed_m_s", 0.002, 1e-4, 0.1, "m/s", kTech,
+     "piston speed below which nothing is learned (the estimate is frozen)",
+     &P::valve_adapt_min_speed_m_s},
+    {"valve_adaptation", "max_speed_m_s", 0.04, 1e-4, 1, "m/s", kTech,
+     "piston speed above which nothing is learned: the fit near the dead band is a line, the "
+     "valve's curve further out is not",
+     &P::valve_adapt_max_speed_m_s},
+    {"valve_adaptation", "apply", 0, 0, 1, "", kTech,
+     "1: the learned dead-band edges replace the config curve's in the valve compensation; 0: "
+     "they are learned, shown and proposed as a config only (see the config's comment for why "
+     "0 ships)",
+     &P::valve_adapt_apply},
 }};
 
 ControllerParams default_params() {

@@ -100,6 +100,9 @@ struct IpcServer::Impl {
   std::uint64_t next_loop_request = 1;
   PendingReplies pending;
   control::ControllerParams params{};  // the set the daemon runs with (as last written)
+  // The valve adaptation's estimate last logged (event valve_adapted, kept by the store).
+  control::ValveAdaptation adaptation_logged;
+  std::uint64_t adaptation_logged_ns = 0;
   std::uint64_t params_written_gen = 0;
   bool params_dirty = false;  // a change waits for the RT thread to take the previous one
   std::uint64_t jog_owner = 0;
@@ -274,6 +277,9 @@ void IpcServer::stop() {
 
 void IpcServer::run() {
   Impl& im = *impl_;
+  // What the loop starts from (restored from the store) is not news.
+  im.adaptation_logged = valve_adaptation_of(loop_.status());
+  im.adaptation_logged_ns = mono_ns();
   using Client = Impl::Client;
   using Action = CommandDecision::Action;
   loop::Requests& req = loop_.requests();
@@ -362,6 +368,7 @@ void IpcServer::run() {
         {"telemetry_rate_hz", telemetry_rate_hz},
         {"store", store_health_json(sh, store_.session_id())},
         {"ipc", ipc_stats_json(im.stats)},
+        {"valve_adaptation", valve_adaptation_json(status, im.params)},
     });
     return j;
   };
@@ -721,6 +728,10 @@ void IpcServer::run() {
         tc.params = &im.params;
         tc.store_ok = im.store_health.ok;
         tc.store_error = im.store_health.error;
+        const control::ValveAdaptation va = valve_adaptation_of(status);
+        tc.valve_null_shift = va.null_shift();
+        tc.valve_dead_band_shift = va.dead_band_shift();
+        tc.valve_excited_s = va.excited_positive_s + va.excited_negative_s;
         base = telemetry_json(s, h.kpi, tc);
       }
       base["skipped"] = c.conn.skipped();
@@ -870,6 +881,27 @@ void IpcServer::run() {
       }
     }
     process_pending();
+
+    // The valve adaptation's estimate, when it has moved: an event for the technician, and the
+    // store's copy the daemon starts from next time (main.cpp).
+    if (im.params.valve_adapt_time_constant_s > 0) {
+      const control::ValveAdaptation a = valve_adaptation_of(status);
+      const std::uint64_t t = mono_ns();
+      if (adaptation_worth_logging(im.adaptation_logged, a, t - im.adaptation_logged_ns)) {
+        store::EventRow e;
+        e.t_ns = t;
+        copy_text(e.kind, "valve_adapted");
+        copy_text(e.name, "valve_adaptation");
+        e.has_values = true;
+        e.old_value = im.adaptation_logged.null_shift();
+        e.new_value = a.null_shift();
+        copy_text(e.detail, control::format_valve_adaptation(
+                                a, control::valve_curve_hash(im.params.valve_curve)));
+        audit(e);
+        im.adaptation_logged = a;
+        im.adaptation_logged_ns = t;
+      }
+    }
 
     // Housekeeping: handshakes that never come, clients that stopped reading, closes.
     const std::uint64_t now = mono_ns();

@@ -2,6 +2,8 @@
 
 #include "boomdamp/server/server.hpp"
 
+#include <cmath>
+
 namespace boomdamp::server {
 
 using nlohmann::json;
@@ -24,6 +26,41 @@ json loop_status_json(const loop::LoopStatus& st) {
       {"tx_errors", st.tx_errors.load()},
       {"rx_frames", st.rx_frames.load()},
   };
+}
+
+control::ValveAdaptation valve_adaptation_of(const loop::LoopStatus& st) {
+  control::ValveAdaptation a;
+  a.shift_positive = st.valve_shift_positive.load(std::memory_order_relaxed);
+  a.shift_negative = st.valve_shift_negative.load(std::memory_order_relaxed);
+  a.excited_positive_s = st.valve_excited_positive_s.load(std::memory_order_relaxed);
+  a.excited_negative_s = st.valve_excited_negative_s.load(std::memory_order_relaxed);
+  return a;
+}
+
+bool adaptation_worth_logging(const control::ValveAdaptation& logged,
+                              const control::ValveAdaptation& now, std::uint64_t since_ns) {
+  return since_ns >= kAdaptationLogInterval_ns &&
+         (std::abs(now.shift_positive - logged.shift_positive) >= kAdaptationLogStep ||
+          std::abs(now.shift_negative - logged.shift_negative) >= kAdaptationLogStep);
+}
+
+json valve_adaptation_json(const loop::LoopStatus& st, const control::ControllerParams& p) {
+  const control::ValveAdaptation a = valve_adaptation_of(st);
+  const control::ValveCurve q = control::proposed_valve_curve(p.valve_curve, a);
+  json command = json::array(), opening = json::array();
+  for (std::size_t i = 0; i < q.size; ++i) {
+    command.push_back(q.command[i]);
+    opening.push_back(q.opening[i]);
+  }
+  return json{{"enabled", p.valve_adapt_time_constant_s > 0},
+              {"applied", p.valve_adapt_time_constant_s > 0 && p.valve_adapt_apply >= 0.5},
+              {"null_shift", a.null_shift()},
+              {"dead_band_shift", a.dead_band_shift()},
+              {"shift_positive", a.shift_positive},
+              {"shift_negative", a.shift_negative},
+              {"excited_positive_s", a.excited_positive_s},
+              {"excited_negative_s", a.excited_negative_s},
+              {"proposed_valve_curve", {{"command", command}, {"opening", opening}}}};
 }
 
 json store_health_json(const store::StoreHealth& h, std::int64_t session_id) {

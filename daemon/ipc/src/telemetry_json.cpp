@@ -106,6 +106,12 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
         {"valid", kpi.valid},
         {"reason", hub::kpi_reason_name(kpi.reason)}}},
       {"store", {{"ok", ctx.store_ok}, {"error", ctx.store_error}}},
+      {"valve_adaptation",
+       {{"enabled", p.valve_adapt_time_constant_s > 0},
+        {"applied", p.valve_adapt_time_constant_s > 0 && p.valve_adapt_apply >= 0.5},
+        {"null_shift", ctx.valve_null_shift},
+        {"dead_band_shift", ctx.valve_dead_band_shift},
+        {"excited_s", ctx.valve_excited_s}}},
   };
 }
 

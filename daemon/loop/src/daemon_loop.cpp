@@ -254,6 +254,11 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     telemetry_.push(s);
   }
 
+  const control::ValveAdaptation& va = controller_.adaptation();
+  status_.valve_shift_positive.store(va.shift_positive, std::memory_order_relaxed);
+  status_.valve_shift_negative.store(va.shift_negative, std::memory_order_relaxed);
+  status_.valve_excited_positive_s.store(va.excited_positive_s, std::memory_order_relaxed);
+  status_.valve_excited_negative_s.store(va.excited_negative_s, std::memory_order_relaxed);
   status_.cycles.store(cycle_index_, std::memory_order_relaxed);
   if (overrun) status_.overruns.fetch_add(1, std::memory_order_relaxed);
   status_.state.store(static_cast<std::uint8_t>(so.state), std::memory_order_relaxed);
@@ -263,6 +268,15 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   status_.sensor_lost.store(static_cast<std::uint8_t>(so.lost), std::memory_order_relaxed);
   status_.sensors_ready.store(si.sensors_ready, std::memory_order_relaxed);
   status_.last_cycle_ns.store(now_ns, std::memory_order_release);
+}
+
+void DaemonLoop::restore_valve_adaptation(const control::ValveAdaptation& learned) {
+  controller_.set_adaptation(learned);
+  const control::ValveAdaptation& va = controller_.adaptation();
+  status_.valve_shift_positive.store(va.shift_positive);
+  status_.valve_shift_negative.store(va.shift_negative);
+  status_.valve_excited_positive_s.store(va.excited_positive_s);
+  status_.valve_excited_negative_s.store(va.excited_negative_s);
 }
 
 void DaemonLoop::send_hold() noexcept {

@@ -75,6 +75,17 @@ SessionReader::Counts SessionReader::counts(std::int64_t id) {
   return c;
 }
 
+std::optional<std::string> SessionReader::last_event_detail(std::string_view kind,
+                                                           std::string_view name) {
+  sql::Stmt s = db_->prepare(
+      "SELECT detail FROM events WHERE kind = ? AND name = ? AND detail IS NOT NULL "
+      "ORDER BY id DESC LIMIT 1");
+  s.bind_text(1, kind);
+  s.bind_text(2, name);
+  if (!s.step()) return std::nullopt;
+  return s.text(0);
+}
+
 SessionReader::Cursor::Cursor(std::string table, std::unique_ptr<sql::Stmt> stmt)
     : table_(std::move(table)), stmt_(std::move(stmt)), columns_(json::array()) {
   for (int i = 0; i < stmt_->columns(); ++i) columns_.push_back(stmt_->name(i));

@@ -70,6 +70,11 @@ struct RunResult {
   bool daemon_cycle = false;        // the run went through DaemonLoop::cycle and the CAN node
   double valve_delay_ms = 0;        // sample -> valve acting on it (0: at once, the law alone)
   std::vector<std::string> faults;  // named faults the daemon's watchdog raised, first first
+  // The valve adaptation (issue 16 SS3): what the controller learned by the end of the run, and
+  // what it should have learned - the plant's dead-band edges against the config curve's (the
+  // simulator knows both; the controller only the second).
+  double valve_null_shift_learned = 0, valve_dead_band_shift_learned = 0;
+  double valve_null_shift_true = 0, valve_dead_band_shift_true = 0;
 };
 
 RunResult run_lockstep(const PlantConfig& plant, const Scenario& scenario, const RunOptions& opt);

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <string_view>
 
 #include "boomdamp/control/params.hpp"
 
@@ -19,6 +21,7 @@ class VelocityEstimator {
   // Returns the velocity estimate (m/s).
   double update(double position_m, double dt_s, double bandwidth_hz);
   double velocity_m_s() const { return v_; }
+  double filtered() const { return x_; }  // the input through the same filter
 
  private:
   double x_ = 0, v_ = 0;
@@ -54,6 +57,66 @@ enum ControlEvent : uint32_t {
   kEventJogLimited = 1u << 5,       // spring base reached its range
 };
 
+// Online valve adaptation (issue 16 SS3): where the real valve's dead-band edges lie against the
+// config's curve, learned from the commands and the piston motion they gave while damping.
+// Pure state; the controller owns one and keeps it across engagements (the valve does not change
+// when damping goes off), bounded by valve_adapt_limit. Shifts are in command units, + = the
+// edge lies at a larger command than the config says.
+//
+// Per edge, the residual r = (command applied) - (command the config's curve and eqs. 14-17 give
+// for the measured velocity) is fitted as r = shift + slope * opening by least squares, the
+// samples forgotten with valve_adapt_time_constant_s of excited time. The intercept is the
+// edge's shift; the slope takes the edge's gain error (a gain 7 % off is a residual growing with
+// the opening, which a plain mean would count as a shift of the edge).
+struct EdgeFit {
+  double w = 0, wo = 0, woo = 0, wr = 0, wor = 0;  // weighted sums (weights in seconds)
+};
+struct ValveAdaptation {
+  double shift_positive = 0;  // the P->A edge (opening > 0)
+  double shift_negative = 0;  // the A->T edge (opening < 0)
+  double slope_positive = 0, slope_negative = 0;  // the fitted gain errors (not applied)
+  EdgeFit fit_positive, fit_negative;
+  double excited_positive_s = 0, excited_negative_s = 0;  // time each edge was learned from
+  // The applied command through the lags the measured velocity has (spool: lead_time_s; the
+  // velocity estimate: its second-order filter), so that command and motion are compared at the
+  // same moment.
+  double u_spool = 0;
+  VelocityEstimator u_filter;
+  // The metering chamber's pressure through the same filter: its rate, for the oil's compression.
+  VelocityEstimator p_filter;
+  bool u_init = false;
+
+  double null_shift() const noexcept { return 0.5 * (shift_positive + shift_negative); }
+  // + = the real dead band is wider than the config's (per side).
+  double dead_band_shift() const noexcept { return 0.5 * (shift_positive - shift_negative); }
+};
+
+// The command shift for an opening: shift_positive above +blend, shift_negative below -blend,
+// linear in between (u stays continuous through the dead band).
+double adaptation_shift(const ValveAdaptation& a, double opening, double blend) noexcept;
+
+// One cycle of learning. `u_applied`: the command sent last cycle (0 when the valve was held),
+// `enabled`: it was sent with the valve enabled and unsaturated. Learns only while
+// valve_adapt_min_speed_m_s <= |v_est| <= valve_adapt_max_speed_m_s, the command beyond the
+// edge it moves by, and valve_adapt_time_constant_s > 0; an edge's shift moves only once its fit
+// has seen 1 s of it: frozen when not excited.
+void adapt_valve(ValveAdaptation& a, const ControllerParams& p, const Measurements& m,
+                 double u_applied, bool enabled, double v_est_m_s, double dt_s) noexcept;
+
+// The config's curve with its dead-band edges where the adaptation found them: what the
+// technician may write into [valve_curve]. The zero-opening points at the edges move by their
+// edge's shift, the opening points between the edge and the last point by the same, and the
+// outermost points (full command) stay; the result is increasing in command.
+ValveCurve proposed_valve_curve(const ValveCurve& config, const ValveAdaptation& learned) noexcept;
+
+// The estimate as the store keeps it (an event's detail, at most 95 characters) and back: the
+// two shifts, the excited times and the hash of the config curve they were learned against
+// (a new curve starts from nothing). Not for the RT thread.
+std::uint32_t valve_curve_hash(const ValveCurve& curve) noexcept;
+std::string format_valve_adaptation(const ValveAdaptation& a, std::uint32_t curve_hash);
+// false if `text` is not such a detail.
+bool parse_valve_adaptation(std::string_view text, ValveAdaptation& a, std::uint32_t& curve_hash);
+
 struct Output {
   double valve_command = 0;              // u in [-1, 1]
   bool valve_enable = false;             // false = spool to its neutral (hold)
@@ -65,6 +128,8 @@ struct Output {
   double c_N_per_m = 0, d_Ns_per_m = 0;  // in effect this cycle (after slewing)
   bool active = false;
   uint32_t events = kEventNone;
+  double valve_null_shift = 0;       // the adaptation's estimate (command units)
+  double valve_dead_band_shift = 0;  // + = wider than the config's, per side
 };
 
 class DampingController {
@@ -80,6 +145,12 @@ class DampingController {
   // Drops to hold and forgets the spring base (fault or disengage from the supervisor).
   void disengage();
   bool active() const { return active_; }
+  const ValveAdaptation& adaptation() const { return adapt_; }
+  // Forgets what was learned (a new valve, a new config curve).
+  void reset_adaptation() { adapt_ = ValveAdaptation{}; }
+  // Starts from what was learned before (the daemon restores it from its store at start): the
+  // shifts, bounded by the present limit; the fits start empty and the filters settle anew.
+  void set_adaptation(const ValveAdaptation& learned);
 
  private:
   void engage(const Measurements& m);
@@ -99,6 +170,9 @@ class DampingController {
   // (time constant position_hold_s). Frozen, and 0 from an engage, while position_hold_s = 0.
   double preload_ = 0;
   bool hold_was_on_ = false;  // position_hold_s > 0 in the last active cycle
+  ValveAdaptation adapt_;
+  double u_last_ = 0;  // the command sent last cycle (0 = held)
+  bool u_last_enabled_ = false;
 };
 
 // DEGRADED sensing (issue 19): the rod force has two sources, and damping can go on with one.

@@ -46,6 +46,11 @@ struct ControllerParams {
   // Seal friction (Coulomb): the rod force is the hydraulic force less this, against the motion.
   // Only used while the strain gauges are lost (DEGRADED): force from the pressures.
   double seal_friction_N;
+  // The oil columns' compliance, for the valve adaptation: the piston moves with no flow as the
+  // boom squeezes the oil (v = Q/A - V/(beta*A) dp/dt).
+  double oil_bulk_modulus_Pa;    // effective, with the hoses (data sheet and hydraulic plan)
+  double dead_volume_A_m3;       // oil between the valve and the piston at y = 0, A side
+  double dead_volume_B_m3;       // the same, B side, at full stroke
   double valve_flow_coefficient;  // B_V, m^3/(s*sqrt(Pa)) per edge
   double tank_pressure_Pa;
   double min_pressure_drop_Pa;  // floor under the sqrt of eqs. 14-17
@@ -59,6 +64,14 @@ struct ControllerParams {
   double force_filter_hz;        // first-order low-pass on the strain-gauge force (noise)
   double opening_blend;          // |opening| below which the dead-band jump is blended
   double pressure_side_B;        // 0: eqs. 14/15 from p_A, 1: eqs. 16/17 from p_B
+  // Online valve adaptation (issue 16 SS3): the dead-band edges' shifts follow what the motion
+  // shows with this time constant (of excited time); 0 = off.
+  double valve_adapt_time_constant_s;
+  double valve_adapt_limit;          // |shift| bound per edge (command units)
+  double valve_adapt_min_speed_m_s;  // |v_est| below this teaches nothing (frozen)
+  double valve_adapt_max_speed_m_s;  // nor above this: far from the edges the gains count
+  double valve_adapt_apply;          // 1: the learned edges replace the config's; 0: learned,
+                                     // shown and proposed only
   ValveCurve valve_curve;
 };
 
@@ -75,7 +88,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 28> kParamSpecs;
+extern const std::array<ParamSpec, 36> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();

@@ -34,6 +34,8 @@ struct TelemetryContext {
   const control::ControllerParams* params = nullptr;  // the running set: its c/d limits
   bool store_ok = true;
   std::string store_error;
+  // The valve adaptation's estimate (LoopStatus): for the technician's screen.
+  double valve_null_shift = 0, valve_dead_band_shift = 0, valve_excited_s = 0;
 };
 
 nlohmann::json telemetry_json(const loop::TelemetrySample& sample, const hub::Kpi& kpi,

@@ -95,7 +95,11 @@ struct LoopStatus {
   // The valve's last accepted VALVE_STATUS: its state (0 neutral, 1 active, 2 fault) and its own
   // fault code (0: none; the valve maker's table says what each means).
   std::atomic<std::uint8_t> valve_state{0}, valve_fault_code{0};
+  // The valve adaptation's estimate (control::ValveAdaptation), written every cycle.
+  std::atomic<double> valve_shift_positive{0}, valve_shift_negative{0};
+  std::atomic<double> valve_excited_positive_s{0}, valve_excited_negative_s{0};
 };
+static_assert(std::atomic<double>::is_always_lock_free, "the RT thread publishes doubles");
 
 class DaemonLoop {
  public:
@@ -113,6 +117,9 @@ class DaemonLoop {
   // RT thread -> hub: one outcome per request taken, pushed after that cycle's events.
   rt::SpscRing<RequestOutcome, 64>& request_outcomes() { return request_outcomes_; }
   const LoopStatus& status() const { return status_; }
+  // What the valve adaptation learned before (the store's last estimate for this config's
+  // curve): called before the RT thread starts.
+  void restore_valve_adaptation(const control::ValveAdaptation& learned);
   rt::SpscRing<TelemetrySample, 4096>& telemetry() { return telemetry_; }
   rt::SpscRing<LoggedEvent, 1024>& events() { return events_; }
   rt::SpscRing<LoggedFrame, 16384>& frames() { return frames_; }

@@ -33,6 +33,9 @@ class SessionReader {
     std::int64_t events = 0, telemetry = 0, kpis = 0;
   };
   Counts counts(std::int64_t id);
+  // The detail of the newest event of this kind and name, over all sessions (the daemon's state
+  // that outlives a restart: the valve adaptation's last estimate).
+  std::optional<std::string> last_event_detail(std::string_view kind, std::string_view name);
 
   class Cursor {
    public:
