@@ -208,14 +208,18 @@ int main(int argc, char** argv) try {
         boomdamp::control::ValveAdaptation learned;
         std::uint32_t hash = 0;
         if (!boomdamp::control::parse_valve_adaptation(*detail, learned, hash)) {
-          std::fprintf(stderr, "boomdampd: warning: the store's valve adaptation is unreadable "
-                               "(\"%s\"): starting from the config's curve\n", detail->c_str());
+          std::fprintf(stderr,
+                       "boomdampd: warning: the store's valve adaptation is unreadable "
+                       "(\"%s\"): starting from the config's curve\n",
+                       detail->c_str());
         } else if (hash != boomdamp::control::valve_curve_hash(cfg.controller.valve_curve)) {
-          std::fprintf(stderr, "boomdampd: the store's valve adaptation was learned against "
-                               "another [valve_curve]: starting from this one\n");
+          std::fprintf(stderr,
+                       "boomdampd: the store's valve adaptation was learned against "
+                       "another [valve_curve]: starting from this one\n");
         } else {
           loop->restore_valve_adaptation(learned);
-          std::fprintf(stderr, "boomdampd: valve adaptation restored: null %+.4f, dead band %+.4f\n",
+          std::fprintf(stderr,
+                       "boomdampd: valve adaptation restored: null %+.4f, dead band %+.4f\n",
                        learned.null_shift(), learned.dead_band_shift());
         }
       }

@@ -170,12 +170,13 @@ void print_status(const json& st) {
     if (!a.value("enabled", false)) {
       std::printf("valve adapt  off\n");
     } else {
-      std::printf("valve adapt  null %+.4f, dead band %+.4f per side (edges %+.4f / %+.4f), "
-                  "learned over %.0f / %.0f s, %s\n",
-                  a.value("null_shift", 0.0), a.value("dead_band_shift", 0.0),
-                  a.value("shift_negative", 0.0), a.value("shift_positive", 0.0),
-                  a.value("excited_negative_s", 0.0), a.value("excited_positive_s", 0.0),
-                  a.value("applied", false) ? "applied" : "not applied (proposed only)");
+      std::printf(
+          "valve adapt  null %+.4f, dead band %+.4f per side (edges %+.4f / %+.4f), "
+          "learned over %.0f / %.0f s, %s\n",
+          a.value("null_shift", 0.0), a.value("dead_band_shift", 0.0),
+          a.value("shift_negative", 0.0), a.value("shift_positive", 0.0),
+          a.value("excited_negative_s", 0.0), a.value("excited_positive_s", 0.0),
+          a.value("applied", false) ? "applied" : "not applied (proposed only)");
       std::string cmd;
       for (const auto& v : a["proposed_valve_curve"]["command"]) {
         char b[32];

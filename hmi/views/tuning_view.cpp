@@ -25,10 +25,9 @@ void DrawValveAdaptation(const AppModel& m, ViewContext& ctx, ImVec2 at, float w
   } else if (v->excited_s < 1.0) {
     std::snprintf(buf, sizeof buf, "valve: nothing learned yet (damping a motion teaches it)");
   } else {
-    std::snprintf(buf, sizeof buf,
-                  "valve: null %+.4f, dead band %+.4f per side (learned over %.0f s; %s)",
-                  v->null_shift, v->dead_band_shift, v->excited_s,
-                  v->applied ? "applied" : "proposed only");
+    std::snprintf(
+        buf, sizeof buf, "valve: null %+.4f, dead band %+.4f per side (learned over %.0f s; %s)",
+        v->null_shift, v->dead_band_shift, v->excited_s, v->applied ? "applied" : "proposed only");
   }
   TextAtWrapped(ImGui::GetWindowDrawList(), ctx.fonts.small, at,
                 ctx.link_live ? p.text_dim : p.stale, buf, width);

@@ -15,8 +15,8 @@ constexpr double kDt = 0.002;
 
 struct TrueValve {
   double shift_positive = 0, shift_negative = 0;  // edges against the config's curve
-  double gain_positive = 1, gain_negative = 1;     // against the config's
-  double pressure_swing_Pa = 0;                     // p_A's oscillation (the boom squeezing)
+  double gain_positive = 1, gain_negative = 1;    // against the config's
+  double pressure_swing_Pa = 0;                   // p_A's oscillation (the boom squeezing)
   double bulk_modulus_Pa = 1.4e9;
 };
 

@@ -1,6 +1,8 @@
 #include "boomdamp/control/controller.hpp"
 
 #include <algorithm>
+#include <array>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -62,8 +64,8 @@ void adapt_valve(ValveAdaptation& a, const ControllerParams& p, const Measuremen
     a.p_filter.reset(p_meter);
     a.u_init = true;
   }
-  a.u_spool += (p.lead_time_s > 0 ? 1.0 - std::exp(-dt / p.lead_time_s) : 1.0) *
-               (u_applied - a.u_spool);
+  a.u_spool +=
+      (p.lead_time_s > 0 ? 1.0 - std::exp(-dt / p.lead_time_s) : 1.0) * (u_applied - a.u_spool);
   // The velocity estimate's filter, on the command: v_est is that filter applied to the piston's
   // velocity, so the two are compared at the same lag.
   a.u_filter.update(a.u_spool, dt, p.velocity_filter_hz);
@@ -137,7 +139,8 @@ ValveCurve proposed_valve_curve(const ValveCurve& c, const ValveAdaptation& a) n
   if (c.size < 2) return out;
   // Zero-opening points above the dead band's middle belong to the P->A edge, those below it
   // to the A->T edge.
-  const double middle = 0.5 * (invert_valve_curve(c, 1e-9, 0.0) + invert_valve_curve(c, -1e-9, 0.0));
+  const double middle =
+      0.5 * (invert_valve_curve(c, 1e-9, 0.0) + invert_valve_curve(c, -1e-9, 0.0));
   for (std::size_t i = 1; i + 1 < c.size; ++i) {
     const bool positive = c.opening[i] > 0 || (c.opening[i] == 0 && c.command[i] > middle);
     out.command[i] = c.command[i] + (positive ? a.shift_positive : a.shift_negative);
@@ -170,15 +173,30 @@ std::string format_valve_adaptation(const ValveAdaptation& a, std::uint32_t curv
 }
 
 bool parse_valve_adaptation(std::string_view text, ValveAdaptation& a, std::uint32_t& curve_hash) {
-  const std::string t(text);
+  // "pos X neg X excited X X curve HHHHHHHH", single spaces, nothing else.
+  std::array<std::string_view, 9> tok{};
+  std::size_t n = 0;
+  while (!text.empty()) {
+    const std::size_t sp = text.find(' ');
+    if (n == tok.size()) return false;
+    tok[n++] = text.substr(0, sp);
+    text = sp == std::string_view::npos ? std::string_view{} : text.substr(sp + 1);
+  }
+  if (n != tok.size() || tok[0] != "pos" || tok[2] != "neg" || tok[4] != "excited" ||
+      tok[7] != "curve" || tok[8].size() != 8) {
+    return false;
+  }
+  const auto number = [](std::string_view t, double& out) {
+    if (!t.empty() && t.front() == '+') t.remove_prefix(1);
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), out);
+    return ec == std::errc() && end == t.data() + t.size() && std::isfinite(out);
+  };
   ValveAdaptation r;
-  unsigned int h = 0;
-  int n = 0;
-  if (std::sscanf(t.c_str(), "pos %lf neg %lf excited %lf %lf curve %8x%n", &r.shift_positive,
-                  &r.shift_negative, &r.excited_positive_s, &r.excited_negative_s, &h,
-                  &n) != 5 ||
-      static_cast<std::size_t>(n) != t.size() || !std::isfinite(r.shift_positive) ||
-      !std::isfinite(r.shift_negative)) {
+  std::uint32_t h = 0;
+  const auto [end, ec] = std::from_chars(tok[8].data(), tok[8].data() + 8, h, 16);
+  if (!number(tok[1], r.shift_positive) || !number(tok[3], r.shift_negative) ||
+      !number(tok[5], r.excited_positive_s) || !number(tok[6], r.excited_negative_s) ||
+      ec != std::errc() || end != tok[8].data() + 8) {
     return false;
   }
   a = r;

@@ -1,8 +1,8 @@
 #include "boomdamp/server/status.hpp"
 
-#include "boomdamp/server/server.hpp"
-
 #include <cmath>
+
+#include "boomdamp/server/server.hpp"
 
 namespace boomdamp::server {
 

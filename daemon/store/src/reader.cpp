@@ -76,7 +76,7 @@ SessionReader::Counts SessionReader::counts(std::int64_t id) {
 }
 
 std::optional<std::string> SessionReader::last_event_detail(std::string_view kind,
-                                                           std::string_view name) {
+                                                            std::string_view name) {
   sql::Stmt s = db_->prepare(
       "SELECT detail FROM events WHERE kind = ? AND name = ? AND detail IS NOT NULL "
       "ORDER BY id DESC LIMIT 1");

@@ -72,8 +72,8 @@ struct EdgeFit {
   double w = 0, wo = 0, woo = 0, wr = 0, wor = 0;  // weighted sums (weights in seconds)
 };
 struct ValveAdaptation {
-  double shift_positive = 0;  // the P->A edge (opening > 0)
-  double shift_negative = 0;  // the A->T edge (opening < 0)
+  double shift_positive = 0;                      // the P->A edge (opening > 0)
+  double shift_negative = 0;                      // the A->T edge (opening < 0)
   double slope_positive = 0, slope_negative = 0;  // the fitted gain errors (not applied)
   EdgeFit fit_positive, fit_negative;
   double excited_positive_s = 0, excited_negative_s = 0;  // time each edge was learned from

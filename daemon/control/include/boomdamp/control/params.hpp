@@ -48,9 +48,9 @@ struct ControllerParams {
   double seal_friction_N;
   // The oil columns' compliance, for the valve adaptation: the piston moves with no flow as the
   // boom squeezes the oil (v = Q/A - V/(beta*A) dp/dt).
-  double oil_bulk_modulus_Pa;    // effective, with the hoses (data sheet and hydraulic plan)
-  double dead_volume_A_m3;       // oil between the valve and the piston at y = 0, A side
-  double dead_volume_B_m3;       // the same, B side, at full stroke
+  double oil_bulk_modulus_Pa;     // effective, with the hoses (data sheet and hydraulic plan)
+  double dead_volume_A_m3;        // oil between the valve and the piston at y = 0, A side
+  double dead_volume_B_m3;        // the same, B side, at full stroke
   double valve_flow_coefficient;  // B_V, m^3/(s*sqrt(Pa)) per edge
   double tank_pressure_Pa;
   double min_pressure_drop_Pa;  // floor under the sqrt of eqs. 14-17
