@@ -200,6 +200,35 @@ void print_status(const json& st) {
               st.value("role", "?").c_str());
 }
 
+// The proposed [valve_curve] as TOML, with where it comes from; "" while neither edge has learned
+// anything (1 s of motion through it; an edge not learned stays where the config has it).
+std::string proposed_curve_toml(const json& a) {
+  if (a.value("excited_positive_s", 0.0) < 1.0 && a.value("excited_negative_s", 0.0) < 1.0) {
+    return "";
+  }
+  const auto list = [](const json& v) {
+    std::string out;
+    for (const auto& x : v) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%s%.6g", out.empty() ? "" : ", ", x.get<double>());
+      out += b;
+    }
+    return out;
+  };
+  char head[400];
+  std::snprintf(
+      head, sizeof head,
+      "# Proposed by boomdampd's valve adaptation: the config's curve with its dead-band\n"
+      "# edges where this valve has them (null %+.4f, dead band %+.4f per side; learned\n"
+      "# over %.0f s through the A->T edge and %.0f s through the P->A edge). Check it\n"
+      "# against the bench sheet, then replace the config's [valve_curve] with it.\n",
+      a.value("null_shift", 0.0), a.value("dead_band_shift", 0.0),
+      a.value("excited_negative_s", 0.0), a.value("excited_positive_s", 0.0));
+  const json& c = a["proposed_valve_curve"];
+  return std::string(head) + "[valve_curve]\ncommand = [" + list(c["command"]) + "]\nopening = [" +
+         list(c["opening"]) + "]\n";
+}
+
 }  // namespace
 
 // A function-try-block: anything unexpected ends with its message and exit 1, not an abort.
@@ -244,6 +273,11 @@ int main(int argc, char** argv) try {
   jog->add_option("--for", jog_for, "Seconds")->required()->check(CLI::Range(0.0, 600.0));
 
   auto* ack = app.add_subcommand("ack", "Acknowledge faults");
+
+  std::string curve_out;
+  auto* valve_curve = app.add_subcommand(
+      "valve-curve", "The [valve_curve] the valve adaptation proposes, as TOML for the config");
+  valve_curve->add_option("--out", curve_out, "Write it to this file (default: stdout)");
 
   int sessions_limit = 50;
   auto* sessions = app.add_subcommand("sessions", "List recorded sessions, newest first");
@@ -335,6 +369,38 @@ int main(int argc, char** argv) try {
         std::printf("%s\n", r["status"].dump(2).c_str());
       } else {
         print_status(r["status"]);
+      }
+      return 0;
+    }
+
+    if (valve_curve->parsed()) {
+      const json r = conn.command(ipc::cmd::kStatus);
+      if (!r.value("ok", false)) return refused(r);
+      const json a = r["status"].value("valve_adaptation", json::object());
+      if (!a.value("enabled", false)) {
+        std::fprintf(stderr,
+                     "boomdampctl: valve-curve: the valve adaptation is off "
+                     "([valve_adaptation] time_constant_s = 0)\n");
+        return kExitRefused;
+      }
+      const std::string toml = proposed_curve_toml(a);
+      if (toml.empty()) {
+        std::fprintf(stderr,
+                     "boomdampctl: valve-curve: nothing learned yet (an edge needs 1 s "
+                     "of damped motion through it; learned %.1f / %.1f s)\n",
+                     a.value("excited_negative_s", 0.0), a.value("excited_positive_s", 0.0));
+        return kExitRefused;
+      }
+      if (curve_out.empty()) {
+        std::fputs(toml.c_str(), stdout);
+      } else {
+        std::ofstream f(curve_out);
+        f << toml;
+        if (!f) {
+          std::fprintf(stderr, "boomdampctl: valve-curve: cannot write %s\n", curve_out.c_str());
+          return kExitRefused;
+        }
+        std::printf("wrote %s\n", curve_out.c_str());
       }
       return 0;
     }

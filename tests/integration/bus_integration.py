@@ -163,6 +163,16 @@ def test_valve_adaptation(bin_dir, assets, _):
         rig.wait(lambda: "valve adaptation restored" in rig.read("daemon.err"), 10,
                  "the restore message")
         time.sleep(0.5)
+        # What the technician writes into the config: the proposed [valve_curve] as TOML.
+        proposed = os.path.join(directory, "proposed.toml")
+        subprocess.check_call([f"{bin_dir}/boomdampctl", "--socket",
+                               os.path.join(rig.dir, "boomdampd.sock"), "valve-curve", "--out",
+                               proposed], stdout=subprocess.DEVNULL)
+        import tomllib
+        with open(proposed, "rb") as f:
+            curve = tomllib.load(f)["valve_curve"]
+        assert abs(curve["command"][3] - (0.04 + float(logged["pos"]))) < 1e-5, curve
+        assert len(curve["opening"]) == 6 and curve["opening"][3] == 0, curve
         rig.stop_daemon()
         second = json.loads(rig.read("status.json"))["valve_adaptation"]
         print("restarted: null %+.4f dead band %+.4f" % (second["null_shift"],

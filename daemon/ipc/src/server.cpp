@@ -471,7 +471,8 @@ void IpcServer::run() {
       case Action::kReply:
         if (d.heartbeat) heartbeat();
         if (d.jog_rate_m_s) {
-          req.jog_rate_m_s.store(*d.jog_rate_m_s, std::memory_order_relaxed);
+          // After its heartbeat (release): the loop reads the rate first (daemon_loop.cpp).
+          req.jog_rate_m_s.store(*d.jog_rate_m_s, std::memory_order_release);
           im.jog_rate = *d.jog_rate_m_s;
           im.jog_owner = *d.jog_rate_m_s != 0 ? c.id : 0;
         }

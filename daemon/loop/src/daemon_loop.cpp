@@ -95,6 +95,12 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     if (params_valid_) controller_.set_params(params_);
     requests_.params_pending.store(false, std::memory_order_release);
   }
+  // The jog before the heartbeat: the server stores a jog's heartbeat before its rate (release),
+  // so a rate seen here comes with its heartbeat. Read the other way round, a jog that arrived
+  // between the two reads was taken without the heartbeat it came with: hmi_heartbeat_lost for a
+  // cycle, and the motion stop that follows kills the jog until the panel releases it (seen once
+  // in a full test run: faults.hmi_lost_jogging, the spring base never moved).
+  const double jog = requests_.jog_rate_m_s.load(std::memory_order_acquire);
   if (requests_.heartbeat_seen.exchange(false, std::memory_order_acq_rel)) {
     watchdog_.on_hmi_heartbeat(requests_.heartbeat_ns.load(std::memory_order_relaxed));
   }
@@ -117,7 +123,6 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   receive(now_ns, kRxFramesPerPeriod * static_cast<int>(periods));
 
   // Control: the law runs only while the supervisor is in DAMPING (as of the last cycle).
-  const double jog = requests_.jog_rate_m_s.load(std::memory_order_relaxed);
   const bool motion = supervisor_.output().motion_allowed;
   control::Commands cmd;
   const safety::State run = supervisor_.state();
