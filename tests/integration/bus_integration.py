@@ -153,7 +153,10 @@ def test_valve_adaptation(bin_dir, assets, _):
         assert abs(first["shift_negative"]) <= 0.006, first
         assert detail is not None and n_events >= 1, "no valve_adapted event in the store"
         logged = dict(zip(detail.split()[0::2], detail.split()[1::2]))
-        assert abs(float(logged["pos"]) - first["shift_positive"]) <= 0.0011, (detail, first)
+        # The store's copy is the newest to within the logging step: at the stop the daemon logs
+        # whatever moved since the last event (at most every 10 s while running).
+        assert abs(float(logged["pos"]) - first["shift_positive"]) < 0.001 + 1e-6, (detail, first)
+        assert abs(float(logged["neg"]) - first["shift_negative"]) < 0.001 + 1e-6, (detail, first)
         # The proposed curve: the config's with the edges moved.
         cmd = first["proposed_valve_curve"]["command"]
         assert len(cmd) == 6 and abs(cmd[3] - (0.04 + first["shift_positive"])) < 1e-9, cmd

@@ -805,6 +805,33 @@ void IpcServer::run() {
     }
   };
 
+  // The valve adaptation's estimate, when it has moved: an event for the technician, and the
+  // store's copy the daemon starts from next time (main.cpp). At most every
+  // kAdaptationLogInterval_ns while running; at the stop whatever moved since the last one, so
+  // that the next start has the newest.
+  auto log_adaptation = [&](bool at_stop) {
+    if (!(im.params.valve_adapt_time_constant_s > 0)) return;
+    const control::ValveAdaptation a = valve_adaptation_of(status);
+    const std::uint64_t t = mono_ns();
+    if (!adaptation_worth_logging(
+            im.adaptation_logged, a,
+            at_stop ? kAdaptationLogInterval_ns : t - im.adaptation_logged_ns)) {
+      return;
+    }
+    store::EventRow e;
+    e.t_ns = t;
+    copy_text(e.kind, "valve_adapted");
+    copy_text(e.name, "valve_adaptation");
+    e.has_values = true;
+    e.old_value = im.adaptation_logged.null_shift();
+    e.new_value = a.null_shift();
+    copy_text(e.detail, control::format_valve_adaptation(
+                            a, control::valve_curve_hash(im.params.valve_curve)));
+    audit(e);
+    im.adaptation_logged = a;
+    im.adaptation_logged_ns = t;
+  };
+
   // ---- the loop ----
   std::vector<pollfd> fds;
   std::vector<std::uint64_t> fd_client;
@@ -883,26 +910,7 @@ void IpcServer::run() {
     }
     process_pending();
 
-    // The valve adaptation's estimate, when it has moved: an event for the technician, and the
-    // store's copy the daemon starts from next time (main.cpp).
-    if (im.params.valve_adapt_time_constant_s > 0) {
-      const control::ValveAdaptation a = valve_adaptation_of(status);
-      const std::uint64_t t = mono_ns();
-      if (adaptation_worth_logging(im.adaptation_logged, a, t - im.adaptation_logged_ns)) {
-        store::EventRow e;
-        e.t_ns = t;
-        copy_text(e.kind, "valve_adapted");
-        copy_text(e.name, "valve_adaptation");
-        e.has_values = true;
-        e.old_value = im.adaptation_logged.null_shift();
-        e.new_value = a.null_shift();
-        copy_text(e.detail, control::format_valve_adaptation(
-                                a, control::valve_curve_hash(im.params.valve_curve)));
-        audit(e);
-        im.adaptation_logged = a;
-        im.adaptation_logged_ns = t;
-      }
-    }
+    log_adaptation(false);
 
     // Housekeeping: handshakes that never come, clients that stopped reading, closes.
     const std::uint64_t now = mono_ns();
@@ -948,6 +956,7 @@ void IpcServer::run() {
       im.stats_copy = im.stats;
     }
   }
+  log_adaptation(true);
   // Replies still waiting get what is known: the daemon is stopping.
   for (PendingReplies::Ready& r : im.pending.take_all()) {
     if (const auto c = im.clients.find(r.client); c != im.clients.end())
