@@ -259,11 +259,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     telemetry_.push(s);
   }
 
-  const control::ValveAdaptation& va = controller_.adaptation();
-  status_.valve_shift_positive.store(va.shift_positive, std::memory_order_relaxed);
-  status_.valve_shift_negative.store(va.shift_negative, std::memory_order_relaxed);
-  status_.valve_excited_positive_s.store(va.excited_positive_s, std::memory_order_relaxed);
-  status_.valve_excited_negative_s.store(va.excited_negative_s, std::memory_order_relaxed);
+  publish_adaptation();
   status_.cycles.store(cycle_index_, std::memory_order_relaxed);
   if (overrun) status_.overruns.fetch_add(1, std::memory_order_relaxed);
   status_.state.store(static_cast<std::uint8_t>(so.state), std::memory_order_relaxed);
@@ -277,11 +273,15 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
 
 void DaemonLoop::restore_valve_adaptation(const control::ValveAdaptation& learned) {
   controller_.set_adaptation(learned);
+  publish_adaptation();
+}
+
+void DaemonLoop::publish_adaptation() noexcept {
   const control::ValveAdaptation& va = controller_.adaptation();
-  status_.valve_shift_positive.store(va.shift_positive);
-  status_.valve_shift_negative.store(va.shift_negative);
-  status_.valve_excited_positive_s.store(va.excited_positive_s);
-  status_.valve_excited_negative_s.store(va.excited_negative_s);
+  status_.valve_shift_positive.store(va.shift_positive, std::memory_order_relaxed);
+  status_.valve_shift_negative.store(va.shift_negative, std::memory_order_relaxed);
+  status_.valve_excited_positive_s.store(va.excited_positive_s, std::memory_order_relaxed);
+  status_.valve_excited_negative_s.store(va.excited_negative_s, std::memory_order_relaxed);
 }
 
 void DaemonLoop::send_hold() noexcept {

@@ -143,6 +143,8 @@ class DaemonLoop {
   double period_s() const { return period_s_; }
 
  private:
+  // The controller's valve adaptation into status_ (the IPC thread reads it).
+  void publish_adaptation() noexcept;
   void receive(std::uint64_t now_ns, int budget) noexcept;
   void transmit(const can::Frame& f, std::uint64_t now_ns) noexcept;
 
