@@ -8,6 +8,15 @@ target_link_libraries(boomdamp_control PUBLIC boomdamp_shared)
 
 add_subdirectory(safety)
 
+# Commissioning (issue 17): the test signals the RT loop runs (pure, RT-safe) and their analysis
+# (off the RT thread, Eigen).
+add_library(boomdamp_commission STATIC
+  commission/src/test_signal.cpp
+  commission/src/analysis.cpp)
+target_include_directories(boomdamp_commission PUBLIC commission/include)
+target_link_libraries(boomdamp_commission PUBLIC boomdamp_control PRIVATE Eigen3::Eigen)
+target_compile_options(boomdamp_commission PRIVATE -O2)
+
 add_library(boomdamp_config STATIC config/src/config.cpp)
 target_include_directories(boomdamp_config PUBLIC config/include)
 target_link_libraries(boomdamp_config PUBLIC boomdamp_control boomdamp_safety boomdamp_ipc)
@@ -23,7 +32,8 @@ add_library(boomdamp_loop STATIC
   loop/src/daemon_loop.cpp
   loop/src/realtime.cpp)
 target_include_directories(boomdamp_loop PUBLIC loop/include)
-target_link_libraries(boomdamp_loop PUBLIC boomdamp_config boomdamp_bus boomdamp_can Threads::Threads)
+target_link_libraries(boomdamp_loop PUBLIC boomdamp_config boomdamp_bus boomdamp_can boomdamp_commission
+                      Threads::Threads)
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)

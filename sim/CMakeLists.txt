@@ -31,7 +31,7 @@ target_compile_options(boomdamp_sim_node PRIVATE -O2)
 
 # Lockstep runs: the node and the daemon's own cycle (boomdamp_loop) on an in-process bus.
 # The uncertainty set and its corners (`boomdamp-sim corners`) run the lockstep on threads.
-add_library(boomdamp_lockstep STATIC src/lockstep.cpp src/uncertainty.cpp)
+add_library(boomdamp_lockstep STATIC src/lockstep.cpp src/uncertainty.cpp src/commission.cpp)
 target_link_libraries(boomdamp_lockstep PUBLIC boomdamp_sim boomdamp_sim_node boomdamp_loop boomdamp_bus
                       Threads::Threads)
 target_compile_options(boomdamp_lockstep PRIVATE -O2)

@@ -3,6 +3,7 @@
 //   run    a scenario in lockstep (uncontrolled or with the daemon's control code)
 //   serve  the plant in real time as a CAN node on a bus, with fault injection
 //   corners  the README's scenarios on the corners of an uncertainty set (sim/src/uncertainty.cpp)
+//   commission  the commissioning procedure against the plant (sim/src/commission.cpp)
 //   limits   the realised loop's stability on those corners over the config's allowed (c, d)
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -20,6 +21,7 @@
 #include <thread>
 
 #include "boomdamp/daemon/config.hpp"
+#include "boomdamp/sim/commission.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
 #include "boomdamp/sim/uncertainty.hpp"
@@ -29,8 +31,93 @@
 using boomdamp::ConfigError;
 using nlohmann::json;
 namespace sim = boomdamp::sim;
+namespace commission = boomdamp::commission;
 
 namespace {
+
+json test_run_json(const sim::TestRun& r) {
+  return json{{"state", r.state},
+              {"abort_reason", r.abort_reason},
+              {"start_s", r.start_s},
+              {"end_s", r.end_s},
+              {"hold_after_cause_s", r.hold_after_cause_s}};
+}
+
+// `commission`: the keys first (a contract), then what a designer needs to judge them.
+json commission_json(const sim::CommissionResult& r) {
+  const commission::ValveFit& v = r.valve;
+  const commission::BoomFit& b = r.boom;
+  const commission::Suggestion& s = r.suggestion;
+  json curve = json::object();
+  if (v.ok) {
+    curve["command"] = std::vector<double>(v.curve.command.begin(),
+                                           v.curve.command.begin() + v.curve.size);
+    curve["opening"] = std::vector<double>(v.curve.opening.begin(),
+                                           v.curve.opening.begin() + v.curve.size);
+  }
+  json edges = json::array();
+  for (const commission::EdgeLine& e : v.lines) {
+    edges.push_back({{"edge", e.edge}, {"slope", e.slope}, {"points", e.points}, {"ok", e.ok}});
+  }
+  json steps = json::array();
+  for (const commission::StepResult& st : r.valve_steps) {
+    steps.push_back({{"command", st.command}, {"velocity_m_s", st.velocity_m_s}, {"sweep", st.sweep},
+                     {"pressure_A_Pa", st.pressure_A_Pa}, {"pressure_B_Pa", st.pressure_B_Pa}});
+  }
+  return json{
+      {"valve_dead_band", v.dead_band},
+      {"valve_offset", v.offset},
+      {"valve_gain_positive", v.gain_positive},
+      {"valve_gain_negative", v.gain_negative},
+      {"valve_hysteresis", v.hysteresis},
+      {"identified_frequencies_hz", b.frequencies_hz},
+      {"identified_damping_ratios", b.damping_ratios},
+      {"fit_quality", b.fit_quality},
+      {"suggested_c_N_per_m", s.c_N_per_m},
+      {"suggested_d_Ns_per_m", s.d_Ns_per_m},
+      {"predicted_settle_s", s.predicted_settle_s},
+      {"tip_excursion_max_m", r.tip_excursion_max_m},
+      {"piston_travel_max_m", r.piston_travel_max_m},
+      {"duration_s", r.duration_s},
+      {"valve",
+       {{"ran", r.valve_ran},
+        {"ok", v.ok},
+        {"reason", v.reason},
+        {"run", test_run_json(r.valve_run)},
+        {"edge_positive", v.edge_positive},
+        {"edge_negative", v.edge_negative},
+        {"edges_by_sweep", edges},
+        {"steps", steps},
+        {"proposed_valve_curve", curve},
+        {"true",
+         {{"dead_band", r.valve_dead_band_true},
+          {"offset", r.valve_offset_true},
+          {"hysteresis", r.valve_hysteresis_true},
+          {"gain_positive", r.valve_gain_positive_true},
+          {"gain_negative", r.valve_gain_negative_true}}}}},
+      {"boom",
+       {{"ran", r.boom_ran},
+        {"ok", b.ok},
+        {"reason", b.reason},
+        {"run", test_run_json(r.boom_run)},
+        {"amplitudes_N", b.amplitudes_N},
+        {"force_swing_N", b.force_swing_N},
+        {"noise_N", b.noise_N},
+        {"oil_stiffness_N_per_m", b.oil_stiffness_N_per_m},
+        {"model_fit_quality", b.model_fit_quality},
+        {"direct_stiffness_N_per_m", b.direct_stiffness_N_per_m},
+        {"residue_alpha", b.residue_alpha},
+        {"residue_beta", b.residue_beta}}},
+      {"suggestion",
+       {{"ok", s.ok},
+        {"reason", s.reason},
+        {"decay_rate_1_s", s.decay_rate_1_s},
+        {"current_decay_rate_1_s", s.current_decay_rate_1_s},
+        {"on_limit", s.on_limit}}},
+      {"tip_travel_max_m", r.tip_travel_max_m},
+      {"piston_speed_max_m_s", r.piston_speed_max_m_s},
+      {"faults", r.faults}};
+}
 
 json modes_json(const sim::ModalResult& m) {
   return json{{"frequencies_hz", m.frequencies_hz},
@@ -136,6 +223,163 @@ std::string scenario_path_for(const std::string& arg, const std::string& plant_p
   return (std::filesystem::path(plant_path).parent_path() / ".." / "scenarios" / (arg + ".toml"))
       .lexically_normal()
       .string();
+}
+
+// `commission --uncertainty`: the procedure on every corner of the set, and what its suggestion
+// gives against `tune`'s optimum on that corner's true plant - each by a knock through the
+// daemon's loop (`run --damping on --c --d` on tip-impulse, the corner's extra delay included).
+int commission_corners_main(const std::string& plant_path, const std::string& uncertainty_path,
+                            const std::string& config_path, int jobs, bool as_json) {
+  const sim::PlantConfig nominal = sim::load_plant(plant_path);
+  const sim::UncertaintySet set = sim::load_uncertainty(uncertainty_path);
+  sim::check_uncertainty(set, nominal);
+  const std::vector<sim::Corner> design = sim::corner_design(set);
+  const sim::Scenario knock = sim::load_scenario(scenario_path_for("tip-impulse", plant_path));
+  struct Row {
+    json j;
+    double db_err = 0, off_err = 0, f1_err = 0, f2_err = 0, ratio = 0, duration = 0;
+    double travel = 0, tip = 0;
+    bool ok = false;
+  };
+  std::vector<Row> rows(design.size());
+  std::atomic<std::size_t> next{0};
+  const int threads =
+      jobs > 0 ? jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const auto wall0 = std::chrono::steady_clock::now();
+  {
+    std::vector<std::jthread> pool;
+    for (int t = 0; t < threads; ++t) {
+      pool.emplace_back([&] {
+        for (std::size_t i = next++; i < design.size(); i = next++) {
+          Row& row = rows[i];
+          try {
+            sim::PlantConfig plant = nominal;
+            sim::RunOptions ro;
+            sim::apply_corner(set, design[i], plant, ro);
+            ro.config_path = config_path;
+            sim::CommissionOptions co;
+            co.config_path = config_path;
+            co.extra_delay_ms = ro.extra_delay_ms;
+            const sim::CommissionResult r = sim::run_commission(plant, co);
+            const sim::ModalResult blocked = sim::analyse_blocked(plant);
+            const sim::TuneResult tuned = sim::tune_spring_damper(plant);
+            const sim::ValveCurveConfig& vc = plant.cylinder->valve_curve;
+            row.db_err = std::abs(r.valve.dead_band - vc.dead_band);
+            row.off_err = std::abs(r.valve.offset - vc.offset);
+            const auto ferr = [&](std::size_t k) {
+              return k < r.boom.frequencies_hz.size() && k < blocked.frequencies_hz.size()
+                         ? std::abs(r.boom.frequencies_hz[k] / blocked.frequencies_hz[k] - 1)
+                         : 1.0;
+            };
+            row.f1_err = ferr(0);
+            row.f2_err = ferr(1);
+            double on_suggested = 0, on_tuned = 0;
+            if (r.suggestion.ok) {
+              sim::RunOptions a = ro;
+              a.damping = true;
+              a.c_N_per_m = r.suggestion.c_N_per_m;
+              a.d_Ns_per_m = r.suggestion.d_Ns_per_m;
+              on_suggested = sim::run_lockstep(plant, knock, a).decay.decay_rate_1_s;
+              sim::RunOptions b = ro;
+              b.damping = true;
+              b.c_N_per_m = tuned.c_N_per_m;
+              b.d_Ns_per_m = tuned.d_Ns_per_m;
+              on_tuned = sim::run_lockstep(plant, knock, b).decay.decay_rate_1_s;
+            }
+            row.ratio = on_tuned > 0 ? on_suggested / on_tuned : 0.0;
+            row.duration = r.duration_s;
+            row.travel = r.piston_travel_max_m;
+            row.tip = r.tip_excursion_max_m;
+            row.ok = r.valve.ok && r.boom.ok && r.suggestion.ok;
+            json levels = json::object();
+            for (std::size_t k = 0; k < set.parameters.size(); ++k) {
+              const int l = design[i].levels[k];
+              levels[set.parameters[k].name] = l < 0 ? "low" : l > 0 ? "high" : "nominal";
+            }
+            row.j = json{{"corner", design[i].name},
+                         {"levels", levels},
+                         {"ok", row.ok},
+                         {"valve_dead_band", r.valve.dead_band},
+                         {"valve_dead_band_true", vc.dead_band},
+                         {"valve_offset", r.valve.offset},
+                         {"valve_offset_true", vc.offset},
+                         {"valve_hysteresis", r.valve.hysteresis},
+                         {"valve_hysteresis_true", vc.hysteresis},
+                         {"identified_frequencies_hz", r.boom.frequencies_hz},
+                         {"blocked_frequencies_hz_true",
+                          std::vector<double>(blocked.frequencies_hz.begin(),
+                                              blocked.frequencies_hz.begin() +
+                                                  std::min<std::size_t>(3, blocked.frequencies_hz.size()))},
+                         {"fit_quality", r.boom.fit_quality},
+                         {"suggested_c_N_per_m", r.suggestion.c_N_per_m},
+                         {"suggested_d_Ns_per_m", r.suggestion.d_Ns_per_m},
+                         {"tune_c_N_per_m", tuned.c_N_per_m},
+                         {"tune_d_Ns_per_m", tuned.d_Ns_per_m},
+                         {"knock_decay_rate_suggested_1_s", on_suggested},
+                         {"knock_decay_rate_tune_1_s", on_tuned},
+                         {"decay_rate_ratio", row.ratio},
+                         {"duration_s", r.duration_s},
+                         {"piston_travel_max_m", r.piston_travel_max_m},
+                         {"tip_excursion_max_m", r.tip_excursion_max_m},
+                         {"reasons",
+                          {r.valve.reason, r.boom.reason, r.suggestion.reason}},
+                         {"faults", r.faults}};
+          } catch (const std::exception& e) {
+            row.j = json{{"corner", design[i].name}, {"ok", false}, {"error", e.what()}};
+          }
+        }
+      });
+    }
+  }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  json out_rows = json::array();
+  double worst_db = 0, worst_off = 0, worst_f1 = 0, worst_f2 = 0, worst_ratio = 1e300;
+  double worst_duration = 0, worst_travel = 0, worst_tip = 0;
+  std::string at_ratio;
+  int failed = 0;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    out_rows.push_back(r.j);
+    if (!r.ok) {
+      ++failed;
+      continue;
+    }
+    worst_db = std::max(worst_db, r.db_err);
+    worst_off = std::max(worst_off, r.off_err);
+    worst_f1 = std::max(worst_f1, r.f1_err);
+    worst_f2 = std::max(worst_f2, r.f2_err);
+    if (r.ratio < worst_ratio) worst_ratio = r.ratio, at_ratio = design[i].name;
+    worst_duration = std::max(worst_duration, r.duration);
+    worst_travel = std::max(worst_travel, r.travel);
+    worst_tip = std::max(worst_tip, r.tip);
+  }
+  const json summary{{"corners", rows.size()},
+                     {"failed", failed},
+                     {"worst_dead_band_error", worst_db},
+                     {"worst_offset_error", worst_off},
+                     {"worst_first_frequency_error", worst_f1},
+                     {"worst_second_frequency_error", worst_f2},
+                     {"worst_decay_rate_ratio", worst_ratio},
+                     {"worst_decay_rate_ratio_corner", at_ratio},
+                     {"nominal_decay_rate_ratio", rows.front().ratio},
+                     {"worst_duration_s", worst_duration},
+                     {"worst_piston_travel_m", worst_travel},
+                     {"worst_tip_excursion_m", worst_tip},
+                     {"wall_s", wall_s}};
+  if (as_json) {
+    std::cout << json{{"summary", summary}, {"rows", out_rows}}.dump(2) << "\n";
+  } else {
+    std::printf("%-34s %8s %8s %7s %7s %6s %6s\n", "corner", "db_err", "off_err", "f1_err",
+                "f2_err", "ratio", "ok");
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const Row& r = rows[i];
+      std::printf("%-34s %8.4f %8.4f %6.2f%% %6.2f%% %6.2f %6s\n", design[i].name.c_str(), r.db_err,
+                  r.off_err, 100 * r.f1_err, 100 * r.f2_err, r.ratio, r.ok ? "yes" : "NO");
+    }
+    std::printf("%s\n", summary.dump(2).c_str());
+  }
+  return failed == 0 ? 0 : 1;
 }
 
 json corner_json(const sim::UncertaintySet& set, const sim::PlantConfig& nominal,
@@ -688,6 +932,32 @@ int main(int argc, char** argv) {
   limits->add_flag("--json", as_json, "Print JSON");
   limits->add_flag("--check", check, "Exit 1 if an allowed (c, d) is not stable on every corner");
 
+  bool skip_valve = false, skip_boom = false, pulse_from_config = false;
+  std::vector<std::string> commission_faults;
+  std::optional<double> release_at_s;
+  CLI::App* commission = app.add_subcommand(
+      "commission",
+      "The commissioning procedure (the daemon's test signals and analysis, in lockstep): the "
+      "valve measured, the boom identified, c and d suggested");
+  commission->add_option("--plant", plant_path, "Plant TOML file (the machine)")->required();
+  commission->add_option("--config", config_path, "boomdampd config (what the daemon knows)");
+  commission->add_option("--pose", pose_arg, pose_help);
+  commission->add_flag("--no-valve", skip_valve, "Skip the valve characterisation");
+  commission->add_flag("--no-boom", skip_boom, "Skip the boom identification and the suggestion");
+  commission->add_flag("--pulse-from-config", pulse_from_config,
+                       "The boom test's pulses from the config's valve curve, not the measured");
+  commission->add_option("--fault", commission_faults,
+                         "A fault of the machine's CAN node, as `serve --fault`; repeatable");
+  commission->add_option("--release-at", release_at_s,
+                         "The technician lets go of the hold-to-run control at this time (s)");
+  commission->add_option("--uncertainty", uncertainty_path,
+                         "Run on every corner of this uncertainty set: measured against the truth, "
+                         "the suggestion's knock against tune's optimum's");
+  commission->add_option("--jobs", jobs, "Corners in parallel (threads; default: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  commission->add_option("--csv", csv_path, "Write every cycle of the tests to this CSV file");
+  commission->add_flag("--json", as_json, "Print JSON");
+
   boomdamp::sim::serve::ServeOptions serve_opts;
   CLI::App* serve = boomdamp::sim::serve::add_serve_subcommand(app, serve_opts);
 
@@ -709,6 +979,9 @@ int main(int argc, char** argv) {
       return limits_main(plant_path, uncertainty_path, config_path, jobs, grid, margin_1_s, as_json,
                          check);
     }
+    if (commission->parsed() && !uncertainty_path.empty()) {
+      return commission_corners_main(plant_path, uncertainty_path, config_path, jobs, as_json);
+    }
     if (corners->parsed()) {
       return corners_main(plant_path, uncertainty_path, config_path, corner_scenarios, jobs,
                           as_json, as_table, corner_faults);
@@ -727,6 +1000,16 @@ int main(int argc, char** argv) {
         return 2;
       }
       out = modes_json(c ? sim::analyse_spring_damper(plant, *c, *d) : sim::analyse_blocked(plant));
+    } else if (commission->parsed()) {
+      sim::CommissionOptions copt;
+      copt.config_path = config_path;
+      copt.valve = !skip_valve;
+      copt.boom = !skip_boom;
+      copt.pulse_from_measured_valve = !pulse_from_config;
+      copt.faults = commission_faults;
+      copt.release_at_s = release_at_s;
+      copt.csv_path = csv_path;
+      out = commission_json(sim::run_commission(plant, copt));
     } else if (tune->parsed()) {
       const sim::TuneResult t = sim::tune_spring_damper(plant);
       const sim::ModalResult blocked = sim::analyse_blocked(plant);

@@ -176,6 +176,41 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   si.jog_requested = jog != 0.0;
   const safety::SupervisorOutput& so = supervisor_.step(si);
 
+  // Commissioning test signals (daemon/commission): only from STANDBY with the sensors ready and
+  // nothing active, and only while the technician holds the hold-to-run control. Anything else
+  // ends the test in this very cycle, and the output check below holds the valve.
+  commission::TestOutput test_out{};
+  const bool test_stop = requests_.test_stop.exchange(false, std::memory_order_acq_rel);
+  if (requests_.test_pending.load(std::memory_order_acquire)) {
+    if (so.state != safety::State::kStandby || !si.sensors_ready || so.active.any()) {
+      test_.refuse(requests_.test_plan.kind, commission::AbortReason::kNotReady);
+    } else {
+      test_.start(requests_.test_plan, meas_);
+    }
+    requests_.test_pending.store(false, std::memory_order_release);
+  }
+  if (test_.running()) {
+    const std::uint64_t held = requests_.test_hold_ns.load(std::memory_order_acquire);
+    // A stamp from the future is the panel's clock read after this cycle's: fresh.
+    const bool hold_fresh =
+        held != 0 && (held >= now_ns || now_ns - held <= kTestHoldTimeoutNs);
+    commission::AbortReason why = commission::AbortReason::kNone;
+    if (test_stop) {
+      why = commission::AbortReason::kStopped;
+    } else if (so.state != safety::State::kStandby) {
+      why = commission::AbortReason::kNotStandby;
+    } else if (so.active.any()) {
+      why = commission::AbortReason::kCondition;
+    } else if (!hold_fresh) {
+      why = commission::AbortReason::kReleased;
+    }
+    if (why != commission::AbortReason::kNone) {
+      test_.abort(why);
+    } else {
+      test_out = test_.step(meas_, period_s_);
+    }
+  }
+
   // Output check: only the supervisor's kControl with a finite, in-range command drives the valve.
   // coverage: output-check begin (scripts/coverage holds these lines at 100 %)
   can::ValveCmd vc{};
@@ -188,9 +223,15 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   const bool drive = so.valve == safety::ValveAction::kControl && out.valve_enable &&
                      !source_changed && std::isfinite(out.valve_command) &&
                      std::abs(out.valve_command) <= 1.0;
+  // A test signal drives the valve only while the test runs (STANDBY: the law does not).
+  const bool test_drive = test_.running() && test_out.enable && std::isfinite(test_out.command) &&
+                          std::abs(test_out.command) <= test_.plan().command_max;
   if (drive) {
     vc.valve_enable = 1;
     vc.valve_command = out.valve_command;
+  } else if (test_drive) {
+    vc.valve_enable = 1;
+    vc.valve_command = test_out.command;
   } else if (controller_.active()) {
     controller_.disengage();
   }
@@ -260,6 +301,11 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   }
 
   publish_adaptation();
+  status_.test_kind.store(static_cast<std::uint8_t>(test_.kind()), std::memory_order_relaxed);
+  status_.test_abort.store(static_cast<std::uint8_t>(test_.abort_reason()),
+                           std::memory_order_relaxed);
+  status_.test_progress.store(test_.progress(), std::memory_order_relaxed);
+  status_.test_state.store(static_cast<std::uint8_t>(test_.state()), std::memory_order_release);
   status_.cycles.store(cycle_index_, std::memory_order_relaxed);
   if (overrun) status_.overruns.fetch_add(1, std::memory_order_relaxed);
   status_.state.store(static_cast<std::uint8_t>(so.state), std::memory_order_relaxed);
@@ -288,6 +334,7 @@ void DaemonLoop::send_hold() noexcept {
   can::ValveCmd vc{};
   transmit(can::encode(vc, cmd_counter_++), bus::monotonic_now_ns());
   controller_.disengage();
+  test_.abort(commission::AbortReason::kStopped);
 }
 
 }  // namespace boomdamp::loop

@@ -9,6 +9,7 @@
 #include <cstdint>
 
 #include "boomdamp/bus/bus.hpp"
+#include "boomdamp/commission/test_signal.hpp"
 #include "boomdamp/control/controller.hpp"
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/loop/timing.hpp"
@@ -50,7 +51,18 @@ struct Requests {
   // A new parameter set for the next cycle boundary (written whole before `params_pending`).
   control::ControllerParams params{};
   std::atomic<bool> params_pending{false};
+  // Commissioning (issue 17): a test plan for the next cycle (written whole before
+  // `test_pending`), a stop, and the technician's hold-to-run control: the time it was last seen
+  // held (CLOCK_MONOTONIC). A test runs only while that is younger than kTestHoldTimeoutNs.
+  commission::TestPlan test_plan{};
+  std::atomic<bool> test_pending{false};
+  std::atomic<bool> test_stop{false};
+  std::atomic<std::uint64_t> test_hold_ns{0};
 };
+
+// The hold-to-run control's heartbeat: the panel repeats it every 100 ms while held, so 3 lost in
+// a row, or the control released, end a test.
+inline constexpr std::uint64_t kTestHoldTimeoutNs = 300'000'000;
 
 struct TelemetrySample {
   std::uint64_t t_ns = 0;
@@ -98,6 +110,11 @@ struct LoopStatus {
   // The valve adaptation's estimate (control::ValveAdaptation), written every cycle.
   std::atomic<double> valve_shift_positive{0}, valve_shift_negative{0};
   std::atomic<double> valve_excited_positive_s{0}, valve_excited_negative_s{0};
+  // The commissioning test (commission::TestKind, TestState, AbortReason, 0..1). `test_state`
+  // is stored with release after the cycle's test step: once it reads done or aborted
+  // (acquire), DaemonLoop::test_signal()'s record is complete and stays until the next start.
+  std::atomic<std::uint8_t> test_kind{0}, test_state{0}, test_abort{0};
+  std::atomic<double> test_progress{0};
 };
 static_assert(std::atomic<double>::is_always_lock_free, "the RT thread publishes doubles");
 
@@ -141,6 +158,9 @@ class DaemonLoop {
   // tests, which look at every cycle where telemetry carries every fifth.
   const control::Output& last_output() const { return last_output_; }
   double period_s() const { return period_s_; }
+  // The commissioning test and its record: read by the non-RT side only while
+  // status().test_state is not running (see LoopStatus).
+  const commission::TestSignal& test_signal() const { return test_; }
 
  private:
   // The controller's valve adaptation into status_ (the IPC thread reads it).
@@ -155,6 +175,7 @@ class DaemonLoop {
   control::ControllerParams params_;
   bool params_valid_ = true;
   control::DampingController controller_;
+  commission::TestSignal test_;
   safety::WatchdogConfig watchdog_config_;
   safety::Watchdog watchdog_;
   safety::Supervisor supervisor_;
