@@ -5,6 +5,7 @@ add_subdirectory(common)  # what the tests share: first, the others link it
 add_subdirectory(can)
 add_subdirectory(sim)
 add_subdirectory(control)
+add_subdirectory(commission)
 add_subdirectory(bus)
 add_subdirectory(safety)
 add_subdirectory(daemon)

@@ -555,8 +555,9 @@ Suggestion suggest_spring_damper(const BoomFit& fit, const control::ControllerPa
     }
     if (!moved) step_c *= 0.5, step_d *= 0.5;
   }
-  s.c_N_per_m = std::exp(bc);
-  s.d_Ns_per_m = std::exp(bd);
+  // exp(log(x)) may land an ulp outside a limit.
+  s.c_N_per_m = std::clamp(std::exp(bc), p.c_min_N_per_m, p.c_max_N_per_m);
+  s.d_Ns_per_m = std::clamp(std::exp(bd), p.d_min_Ns_per_m, p.d_max_Ns_per_m);
   s.decay_rate_1_s = best;
   s.current_decay_rate_1_s = closed_loop_decay_rate(fit, p.c_N_per_m, p.d_Ns_per_m);
   const double tol = 0.01;

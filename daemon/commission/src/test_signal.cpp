@@ -249,6 +249,7 @@ bool TestSignal::next_sweep() noexcept {
   ++sweep_;
   still_steps_ = 0;
   return_extra_ = 0;
+  return_side_ = -1;
   // Every sweep starts from where the test started: the piston brought back there (and the
   // boom left a pause to settle), so that it swings about its start instead of walking away.
   enter(Phase::kReturn);
@@ -313,6 +314,7 @@ TestOutput TestSignal::boom_step(double) noexcept {
     ++boom_part_;
     if (boom_part_ >= 4) {
       return_extra_ = 0;
+      return_side_ = -1;
       enter(Phase::kReturn);
     } else {
       enter(Phase::kPulse);
@@ -326,7 +328,7 @@ TestOutput TestSignal::return_step(double dt) noexcept {
   const int side = err > 0 ? 0 : 1;
   // Back within the tolerance, or past the start (the side of the error changed: the valve's
   // lag carries the piston a little over; chasing it back and forth only rings the boom).
-  if (phase_t_ <= 0.5 * dt) return_side_ = side;
+  if (return_side_ < 0) return_side_ = side;
   if (std::abs(err) <= plan_.return_tolerance_m || side != return_side_) {
     if (plan_.kind == TestKind::kValve && sweep_ < 4) {
       begin_sweep();

@@ -198,7 +198,7 @@ class TestSignal {
   int boom_part_ = 0;
   // Return: the extra command that a stuck piston gets.
   double return_extra_ = 0;
-  int return_side_ = 0;
+  int return_side_ = -1;  // the side of the start at the return's first cycle (-1: not yet)
 
   std::unique_ptr<std::array<RecordSample, kMaxSamples>> samples_;
   std::size_t n_samples_ = 0;
