@@ -40,6 +40,7 @@ json test_run_json(const sim::TestRun& r) {
               {"abort_reason", r.abort_reason},
               {"start_s", r.start_s},
               {"end_s", r.end_s},
+              {"hold_s", r.hold_s},
               {"hold_after_cause_s", r.hold_after_cause_s}};
 }
 

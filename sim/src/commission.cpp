@@ -126,6 +126,7 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
         if (st == commission::TestState::kAborted && cause_s >= 0) {
           // The valve's own view: the first period it took a held command after the cause.
           for (int k = 0; k < 100 && truck.node().inputs().valve_enable; ++k) period(false);
+          run.hold_s = t;
           run.hold_after_cause_s = t - cause_s;
         }
         return;

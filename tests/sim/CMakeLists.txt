@@ -4,7 +4,8 @@ add_executable(sim_tests
   calibration_test.cpp
   config_test.cpp
   metrics_test.cpp
-  pipeline_pose_test.cpp)
+  pipeline_pose_test.cpp
+  commission_lockstep_test.cpp)
 target_link_libraries(sim_tests PRIVATE boomdamp_lockstep GTest::gtest_main)
 target_compile_definitions(sim_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 gtest_discover_tests(sim_tests PROPERTIES LABELS sim)

@@ -57,6 +57,24 @@ sed -i 's/end_s = 9/end_s = 2.3/' "$scen"
 "$sim" run --plant "$assets/plants/default.toml" --scenario "$scen" --json >/dev/null || fail "two excitations"
 rm -f "$scen"
 
+# Issue 17: `commission --json` carries the issue's keys (a contract for scripts), each a number
+# or a list of numbers, the procedure done on the default plant.
+"$sim" commission --plant "$assets/plants/default.toml" --json | python3 -c '
+import json, sys
+j = json.load(sys.stdin)
+keys = ["valve_dead_band", "valve_offset", "valve_gain_positive", "valve_gain_negative",
+        "valve_hysteresis", "identified_frequencies_hz", "identified_damping_ratios", "fit_quality",
+        "suggested_c_N_per_m", "suggested_d_Ns_per_m", "predicted_settle_s", "tip_excursion_max_m",
+        "piston_travel_max_m", "duration_s"]
+for k in keys:
+    assert k in j, k
+    v = j[k]
+    assert all(isinstance(x, (int, float)) for x in (v if isinstance(v, list) else [v])), (k, v)
+assert j["valve"]["ok"] and j["boom"]["ok"] and j["suggestion"]["ok"], j
+assert len(j["identified_frequencies_hz"]) >= 2, j["identified_frequencies_hz"]
+assert 0 < j["duration_s"] <= 180 and 0 < j["piston_travel_max_m"] <= 0.02, j
+' || fail "commission --json: the issue 17 keys"
+
 "$sim" --help >/dev/null || fail "--help"
 "$sim" run --help >/dev/null || fail "run --help"
 for bad in "" "modes" "modes --plant" "run --plant x.toml" "frobnicate" "modes --plant $assets/plants/default.toml --c 1"; do

@@ -179,6 +179,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   // Commissioning test signals (daemon/commission): only from STANDBY with the sensors ready and
   // nothing active, and only while the technician holds the hold-to-run control. Anything else
   // ends the test in this very cycle, and the output check below holds the valve.
+  // coverage: output-check begin
   commission::TestOutput test_out{};
   const bool test_stop = requests_.test_stop.exchange(false, std::memory_order_acq_rel);
   if (requests_.test_pending.load(std::memory_order_acquire)) {
@@ -210,6 +211,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
       test_out = test_.step(meas_, period_s_);
     }
   }
+  // coverage: output-check end
 
   // Output check: only the supervisor's kControl with a finite, in-range command drives the valve.
   // coverage: output-check begin (scripts/coverage holds these lines at 100 %)
