@@ -36,12 +36,9 @@ namespace commission = boomdamp::commission;
 namespace {
 
 json test_run_json(const sim::TestRun& r) {
-  return json{{"state", r.state},
-              {"abort_reason", r.abort_reason},
-              {"start_s", r.start_s},
-              {"end_s", r.end_s},
-              {"hold_s", r.hold_s},
-              {"hold_after_cause_s", r.hold_after_cause_s}};
+  return json{{"state", r.state},     {"abort_reason", r.abort_reason},
+              {"start_s", r.start_s}, {"end_s", r.end_s},
+              {"hold_s", r.hold_s},   {"hold_after_cause_s", r.hold_after_cause_s}};
 }
 
 // `commission`: the keys first (a contract), then what a designer needs to judge them.
@@ -51,10 +48,10 @@ json commission_json(const sim::CommissionResult& r) {
   const commission::Suggestion& s = r.suggestion;
   json curve = json::object();
   if (v.ok) {
-    curve["command"] = std::vector<double>(v.curve.command.begin(),
-                                           v.curve.command.begin() + v.curve.size);
-    curve["opening"] = std::vector<double>(v.curve.opening.begin(),
-                                           v.curve.opening.begin() + v.curve.size);
+    curve["command"] =
+        std::vector<double>(v.curve.command.begin(), v.curve.command.begin() + v.curve.size);
+    curve["opening"] =
+        std::vector<double>(v.curve.opening.begin(), v.curve.opening.begin() + v.curve.size);
   }
   json edges = json::array();
   for (const commission::EdgeLine& e : v.lines) {
@@ -62,62 +59,64 @@ json commission_json(const sim::CommissionResult& r) {
   }
   json steps = json::array();
   for (const commission::StepResult& st : r.valve_steps) {
-    steps.push_back({{"command", st.command}, {"velocity_m_s", st.velocity_m_s}, {"sweep", st.sweep},
-                     {"pressure_A_Pa", st.pressure_A_Pa}, {"pressure_B_Pa", st.pressure_B_Pa}});
+    steps.push_back({{"command", st.command},
+                     {"velocity_m_s", st.velocity_m_s},
+                     {"sweep", st.sweep},
+                     {"pressure_A_Pa", st.pressure_A_Pa},
+                     {"pressure_B_Pa", st.pressure_B_Pa}});
   }
-  return json{
-      {"valve_dead_band", v.dead_band},
-      {"valve_offset", v.offset},
-      {"valve_gain_positive", v.gain_positive},
-      {"valve_gain_negative", v.gain_negative},
-      {"valve_hysteresis", v.hysteresis},
-      {"identified_frequencies_hz", b.frequencies_hz},
-      {"identified_damping_ratios", b.damping_ratios},
-      {"fit_quality", b.fit_quality},
-      {"suggested_c_N_per_m", s.c_N_per_m},
-      {"suggested_d_Ns_per_m", s.d_Ns_per_m},
-      {"predicted_settle_s", s.predicted_settle_s},
-      {"tip_excursion_max_m", r.tip_excursion_max_m},
-      {"piston_travel_max_m", r.piston_travel_max_m},
-      {"duration_s", r.duration_s},
-      {"valve",
-       {{"ran", r.valve_ran},
-        {"ok", v.ok},
-        {"reason", v.reason},
-        {"run", test_run_json(r.valve_run)},
-        {"edge_positive", v.edge_positive},
-        {"edge_negative", v.edge_negative},
-        {"edges_by_sweep", edges},
-        {"steps", steps},
-        {"proposed_valve_curve", curve},
-        {"true",
-         {{"dead_band", r.valve_dead_band_true},
-          {"offset", r.valve_offset_true},
-          {"hysteresis", r.valve_hysteresis_true},
-          {"gain_positive", r.valve_gain_positive_true},
-          {"gain_negative", r.valve_gain_negative_true}}}}},
-      {"boom",
-       {{"ran", r.boom_ran},
-        {"ok", b.ok},
-        {"reason", b.reason},
-        {"run", test_run_json(r.boom_run)},
-        {"amplitudes_N", b.amplitudes_N},
-        {"force_swing_N", b.force_swing_N},
-        {"noise_N", b.noise_N},
-        {"oil_stiffness_N_per_m", b.oil_stiffness_N_per_m},
-        {"model_fit_quality", b.model_fit_quality},
-        {"direct_stiffness_N_per_m", b.direct_stiffness_N_per_m},
-        {"residue_alpha", b.residue_alpha},
-        {"residue_beta", b.residue_beta}}},
-      {"suggestion",
-       {{"ok", s.ok},
-        {"reason", s.reason},
-        {"decay_rate_1_s", s.decay_rate_1_s},
-        {"current_decay_rate_1_s", s.current_decay_rate_1_s},
-        {"on_limit", s.on_limit}}},
-      {"tip_travel_max_m", r.tip_travel_max_m},
-      {"piston_speed_max_m_s", r.piston_speed_max_m_s},
-      {"faults", r.faults}};
+  return json{{"valve_dead_band", v.dead_band},
+              {"valve_offset", v.offset},
+              {"valve_gain_positive", v.gain_positive},
+              {"valve_gain_negative", v.gain_negative},
+              {"valve_hysteresis", v.hysteresis},
+              {"identified_frequencies_hz", b.frequencies_hz},
+              {"identified_damping_ratios", b.damping_ratios},
+              {"fit_quality", b.fit_quality},
+              {"suggested_c_N_per_m", s.c_N_per_m},
+              {"suggested_d_Ns_per_m", s.d_Ns_per_m},
+              {"predicted_settle_s", s.predicted_settle_s},
+              {"tip_excursion_max_m", r.tip_excursion_max_m},
+              {"piston_travel_max_m", r.piston_travel_max_m},
+              {"duration_s", r.duration_s},
+              {"valve",
+               {{"ran", r.valve_ran},
+                {"ok", v.ok},
+                {"reason", v.reason},
+                {"run", test_run_json(r.valve_run)},
+                {"edge_positive", v.edge_positive},
+                {"edge_negative", v.edge_negative},
+                {"edges_by_sweep", edges},
+                {"steps", steps},
+                {"proposed_valve_curve", curve},
+                {"true",
+                 {{"dead_band", r.valve_dead_band_true},
+                  {"offset", r.valve_offset_true},
+                  {"hysteresis", r.valve_hysteresis_true},
+                  {"gain_positive", r.valve_gain_positive_true},
+                  {"gain_negative", r.valve_gain_negative_true}}}}},
+              {"boom",
+               {{"ran", r.boom_ran},
+                {"ok", b.ok},
+                {"reason", b.reason},
+                {"run", test_run_json(r.boom_run)},
+                {"amplitudes_N", b.amplitudes_N},
+                {"force_swing_N", b.force_swing_N},
+                {"noise_N", b.noise_N},
+                {"oil_stiffness_N_per_m", b.oil_stiffness_N_per_m},
+                {"model_fit_quality", b.model_fit_quality},
+                {"direct_stiffness_N_per_m", b.direct_stiffness_N_per_m},
+                {"residue_alpha", b.residue_alpha},
+                {"residue_beta", b.residue_beta}}},
+              {"suggestion",
+               {{"ok", s.ok},
+                {"reason", s.reason},
+                {"decay_rate_1_s", s.decay_rate_1_s},
+                {"current_decay_rate_1_s", s.current_decay_rate_1_s},
+                {"on_limit", s.on_limit}}},
+              {"tip_travel_max_m", r.tip_travel_max_m},
+              {"piston_speed_max_m_s", r.piston_speed_max_m_s},
+              {"faults", r.faults}};
 }
 
 json modes_json(const sim::ModalResult& m) {
@@ -297,34 +296,34 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
               const int l = design[i].levels[k];
               levels[set.parameters[k].name] = l < 0 ? "low" : l > 0 ? "high" : "nominal";
             }
-            row.j = json{{"corner", design[i].name},
-                         {"levels", levels},
-                         {"ok", row.ok},
-                         {"valve_dead_band", r.valve.dead_band},
-                         {"valve_dead_band_true", vc.dead_band},
-                         {"valve_offset", r.valve.offset},
-                         {"valve_offset_true", vc.offset},
-                         {"valve_hysteresis", r.valve.hysteresis},
-                         {"valve_hysteresis_true", vc.hysteresis},
-                         {"identified_frequencies_hz", r.boom.frequencies_hz},
-                         {"blocked_frequencies_hz_true",
-                          std::vector<double>(blocked.frequencies_hz.begin(),
-                                              blocked.frequencies_hz.begin() +
-                                                  std::min<std::size_t>(3, blocked.frequencies_hz.size()))},
-                         {"fit_quality", r.boom.fit_quality},
-                         {"suggested_c_N_per_m", r.suggestion.c_N_per_m},
-                         {"suggested_d_Ns_per_m", r.suggestion.d_Ns_per_m},
-                         {"tune_c_N_per_m", tuned.c_N_per_m},
-                         {"tune_d_Ns_per_m", tuned.d_Ns_per_m},
-                         {"knock_decay_rate_suggested_1_s", on_suggested},
-                         {"knock_decay_rate_tune_1_s", on_tuned},
-                         {"decay_rate_ratio", row.ratio},
-                         {"duration_s", r.duration_s},
-                         {"piston_travel_max_m", r.piston_travel_max_m},
-                         {"tip_excursion_max_m", r.tip_excursion_max_m},
-                         {"reasons",
-                          {r.valve.reason, r.boom.reason, r.suggestion.reason}},
-                         {"faults", r.faults}};
+            row.j = json{
+                {"corner", design[i].name},
+                {"levels", levels},
+                {"ok", row.ok},
+                {"valve_dead_band", r.valve.dead_band},
+                {"valve_dead_band_true", vc.dead_band},
+                {"valve_offset", r.valve.offset},
+                {"valve_offset_true", vc.offset},
+                {"valve_hysteresis", r.valve.hysteresis},
+                {"valve_hysteresis_true", vc.hysteresis},
+                {"identified_frequencies_hz", r.boom.frequencies_hz},
+                {"blocked_frequencies_hz_true",
+                 std::vector<double>(blocked.frequencies_hz.begin(),
+                                     blocked.frequencies_hz.begin() +
+                                         std::min<std::size_t>(3, blocked.frequencies_hz.size()))},
+                {"fit_quality", r.boom.fit_quality},
+                {"suggested_c_N_per_m", r.suggestion.c_N_per_m},
+                {"suggested_d_Ns_per_m", r.suggestion.d_Ns_per_m},
+                {"tune_c_N_per_m", tuned.c_N_per_m},
+                {"tune_d_Ns_per_m", tuned.d_Ns_per_m},
+                {"knock_decay_rate_suggested_1_s", on_suggested},
+                {"knock_decay_rate_tune_1_s", on_tuned},
+                {"decay_rate_ratio", row.ratio},
+                {"duration_s", r.duration_s},
+                {"piston_travel_max_m", r.piston_travel_max_m},
+                {"tip_excursion_max_m", r.tip_excursion_max_m},
+                {"reasons", {r.valve.reason, r.boom.reason, r.suggestion.reason}},
+                {"faults", r.faults}};
           } catch (const std::exception& e) {
             row.j = json{{"corner", design[i].name}, {"ok", false}, {"error", e.what()}};
           }

@@ -44,7 +44,8 @@ struct Tracker {
     const double k = den > 0 ? (n * syz - sy * sz) / den : 0.0;
     const double a = (sz - k * sy) / n;
     double worst = 0;
-    for (std::size_t i = 0; i < ys.size(); ++i) worst = std::max(worst, std::abs(zs[i] - a - k * ys[i]));
+    for (std::size_t i = 0; i < ys.size(); ++i)
+      worst = std::max(worst, std::abs(zs[i] - a - k * ys[i]));
     return worst;
   }
 };
@@ -52,7 +53,8 @@ struct Tracker {
 }  // namespace
 
 CommissionResult run_commission(const PlantConfig& config, const CommissionOptions& opt) {
-  if (!config.cylinder) throw std::invalid_argument(config.file + ": commissioning needs a [cylinder]");
+  if (!config.cylinder)
+    throw std::invalid_argument(config.file + ": commissioning needs a [cylinder]");
   const daemon::DaemonConfig dcfg = daemon::load_daemon_config(
       opt.config_path.empty() ? daemon::default_config_path() : opt.config_path);
   const control::ControllerParams& params = dcfg.controller;
@@ -114,9 +116,8 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
           loop.status().test_state.load(std::memory_order_acquire));
       if (st == commission::TestState::kRunning) started = true;
       if (started || st == commission::TestState::kAborted) track.add(truck.truth());
-      if (cause_s < 0 &&
-          (loop.supervisor().output().active.any() ||
-           (opt.release_at_s && t >= *opt.release_at_s))) {
+      if (cause_s < 0 && (loop.supervisor().output().active.any() ||
+                          (opt.release_at_s && t >= *opt.release_at_s))) {
         cause_s = t;
       }
       if (st == commission::TestState::kDone || st == commission::TestState::kAborted) {

@@ -174,7 +174,8 @@ std::vector<RecordSample> synthetic_ringdowns(double amplitude_N, double noise_N
       if (ring) {
         for (int i = 0; i < 2; ++i) {
           const double w = 2 * kPi * f[i];
-          F += amplitude_N * a[i] * std::exp(-z[i] * w * s) * std::cos(w * std::sqrt(1 - z[i] * z[i]) * s);
+          F += amplitude_N * a[i] * std::exp(-z[i] * w * s) *
+               std::cos(w * std::sqrt(1 - z[i] * z[i]) * s);
         }
       }
       RecordSample r;
@@ -237,7 +238,8 @@ TEST(CommissionSuggest, TheClosedLoopOfAMassIsTheTextbooks) {
   fit.oil_stiffness_N_per_m = k;
   for (const auto& [c, d] : {std::pair{1.5e6, 9e5}, std::pair{3e6, 1.2e6}, std::pair{6e6, 2e6}}) {
     ASSERT_LT(d * d, 4 * m * c);
-    EXPECT_NEAR(closed_loop_decay_rate(fit, c, d), d / (2 * m), 1e-3 * d / (2 * m)) << c << " " << d;
+    EXPECT_NEAR(closed_loop_decay_rate(fit, c, d), d / (2 * m), 1e-3 * d / (2 * m))
+        << c << " " << d;
   }
   // Overdamped: the slow real root.
   const double c = 3e5, d = 4e6;
@@ -253,7 +255,8 @@ TEST(CommissionSuggest, TheClosedLoopOfAMassIsTheTextbooks) {
   EXPECT_LE(s.d_Ns_per_m, p.d_max_Ns_per_m);
   const double best = std::sqrt(p.c_max_N_per_m / m);
   EXPECT_NEAR(s.decay_rate_1_s, best, 0.01 * best);
-  EXPECT_NEAR(s.d_Ns_per_m, 2 * std::sqrt(m * p.c_max_N_per_m), 0.05 * 2 * std::sqrt(m * p.c_max_N_per_m));
+  EXPECT_NEAR(s.d_Ns_per_m, 2 * std::sqrt(m * p.c_max_N_per_m),
+              0.05 * 2 * std::sqrt(m * p.c_max_N_per_m));
   EXPECT_NEAR(s.predicted_settle_s, 3 / s.decay_rate_1_s, 1e-9);
 }
 

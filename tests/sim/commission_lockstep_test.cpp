@@ -41,7 +41,8 @@ TEST(CommissionLockstep, TheBoomsFirstModesAreTheBlockedModes) {
   const ModalResult blocked = analyse_blocked(load_plant(kAssets + "/plants/default.toml"));
   ASSERT_GE(r.boom.frequencies_hz.size(), 2U);
   for (int i = 0; i < 2; ++i) {
-    EXPECT_NEAR(r.boom.frequencies_hz[i], blocked.frequencies_hz[i], 0.03 * blocked.frequencies_hz[i])
+    EXPECT_NEAR(r.boom.frequencies_hz[i], blocked.frequencies_hz[i],
+                0.03 * blocked.frequencies_hz[i])
         << "mode " << i;
   }
   EXPECT_GT(r.boom.fit_quality, 0.95);

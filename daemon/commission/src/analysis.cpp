@@ -19,7 +19,8 @@ constexpr double kPi = std::numbers::pi;
 // the encoder's 10 um make their speed a guess.
 constexpr double kFitMinSpeed_m_s = 0.001;
 
-EdgeLine fit_edge(std::span<const StepResult> steps, int sweep, const control::ControllerParams& p) {
+EdgeLine fit_edge(std::span<const StepResult> steps, int sweep,
+                  const control::ControllerParams& p) {
   const double sign = (sweep == 0 || sweep == 3) ? 1.0 : -1.0;
   const bool rising = sweep <= 1;
   // The steps of the sweep in order; the fit takes the run of moving steps at its open end: a
@@ -113,7 +114,8 @@ std::vector<std::complex<double>> roots(Poly p) {
   if (p.size() < 2) return out;
   const auto n = static_cast<Eigen::Index>(p.size() - 1);
   Eigen::MatrixXd comp = Eigen::MatrixXd::Zero(n, n);
-  for (Eigen::Index k = 0; k < n; ++k) comp(0, k) = -p[static_cast<std::size_t>(n - 1 - k)] / p.back();
+  for (Eigen::Index k = 0; k < n; ++k)
+    comp(0, k) = -p[static_cast<std::size_t>(n - 1 - k)] / p.back();
   for (Eigen::Index k = 1; k < n; ++k) comp(k, k - 1) = 1.0;
   Eigen::EigenSolver<Eigen::MatrixXd> es(comp, false);
   for (Eigen::Index i = 0; i < n; ++i) out.push_back(es.eigenvalues()(i));
@@ -158,8 +160,8 @@ ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerP
   static const char* const kSweep[4] = {"+ rising", "- rising", "- falling", "+ falling"};
   for (int s = 0; s < 4; ++s) {
     if (!f.lines[s].ok) {
-      f.reason = std::string("the valve did not open measurably on the ") + kSweep[s] +
-                 " sweep (" + std::to_string(f.lines[s].points) +
+      f.reason = std::string("the valve did not open measurably on the ") + kSweep[s] + " sweep (" +
+                 std::to_string(f.lines[s].points) +
                  " steps moved the piston; 2 are needed): raise command_max, or check the valve";
       return f;
     }
@@ -292,9 +294,9 @@ BoomFit identify_boom(std::span<const RecordSample> rec) {
   Eigen::Index m = 0;
   while (m < order && sv(m) > 1e-9 * sv(0)) ++m;
   const Eigen::VectorXd isq = sv.head(m).cwiseSqrt().cwiseInverse();
-  const Eigen::MatrixXd Ar = isq.asDiagonal() *
-                             (svd.matrixU().leftCols(m).transpose() * H1 * svd.matrixV().leftCols(m)) *
-                             isq.asDiagonal();
+  const Eigen::MatrixXd Ar =
+      isq.asDiagonal() * (svd.matrixU().leftCols(m).transpose() * H1 * svd.matrixV().leftCols(m)) *
+      isq.asDiagonal();
   Eigen::EigenSolver<Eigen::MatrixXd> es(Ar, false);
   struct Mode {
     std::complex<double> z;
@@ -321,8 +323,8 @@ BoomFit identify_boom(std::span<const RecordSample> rec) {
     std::size_t rows = 0;
     for (const Segment& s : segs) rows += s.end - s.begin;
     const std::size_t per = 2 * ms.size() + 1;
-    Eigen::MatrixXd X =
-        Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(per * segs.size()));
+    Eigen::MatrixXd X = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rows),
+                                              static_cast<Eigen::Index>(per * segs.size()));
     Eigen::VectorXd yv(static_cast<Eigen::Index>(rows));
     Eigen::Index row = 0;
     for (std::size_t si = 0; si < segs.size(); ++si) {
@@ -525,7 +527,8 @@ double closed_loop_decay_rate(const BoomFit& fit, double c, double d) {
 Suggestion suggest_spring_damper(const BoomFit& fit, const control::ControllerParams& p) {
   Suggestion s;
   if (!fit.ok || fit.residue_alpha.empty()) {
-    s.reason = "no boom model: " + (fit.reason.empty() ? std::string("identify first") : fit.reason);
+    s.reason =
+        "no boom model: " + (fit.reason.empty() ? std::string("identify first") : fit.reason);
     return s;
   }
   // Over the technician's limits, log-spaced, then a pattern search from the best grid point.

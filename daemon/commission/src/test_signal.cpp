@@ -91,16 +91,18 @@ const char* plan_problem(const TestPlan& p) noexcept {
       !in(p.pulse_command_negative, -p.command_max, 0)) {
     return "pulse commands outside +-command_max";
   }
-  if (!in(p.sweep_pause_s, 0, 5) || !in(p.kick_s, 0.02, 1) || !in(p.kick_command, 0, 0.1) || !in(p.compression_A_m_per_Pa, -1e-7, 1e-7) ||
-      !in(p.compression_B_m_per_Pa, -1e-7, 1e-7)) {
+  if (!in(p.sweep_pause_s, 0, 5) || !in(p.kick_s, 0.02, 1) || !in(p.kick_command, 0, 0.1) ||
+      !in(p.compression_A_m_per_Pa, -1e-7, 1e-7) || !in(p.compression_B_m_per_Pa, -1e-7, 1e-7)) {
     return "sweep_pause_s or the compression terms out of range";
   }
-  if (!in(p.pulse_s, 0.02, 1) || !in(p.ringdown_s, 2, 30)) return "pulse or ringdown time out of range";
+  if (!in(p.pulse_s, 0.02, 1) || !in(p.ringdown_s, 2, 30))
+    return "pulse or ringdown time out of range";
   if (!in(p.return_edge_positive, 0, p.command_max) ||
       !in(p.return_edge_negative, -p.command_max, 0)) {
     return "return edges outside +-command_max";
   }
-  if (!in(p.return_ramp_per_s, 1e-3, 0.2) || !in(p.return_speed_m_s, 5e-4, p.piston_speed_max_m_s) ||
+  if (!in(p.return_ramp_per_s, 1e-3, 0.2) ||
+      !in(p.return_speed_m_s, 5e-4, p.piston_speed_max_m_s) ||
       !in(p.return_tolerance_m, 1e-4, 0.005) || !in(p.return_timeout_s, 1, 30) ||
       !in(p.end_rest_s, 0, 5)) {
     return "return settings out of range";
@@ -187,8 +189,8 @@ double TestSignal::progress() const noexcept {
     case Phase::kPulse:
     case Phase::kRingdown:
       return 0.05 + 0.2 * boom_part_ +
-             0.2 * std::min(1.0, phase_t_ / (phase_ == Phase::kPulse ? plan_.pulse_s
-                                                                      : plan_.ringdown_s));
+             0.2 * std::min(1.0, phase_t_ /
+                                     (phase_ == Phase::kPulse ? plan_.pulse_s : plan_.ringdown_s));
     case Phase::kReturn:
       return 0.9;
     case Phase::kEndRest:
@@ -227,8 +229,8 @@ void TestSignal::finish_step(const control::Measurements&) noexcept {
     if (moving && first_motion_[side] == 0) first_motion_[side] = magnitude_;
     // The travel guard keeps room for the rest of the sweeps within the bound.
     const bool far = std::abs(y_ - y_start_) > 0.6 * plan_.piston_travel_max_m;
-    if (sign * v >= plan_.sweep_stop_speed_m_s || magnitude_ + plan_.command_step > plan_.command_max ||
-        far) {
+    if (sign * v >= plan_.sweep_stop_speed_m_s ||
+        magnitude_ + plan_.command_step > plan_.command_max || far) {
       top_magnitude_[side] = magnitude_;
       next_sweep();
       return;
@@ -258,8 +260,9 @@ bool TestSignal::next_sweep() noexcept {
   // kick at the top that sets the valve's play as the rising sweep left it. Its first steps may
   // still only take up the play at the top's speed; the analysis skips those.
   const int side = (sweep_ == 0 || sweep_ == 3) ? 0 : 1;
-  magnitude_ = sweep_ <= 1 ? plan_.command_step
-                           : std::max(plan_.command_step, top_magnitude_[side] - plan_.command_step);
+  magnitude_ = sweep_ <= 1
+                   ? plan_.command_step
+                   : std::max(plan_.command_step, top_magnitude_[side] - plan_.command_step);
   return true;
 }
 

@@ -193,8 +193,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   if (test_.running()) {
     const std::uint64_t held = requests_.test_hold_ns.load(std::memory_order_acquire);
     // A stamp from the future is the panel's clock read after this cycle's: fresh.
-    const bool hold_fresh =
-        held != 0 && (held >= now_ns || now_ns - held <= kTestHoldTimeoutNs);
+    const bool hold_fresh = held != 0 && (held >= now_ns || now_ns - held <= kTestHoldTimeoutNs);
     commission::AbortReason why = commission::AbortReason::kNone;
     if (test_stop) {
       why = commission::AbortReason::kStopped;

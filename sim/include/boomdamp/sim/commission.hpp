@@ -30,8 +30,8 @@ struct CommissionOptions {
 };
 
 struct TestRun {
-  std::string state;         // done | aborted (commission::state_name)
-  std::string abort_reason;  // commission::abort_name
+  std::string state;              // done | aborted (commission::state_name)
+  std::string abort_reason;       // commission::abort_name
   double start_s = 0, end_s = 0;  // run time
   // An abort: when the valve took its first held command after the cause (the run's time; the
   // valve's own view, one period after the daemon's cycle sent it), and how long after the

@@ -28,17 +28,17 @@ enum class TestKind : std::uint8_t { kNone = 0, kValve = 1, kBoom = 2 };
 enum class TestState : std::uint8_t { kIdle = 0, kRunning = 1, kDone = 2, kAborted = 3 };
 enum class AbortReason : std::uint8_t {
   kNone = 0,
-  kNotAtRest = 1,     // the piston kept moving with the valve held (rest_timeout_s)
-  kCondition = 2,     // a watchdog condition became active (valve held in that cycle)
-  kReleased = 3,      // the technician let go of the hold-to-run control
-  kStopped = 4,       // the technician (or the daemon stopping) asked for the stop
-  kNotStandby = 5,    // the supervisor left STANDBY (damping requested, a fault latched)
-  kTravel = 6,        // the piston left its travel bound
-  kSpeed = 7,         // the piston moved faster than the speed bound
-  kRecordFull = 8,    // the test ran longer than its record holds
-  kBadPlan = 9,       // the plan's numbers are out of their bounds
-  kNotReady = 10,     // refused at the start: not in STANDBY, sensors not ready, a condition
-  kNoReturn = 11,     // the piston did not come back to its start in time
+  kNotAtRest = 1,   // the piston kept moving with the valve held (rest_timeout_s)
+  kCondition = 2,   // a watchdog condition became active (valve held in that cycle)
+  kReleased = 3,    // the technician let go of the hold-to-run control
+  kStopped = 4,     // the technician (or the daemon stopping) asked for the stop
+  kNotStandby = 5,  // the supervisor left STANDBY (damping requested, a fault latched)
+  kTravel = 6,      // the piston left its travel bound
+  kSpeed = 7,       // the piston moved faster than the speed bound
+  kRecordFull = 8,  // the test ran longer than its record holds
+  kBadPlan = 9,     // the plan's numbers are out of their bounds
+  kNotReady = 10,   // refused at the start: not in STANDBY, sensors not ready, a condition
+  kNoReturn = 11,   // the piston did not come back to its start in time
 };
 const char* abort_name(AbortReason r) noexcept;
 const char* kind_name(TestKind k) noexcept;
@@ -50,15 +50,15 @@ struct TestPlan {
   TestKind kind = TestKind::kValve;
   double piston_travel_max_m = 0.02;  // |y - y_start| beyond this: abort (valve held)
   double piston_speed_max_m_s = 0.02;
-  double rest_s = 1.0;            // valve held, the boom must be still, before the first step
+  double rest_s = 1.0;  // valve held, the boom must be still, before the first step
   double rest_speed_max_m_s = 0.001;
-  double rest_timeout_s = 15.0;   // no still window of rest_s by then: not_at_rest
+  double rest_timeout_s = 15.0;  // no still window of rest_s by then: not_at_rest
   // Valve test.
-  double command_step = 0.004;     // per step, through the dead band
-  double command_max = 0.3;        // |u| no step exceeds (a valve that has not opened by then is
-                                   // refused by the analysis)
-  double step_settle_s = 0.10;     // spool, counterbalance valves and the speed settle...
-  double step_measure_s = 0.15;    // ...then the speed is measured over this window
+  double command_step = 0.004;   // per step, through the dead band
+  double command_max = 0.3;      // |u| no step exceeds (a valve that has not opened by then is
+                                 // refused by the analysis)
+  double step_settle_s = 0.10;   // spool, counterbalance valves and the speed settle...
+  double step_measure_s = 0.15;  // ...then the speed is measured over this window
   double sweep_stop_speed_m_s = 0.006;  // a rising sweep ends at this speed (travel: ~4 mm)
   double moving_speed_m_s = 0.001;      // below: the valve is closed (a falling sweep ends)
   double sweep_pause_s = 1.0;           // valve held between the sweeps
@@ -100,8 +100,8 @@ enum class Phase : std::uint8_t {
   kRingdown = 4,  // boom test: valve held, the boom rings
   kReturn = 5,
   kEndRest = 6,
-  kPause = 7,     // valve test: held between two sweeps
-  kKick = 8,      // valve test: the + falling sweep's start at the + top (the play set rising)
+  kPause = 7,  // valve test: held between two sweeps
+  kKick = 8,   // valve test: the + falling sweep's start at the + top (the play set rising)
 };
 
 struct RecordSample {
