@@ -12,9 +12,6 @@
 namespace boomdamp::sim {
 namespace {
 
-// The boom test's pulse speed: enough force swing to stand 20x out of the strain gauges' noise
-// through a 12 s ringdown, with the tip moving no more than ~40 mm rigidly (2.4 mm of piston).
-constexpr double kPulseSpeed_m_s = 0.006;
 // Between the tests: the valve held until the boom is still (the first test's swing decays at
 // the blocked boom's ~0.04 1/s, so this is not a wait for silence, only for the step to pass).
 constexpr double kPause_s = 2.0;
@@ -140,14 +137,21 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
     run.end_s = t;
   };
 
-  const double edge_pos = control::invert_valve_curve(params.valve_curve, 1e-9, 0.0);
-  const double edge_neg = control::invert_valve_curve(params.valve_curve, -1e-9, 0.0);
+  // What the daemon's server does: the plan from the config, the measured valve, and the
+  // sensors of now (as the bus delivered them).
+  const auto sensed = [&] {
+    const SensorReadings& r = truck.node().sensors().readings();
+    control::Measurements m;
+    m.rod_force_N = r.rod_force_N;
+    m.piston_position_m = r.piston_position_m;
+    m.supply_pressure_Pa = r.supply_pressure_Pa;
+    m.pressure_A_Pa = r.pressure_A_Pa;
+    m.pressure_B_Pa = r.pressure_B_Pa;
+    return m;
+  };
   if (opt.valve) {
-    commission::TestPlan plan;
-    plan.kind = commission::TestKind::kValve;
-    plan.return_edge_positive = edge_pos;
-    plan.return_edge_negative = edge_neg;
-    commission::set_compression(plan, params, truck.truth().piston_position_m);
+    const commission::TestPlan plan =
+        commission::make_plan(commission::TestKind::kValve, params, sensed(), nullptr);
     res.valve_ran = true;
     run_test(plan, res.valve_run);
     const commission::TestSignal& ts = truck.loop().test_signal();
@@ -162,32 +166,9 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
     for (double w = 0; w < kPause_s; w += dt) period(false);
   }
   if (opt.boom) {
-    commission::TestPlan plan;
-    plan.kind = commission::TestKind::kBoom;
-    // The pulse: the command that gives kPulseSpeed_m_s at the pressures of the held boom, from
-    // the measured edges and gains if there are some, else from the config's curve.
-    control::Measurements m;
-    const Truth tr = truck.truth();
-    m.supply_pressure_Pa = tr.p0_Pa;
-    m.pressure_A_Pa = tr.p_A_Pa;
-    m.pressure_B_Pa = tr.p_B_Pa;
-    const double o_pos = control::opening_for_velocity(params, kPulseSpeed_m_s, m);
-    const double o_neg = control::opening_for_velocity(params, -kPulseSpeed_m_s, m);
-    if (opt.pulse_from_measured_valve && res.valve.ok) {
-      plan.pulse_command_positive =
-          res.valve.edge_positive + o_pos / (res.valve.gain_positive / (1 - res.valve.dead_band));
-      plan.pulse_command_negative =
-          res.valve.edge_negative + o_neg / (res.valve.gain_negative / (1 - res.valve.dead_band));
-      plan.return_edge_positive = res.valve.edge_positive;
-      plan.return_edge_negative = res.valve.edge_negative;
-    } else {
-      plan.pulse_command_positive = control::invert_valve_curve(params.valve_curve, o_pos, 0.0);
-      plan.pulse_command_negative = control::invert_valve_curve(params.valve_curve, o_neg, 0.0);
-      plan.return_edge_positive = edge_pos;
-      plan.return_edge_negative = edge_neg;
-    }
-    plan.pulse_command_positive = std::clamp(plan.pulse_command_positive, 0.0, plan.command_max);
-    plan.pulse_command_negative = std::clamp(plan.pulse_command_negative, -plan.command_max, 0.0);
+    const commission::TestPlan plan =
+        commission::make_plan(commission::TestKind::kBoom, params, sensed(),
+                              opt.pulse_from_measured_valve && res.valve.ok ? &res.valve : nullptr);
     res.boom_ran = true;
     run_test(plan, res.boom_run);
     const commission::TestSignal& ts = truck.loop().test_signal();

@@ -187,6 +187,38 @@ ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerP
   return f;
 }
 
+TestPlan make_plan(TestKind kind, const control::ControllerParams& p,
+                   const control::Measurements& now, const ValveFit* measured) {
+  // The pulse's peak speed: a ringdown of ~20x the strain gauges' noise on the default boom, and
+  // the piston's ring on its oil column (up to ~2.5x the peak) inside the speed bound.
+  constexpr double kPulseSpeed_m_s = 0.006;
+  TestPlan plan;
+  plan.kind = kind;
+  set_compression(plan, p, now.piston_position_m);
+  const double o_pos = control::opening_for_velocity(p, kPulseSpeed_m_s, now);
+  const double o_neg = control::opening_for_velocity(p, -kPulseSpeed_m_s, now);
+  if (measured != nullptr && measured->ok) {
+    plan.return_edge_positive = measured->edge_positive;
+    plan.return_edge_negative = measured->edge_negative;
+    const double span = 1 - measured->dead_band;
+    plan.pulse_command_positive = measured->edge_positive + o_pos * span / measured->gain_positive;
+    plan.pulse_command_negative = measured->edge_negative + o_neg * span / measured->gain_negative;
+  } else {
+    plan.return_edge_positive = control::invert_valve_curve(p.valve_curve, 1e-9, 0.0);
+    plan.return_edge_negative = control::invert_valve_curve(p.valve_curve, -1e-9, 0.0);
+    plan.pulse_command_positive = control::invert_valve_curve(p.valve_curve, o_pos, 0.0);
+    plan.pulse_command_negative = control::invert_valve_curve(p.valve_curve, o_neg, 0.0);
+  }
+  const auto clamp = [&](double x, double lo, double hi) {
+    return std::isfinite(x) ? std::clamp(x, lo, hi) : 0.0;
+  };
+  plan.return_edge_positive = clamp(plan.return_edge_positive, 0.0, plan.command_max);
+  plan.return_edge_negative = clamp(plan.return_edge_negative, -plan.command_max, 0.0);
+  plan.pulse_command_positive = clamp(plan.pulse_command_positive, 0.0, plan.command_max);
+  plan.pulse_command_negative = clamp(plan.pulse_command_negative, -plan.command_max, 0.0);
+  return plan;
+}
+
 BoomFit identify_boom(std::span<const RecordSample> rec) {
   BoomFit fit;
   if (rec.size() < 100) {
@@ -204,20 +236,14 @@ BoomFit identify_boom(std::span<const RecordSample> rec) {
   fit.sample_time_s = T;
   const std::vector<Block> blocks = decimate(rec, D);
 
-  // The rest before the first pulse: the levels the ARX works about.
-  double rn = 0, rest_force = 0, rest_position = 0;
-  for (const Block& b : blocks) {
-    if (b.phase != Phase::kRest || !b.uniform) continue;
-    rn += 1;
-    rest_force += b.force;
-    rest_position += b.position;
-  }
-  if (rn < 10) {
+  // A boom test begins at rest (the test signal waited for it): a record without is not one.
+  const auto rest_blocks = std::count_if(blocks.begin(), blocks.end(), [](const Block& b) {
+    return b.phase == Phase::kRest && b.uniform;
+  });
+  if (rest_blocks < 10) {
     fit.reason = "no rest before the excitation in the record";
     return fit;
   }
-  rest_force /= rn;
-  rest_position /= rn;
   // The strain gauges' noise from sample-to-sample differences (a boom swinging below 10 Hz adds
   // little to them; a boom still swinging from an earlier test is no noise), as it is left in the
   // decimated record's blocks.

@@ -54,6 +54,13 @@ struct ValveFit {
 
 ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerParams& p);
 
+// The plan a test runs with, the daemon's and the lockstep's alike: the bounds; the
+// edges the piston is brought back with and the boom test's pulses (6 mm/s at the pressures of
+// now) from the measured valve when there is one, else from the config's curve; the oil's
+// compression from [cylinder] at the piston's position of now.
+TestPlan make_plan(TestKind kind, const control::ControllerParams& p,
+                   const control::Measurements& now, const ValveFit* measured);
+
 struct BoomFit {
   bool ok = false;
   std::string reason;
