@@ -68,6 +68,7 @@ target_link_libraries(boomdamp_hub PUBLIC boomdamp_loop boomdamp_store)
 # socket and send queue (connection.cpp), the telemetry message (telemetry_json.cpp).
 add_library(boomdamp_server STATIC
   ipc/src/command.cpp
+  ipc/src/commissioning.cpp
   ipc/src/connection.cpp
   ipc/src/param_check.cpp
   ipc/src/pending.cpp

@@ -229,6 +229,128 @@ std::string proposed_curve_toml(const json& a) {
          list(c["opening"]) + "]\n";
 }
 
+// `commission`: a test runs while this process holds its hold-to-run control (a hold every
+// 100 ms); its progress every second; at its end the daemon's analysis.
+void print_commission(const json& c, const std::string& action) {
+  const json& t = c["test"];
+  std::printf("last test: %s (now %s %s)\n", c.value("last", "").c_str(),
+              t.value("kind", "").c_str(), t.value("state", "").c_str());
+  if (action != "suggest" && c["valve"].is_object()) {
+    const json& v = c["valve"];
+    if (v.value("ok", false)) {
+      std::printf("valve: dead band %.4f  null %+.4f  hysteresis %.4f  gains %.3f (P->A) %.3f (A->T)\n",
+                  v.value("valve_dead_band", 0.0), v.value("valve_offset", 0.0),
+                  v.value("valve_hysteresis", 0.0), v.value("valve_gain_positive", 0.0),
+                  v.value("valve_gain_negative", 0.0));
+      std::string cmd, open;
+      for (const auto& x : v["proposed_valve_curve"]["command"]) cmd += (cmd.empty() ? "" : ", ") + num(x);
+      for (const auto& x : v["proposed_valve_curve"]["opening"]) open += (open.empty() ? "" : ", ") + num(x);
+      std::printf("  proposed [valve_curve]: command = [%s]\n                          opening = [%s]\n",
+                  cmd.c_str(), open.c_str());
+    } else {
+      std::printf("valve: not measured: %s\n", v.value("reason", "").c_str());
+    }
+  }
+  if (action != "suggest" && c["boom"].is_object()) {
+    const json& b = c["boom"];
+    if (b.value("ok", false)) {
+      std::string f;
+      for (std::size_t i = 0; i < b["identified_frequencies_hz"].size(); ++i) {
+        char x[48];
+        std::snprintf(x, sizeof x, "%s%.3f Hz (zeta %.3f)", i ? ", " : "",
+                      b["identified_frequencies_hz"][i].get<double>(),
+                      b["identified_damping_ratios"][i].get<double>());
+        f += x;
+      }
+      std::printf("boom: %s; fit %.3f\n", f.c_str(), b.value("fit_quality", 0.0));
+    } else {
+      std::printf("boom: not identified: %s\n", b.value("reason", "").c_str());
+    }
+  }
+  if (c["suggestion"].is_object()) {
+    const json& g = c["suggestion"];
+    if (g.value("ok", false)) {
+      std::printf("suggested: c %s N/m, d %s N*s/m: settles in %.2f s (decay %.2f 1/s; now %.2f)%s\n",
+                  num(g["suggested_c_N_per_m"]).c_str(), num(g["suggested_d_Ns_per_m"]).c_str(),
+                  g.value("predicted_settle_s", 0.0), g.value("decay_rate_1_s", 0.0),
+                  g.value("current_decay_rate_1_s", 0.0),
+                  g.value("on_limit", false) ? " - on a limit" : "");
+    } else {
+      std::printf("no suggestion: %s\n", g.value("reason", "").c_str());
+    }
+  } else if (action == "suggest") {
+    std::printf("no suggestion: run `boomdampctl commission boom` first\n");
+  }
+}
+
+int commission_main(ipc::Connection& conn, const std::string& action, bool as_json) {
+  if (action == "stop") {
+    const json r = conn.command(ipc::cmd::kCommission, {{"action", "stop"}});
+    return r.value("ok", false) ? 0 : refused(r);
+  }
+  if (action == "apply") {
+    const json r = conn.command(ipc::cmd::kCommission, {{"action", "apply"}});
+    if (!r.value("ok", false)) return refused(r);
+    std::printf("applied: c %s N/m, d %s N*s/m\n", num(r["c_N_per_m"]).c_str(),
+                num(r["d_Ns_per_m"]).c_str());
+    return 0;
+  }
+  const auto show = [&] {
+    const json r = conn.command(ipc::cmd::kCommission, {{"action", "show"}});
+    if (!r.value("ok", false)) throw ipc::ProtocolError(r.value("error", "show refused"));
+    return r["commission"];
+  };
+  if (action == "show" || action == "suggest") {
+    const json c = show();
+    if (as_json) {
+      std::printf("%s\n", c.dump(2).c_str());
+    } else {
+      print_commission(c, action);
+    }
+    return 0;
+  }
+  json r = conn.command(ipc::cmd::kCommission, {{"action", action}});
+  if (!r.value("ok", false)) return refused(r);
+  std::printf("%s test started: hold on (Ctrl-C stops it, valve held); piston travel <= %s m, "
+              "speed <= %s m/s\n",
+              action.c_str(), num(r["piston_travel_max_m"]).c_str(),
+              num(r["piston_speed_max_m_s"]).c_str());
+  auto next = std::chrono::steady_clock::now();
+  int tick = 0;
+  json c;
+  for (;;) {
+    if (g_stop.load()) {
+      conn.command(ipc::cmd::kCommission, {{"action", "stop"}});
+      std::fprintf(stderr, "boomdampctl: commission: stopped, valve held\n");
+      return kExitRefused;
+    }
+    next += std::chrono::milliseconds(100);
+    std::this_thread::sleep_until(next);
+    conn.send_command(ipc::cmd::kCommission, {{"action", "hold"}});
+    if (!conn.read_available()) throw ipc::ProtocolError("boomdampd closed the connection");
+    while (auto m = conn.pop_message()) {
+      if (m->value("type", "") != ipc::msg::kReply) continue;
+      if (!m->value("ok", true)) return refused(*m);
+      if (m->contains("commission")) c = (*m)["commission"];
+    }
+    // The daemon's view every second: the test's state, and the analysis once it has ended.
+    if (++tick % 10 == 0) conn.send_command(ipc::cmd::kCommission, {{"action", "show"}});
+    if (c.is_object() && c.value("running", "") == "none") break;
+    if (c.is_object() && tick % 10 == 1) {
+      std::printf("  %s %3.0f %%\n", c["test"].value("state", "").c_str(),
+                  100 * c["test"].value("progress", 0.0));
+      std::fflush(stdout);
+    }
+  }
+  c = show();
+  if (as_json) {
+    std::printf("%s\n", c.dump(2).c_str());
+  } else {
+    print_commission(c, action);
+  }
+  return c.value("last", "").find("done") != std::string::npos ? 0 : kExitRefused;
+}
+
 }  // namespace
 
 // A function-try-block: anything unexpected ends with its message and exit 1, not an abort.
@@ -278,6 +400,18 @@ int main(int argc, char** argv) try {
   auto* valve_curve = app.add_subcommand(
       "valve-curve", "The [valve_curve] the valve adaptation proposes, as TOML for the config");
   valve_curve->add_option("--out", curve_out, "Write it to this file (default: stdout)");
+
+  std::string commission_action;
+  bool commission_json_out = false;
+  auto* commission = app.add_subcommand(
+      "commission",
+      "Commissioning (technicians): valve | boom run a test while this holds its hold-to-run "
+      "control (Ctrl-C stops it, valve held); show | suggest print the results; apply sets the "
+      "suggested c, d; stop ends a test");
+  commission->add_option("action", commission_action, "valve | boom | show | suggest | apply | stop")
+      ->required()
+      ->check(CLI::IsMember({"valve", "boom", "show", "suggest", "apply", "stop"}));
+  commission->add_flag("--json", commission_json_out, "Print the results as JSON");
 
   int sessions_limit = 50;
   auto* sessions = app.add_subcommand("sessions", "List recorded sessions, newest first");
@@ -403,6 +537,10 @@ int main(int argc, char** argv) try {
         std::printf("wrote %s\n", curve_out.c_str());
       }
       return 0;
+    }
+
+    if (commission->parsed()) {
+      return commission_main(conn, commission_action, commission_json_out);
     }
 
     if (damping->parsed() || ack->parsed()) {

@@ -1,7 +1,7 @@
 # Real processes on a UDP bus on loopback: boomdamp-sim serve + boomdampd. Timing-sensitive, so
 # they run one at a time (RUN_SERIAL) and assert with wide margins.
 find_program(BOOMDAMP_PYTHON3_IT python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
-foreach(name decay kill9 faults replay pumping valve_adaptation)
+foreach(name decay kill9 faults replay pumping valve_adaptation commission)
   add_test(NAME integration.${name}
            COMMAND ${BOOMDAMP_PYTHON3_IT} ${CMAKE_CURRENT_SOURCE_DIR}/bus_integration.py
                    ${CMAKE_BINARY_DIR}/bin ${BOOMDAMP_ASSETS_DIR} ${name})

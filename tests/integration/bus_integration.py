@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """boomdampd on a CAN bus with the simulator as the machine (real processes, UDP bus on loopback).
 Usage: bus_integration.py BIN_DIR ASSETS_DIR TEST [--update-refs]
-TEST: decay | kill9 | faults | replay | pumping | valve_adaptation"""
+TEST: decay | kill9 | faults | replay | pumping | valve_adaptation | commission"""
 import csv
 import json
 import os
@@ -199,6 +199,85 @@ def test_valve_adaptation(bin_dir, assets, _):
         rig.stop_daemon()
         third = json.loads(rig.read("status.json"))["valve_adaptation"]
         assert third["shift_positive"] == 0 and third["shift_negative"] == 0, third
+    finally:
+        rig.close()
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+def test_commission(bin_dir, assets, _):
+    """Issue 17 through the real processes: a technician's `boomdampctl commission valve`, `boom`
+    and `apply` against the simulated machine on the bus, in real time. The valve's dead band and
+    null within 0.005 of the plant file's, the first two modes within 3 % of `boomdamp-sim modes`,
+    the suggestion applied (audited), a commissioning event per test in the store; a boomdampctl
+    killed mid-test leaves the valve held (its hold-to-run control gone)."""
+    directory = tempfile.mkdtemp(prefix="boomdamp-it-comm-")
+    store = os.path.join(directory, "sessions.sqlite")
+    rig = Rig(bin_dir, assets, daemon_args=["--store", store])
+    ctl = [f"{bin_dir}/boomdampctl", "--socket", os.path.join(rig.dir, "boomdampd.sock")]
+    try:
+        rig.wait_state("standby", 10)
+        time.sleep(1.0)
+        out = subprocess.run([*ctl, "commission", "valve", "--json"], capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
+        c = json.loads(out.stdout[out.stdout.index("\n{") + 1:])
+        v = c["valve"]
+        print("valve: dead band %.4f null %+.4f hysteresis %.4f" %
+              (v["valve_dead_band"], v["valve_offset"], v["valve_hysteresis"]))
+        assert v["ok"], v
+        assert abs(v["valve_dead_band"] - 0.04) <= 0.005, v
+        assert abs(v["valve_offset"] - 0.01) <= 0.005, v
+
+        time.sleep(2.0)
+        out = subprocess.run([*ctl, "commission", "boom", "--json"], capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
+        c = json.loads(out.stdout[out.stdout.index("\n{") + 1:])
+        b, g = c["boom"], c["suggestion"]
+        modes = json.loads(subprocess.check_output(
+            [f"{bin_dir}/boomdamp-sim", "modes", "--plant", f"{assets}/plants/default.toml",
+             "--json"]))["frequencies_hz"]
+        print("boom: %s Hz (modes %s), fit %.3f; suggested c %.3g d %.3g, settle %.2f s" %
+              (["%.3f" % f for f in b["identified_frequencies_hz"]], ["%.3f" % f for f in modes[:3]],
+               b["fit_quality"], g["suggested_c_N_per_m"], g["suggested_d_Ns_per_m"],
+               g["predicted_settle_s"]))
+        assert b["ok"] and g["ok"], c
+        for i in range(2):
+            assert abs(b["identified_frequencies_hz"][i] / modes[i] - 1) <= 0.03, (i, b, modes)
+
+        out = subprocess.run([*ctl, "commission", "apply"], capture_output=True, text=True,
+                             timeout=20)
+        assert out.returncode == 0, (out.stdout, out.stderr)
+        params = json.loads(subprocess.check_output([*ctl, "status", "--json"]))["params"]
+        assert abs(params["spring_damper.c_N_per_m"] / g["suggested_c_N_per_m"] - 1) < 1e-9, params
+        assert abs(params["spring_damper.d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-9, params
+
+        # Killed mid-test: nobody holds the control, the daemon holds the valve.
+        p = subprocess.Popen([*ctl, "commission", "valve"], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+        time.sleep(4.0)
+        p.kill()
+        p.wait()
+        time.sleep(1.0)
+        c = json.loads(subprocess.check_output([*ctl, "commission", "show", "--json"]))
+        print("killed mid-test: %s" % c["last"])
+        assert c["last"] == "valve aborted: hold_to_run_released", c
+        assert rig.truth()[-1]["valve_enable"] == 0, rig.truth()[-1]
+
+        rig.stop_daemon()
+        import sqlite3
+        db = sqlite3.connect(f"file:{store}?mode=ro", uri=True)
+        try:
+            rows = db.execute("SELECT name, reason, detail FROM events WHERE kind = "
+                              "'commissioning' ORDER BY id").fetchall()
+            applied = db.execute("SELECT name FROM events WHERE kind = 'param_changed' AND name "
+                                 "= 'spring_damper.c_N_per_m'").fetchall()
+        finally:
+            db.close()
+        print("store: %s" % rows)
+        assert [r[:2] for r in rows] == [("valve", "done"), ("boom", "done"),
+                                         ("valve", "aborted")], rows
+        assert applied, "the applied c is not audited"
     finally:
         rig.close()
         shutil.rmtree(directory, ignore_errors=True)
@@ -497,7 +576,8 @@ def test_replay(bin_dir, assets, argv):
 def main():
     bin_dir, assets, name = sys.argv[1:4]
     {"decay": test_decay, "kill9": test_kill9, "faults": test_faults,
-     "replay": test_replay, "valve_adaptation": test_valve_adaptation, "pumping": test_pumping}[name](bin_dir, assets, sys.argv[4:])
+     "replay": test_replay, "valve_adaptation": test_valve_adaptation, "pumping": test_pumping,
+     "commission": test_commission}[name](bin_dir, assets, sys.argv[4:])
     print(f"integration.{name}: 1 passed, 0 failed")
 
 

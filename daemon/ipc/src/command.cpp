@@ -82,6 +82,7 @@ class Decider {
       return std::move(d_);
     }
     if (cmd == ipc::cmd::kSessions || cmd == ipc::cmd::kSession) return sessions_or_session();
+    if (cmd == ipc::cmd::kCommission) return commission();
     return refuse(ipc::code::kInvalid, "unknown command '" + cmd + "'");
   }
 
@@ -122,6 +123,7 @@ class Decider {
     if (cmd == ipc::cmd::kJog) return first_not_in({"rate_m_s"});
     if (cmd == ipc::cmd::kSubscribe) return first_not_in({"rate_hz"});
     if (cmd == ipc::cmd::kSessions) return first_not_in({"limit"});
+    if (cmd == ipc::cmd::kCommission) return first_not_in({"action"});
     if (cmd == ipc::cmd::kSession)
       return first_not_in({"id", "session_id", "telemetry", "max_rows"});
     return first_not_in({});
@@ -212,6 +214,49 @@ class Decider {
     if (was != is)
       d_.audit.push_back(command_row("jog", is ? "start " + ipc::format_number(*rate) : "stop"));
     return reply(ipc::make_reply(d_.id, {{"rate_m_s", *rate}}));
+  }
+
+  // Commissioning: the technician's. A test moves the boom by itself, so it starts only from
+  // STANDBY (the loop checks again in the cycle that takes it) and never beside another.
+  CommandDecision commission() {
+    using Op = CommandDecision::CommissionOp;
+    if (ctx_.role != ipc::Role::kTechnician) {
+      return refuse(ipc::code::kForbidden, "commissioning is for technicians");
+    }
+    const auto ap = args().find("action");
+    const std::string action = (ap != args().end() && ap->is_string()) ? ap->get<std::string>() : "";
+    if (action == "valve" || action == "boom") {
+      if (ctx_.state != safety::State::kStandby) {
+        return refuse(ipc::code::kRefused,
+                      std::string("a commissioning test starts only in STANDBY (now ") +
+                          safety::state_name(ctx_.state) + "): damping off first");
+      }
+      if (ctx_.commission_running) return refuse(ipc::code::kRefused, "a test is running");
+      d_.commission_op = Op::kStart;
+      d_.commission_kind =
+          action == "valve" ? commission::TestKind::kValve : commission::TestKind::kBoom;
+      d_.audit.push_back(command_row("commission", action + " start"));
+    } else if (action == "hold") {
+      d_.commission_op = Op::kHold;
+    } else if (action == "stop") {
+      d_.commission_op = Op::kStop;
+      d_.audit.push_back(command_row("commission", "stop"));
+    } else if (action == "show") {
+      d_.commission_op = Op::kShow;
+    } else if (action == "apply") {
+      if (!ctx_.commission_suggestion) {
+        return refuse(ipc::code::kRefused, "no suggestion to apply: run the boom test first");
+      }
+      const auto [c, d] = *ctx_.commission_suggestion;
+      const ParamChange changes[] = {{control::find_param(ipc::param::kC), c},
+                                     {control::find_param(ipc::param::kD), d}};
+      return apply(changes, ipc::make_reply(d_.id, {{"c_N_per_m", c}, {"d_Ns_per_m", d}}));
+    } else {
+      return refuse(ipc::code::kInvalid,
+                    "commission needs \"action\": valve, boom, hold, stop, show or apply");
+    }
+    d_.action = Action::kCommission;
+    return std::move(d_);
   }
 
   CommandDecision subscribe() {

@@ -25,6 +25,7 @@
 #include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/safety/fault.hpp"
 #include "boomdamp/server/command.hpp"
+#include "boomdamp/server/commissioning.hpp"
 #include "boomdamp/server/connection.hpp"
 #include "boomdamp/server/pending.hpp"
 #include "boomdamp/server/status.hpp"
@@ -111,6 +112,8 @@ struct IpcServer::Impl {
   std::uint64_t last_store_gen = ~0ULL;
   store::StoreHealth store_health;
   std::unique_ptr<store::SessionReader> reader;
+  Commissioning commissioning;
+  loop::TelemetrySample last_sample{};  // the newest: the sensors a test's plan starts from
   ServerStats stats;
   mutable std::mutex stats_mutex;
   ServerStats stats_copy;  // guarded by stats_mutex, for other threads
@@ -423,6 +426,11 @@ void IpcServer::run() {
     ctx.telemetry_rate_hz = telemetry_rate_hz;
     ctx.store_enabled = store_.enabled();
     ctx.streaming = c.stream != nullptr;
+    ctx.commission_running = im.commissioning.running != commission::TestKind::kNone;
+    if (im.commissioning.suggestion && im.commissioning.suggestion->ok) {
+      ctx.commission_suggestion = std::pair{im.commissioning.suggestion->c_N_per_m,
+                                            im.commissioning.suggestion->d_Ns_per_m};
+    }
     CommandDecision d = decide_command(m, ctx);
     if (d.counted) ++im.stats.commands;
     const store::Who who = who_of(c);
@@ -487,6 +495,59 @@ void IpcServer::run() {
         return;
       case Action::kStatus:
         c.conn.send(ipc::make_reply(d.id, {{"status", status_json(c)}}));
+        return;
+      case Action::kCommission:
+        switch (d.commission_op) {
+          case CommandDecision::CommissionOp::kStart: {
+            // The plan is written whole before the flag, and only while the loop has none
+            // pending (it reads the plan in the cycle that sees the flag).
+            if (req.test_pending.load(std::memory_order_acquire)) {
+              refuse(c, d.id, d.cmd, ipc::code::kRefused, "a test start is still pending");
+              return;
+            }
+            const loop::TelemetrySample& s = im.last_sample;
+            control::Measurements now;
+            now.rod_force_N = s.rod_force_N;
+            now.piston_position_m = s.piston_position_m;
+            now.supply_pressure_Pa = s.supply_pressure_Pa;
+            now.pressure_A_Pa = s.pressure_A_Pa;
+            now.pressure_B_Pa = s.pressure_B_Pa;
+            const commission::ValveFit* measured =
+                im.commissioning.valve && im.commissioning.valve->ok ? &*im.commissioning.valve
+                                                                     : nullptr;
+            const commission::TestPlan plan =
+                commission::make_plan(d.commission_kind, im.params, now, measured);
+            req.test_plan = plan;
+            req.test_hold_ns.store(mono_ns(), std::memory_order_release);
+            im.commissioning.running = d.commission_kind;
+            im.commissioning.expect_starts =
+                static_cast<std::uint32_t>(
+                    status.test_starts_state.load(std::memory_order_acquire) >> 8) +
+                1;
+            im.commissioning.who = who;
+            req.test_pending.store(true, std::memory_order_release);
+            audit_rows();
+            c.conn.send(ipc::make_reply(
+                d.id, {{"started", commission::kind_name(d.commission_kind)},
+                       {"piston_travel_max_m", plan.piston_travel_max_m},
+                       {"piston_speed_max_m_s", plan.piston_speed_max_m_s},
+                       {"hold_timeout_s", static_cast<double>(loop::kTestHoldTimeoutNs) * 1e-9}}));
+            return;
+          }
+          case CommandDecision::CommissionOp::kHold:
+            req.test_hold_ns.store(mono_ns(), std::memory_order_release);
+            c.conn.send(ipc::make_reply(d.id));
+            return;
+          case CommandDecision::CommissionOp::kStop:
+            req.test_stop.store(true, std::memory_order_release);
+            audit_rows();
+            c.conn.send(ipc::make_reply(d.id));
+            return;
+          case CommandDecision::CommissionOp::kShow:
+            c.conn.send(ipc::make_reply(
+                d.id, {{"commission", commission_json(im.commissioning, status)}}));
+            return;
+        }
         return;
       case Action::kSessions:
       case Action::kSession:
@@ -898,6 +959,7 @@ void IpcServer::run() {
       switch (h.kind) {
         case HubItem::Kind::kTelemetry:
           im.faults = h.sample.faults;
+          im.last_sample = h.sample;
           send_telemetry(h);
           break;
         case HubItem::Kind::kEvent:
@@ -911,6 +973,21 @@ void IpcServer::run() {
     process_pending();
 
     log_adaptation(false);
+
+    // A commissioning test the loop has ended: its record is complete (test_state is stored
+    // with release after it), analysed here, its result kept for `show` and logged.
+    if (im.commissioning.running != commission::TestKind::kNone) {
+      const std::uint64_t word = status.test_starts_state.load(std::memory_order_acquire);
+      const auto st = static_cast<commission::TestState>(word & 0xFF);
+      if ((word >> 8) >= im.commissioning.expect_starts &&
+          (st == commission::TestState::kDone || st == commission::TestState::kAborted)) {
+        const char* kind = commission::kind_name(im.commissioning.running);
+        const std::string detail =
+            analyse_test(im.commissioning, loop_.test_signal(), im.params);
+        audit_event("commissioning", im.commissioning.who, kind,
+                    st == commission::TestState::kDone ? "done" : "aborted", detail);
+      }
+    }
 
     // Housekeeping: handshakes that never come, clients that stopped reading, closes.
     const std::uint64_t now = mono_ns();

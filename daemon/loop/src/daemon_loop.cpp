@@ -188,6 +188,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     } else {
       test_.start(requests_.test_plan, meas_);
     }
+    ++test_starts_;
     requests_.test_pending.store(false, std::memory_order_release);
   }
   if (test_.running()) {
@@ -307,6 +308,9 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
                            std::memory_order_relaxed);
   status_.test_progress.store(test_.progress(), std::memory_order_relaxed);
   status_.test_state.store(static_cast<std::uint8_t>(test_.state()), std::memory_order_release);
+  status_.test_starts_state.store(
+      (std::uint64_t{test_starts_} << 8) | static_cast<std::uint8_t>(test_.state()),
+      std::memory_order_release);
   status_.cycles.store(cycle_index_, std::memory_order_relaxed);
   if (overrun) status_.overruns.fetch_add(1, std::memory_order_relaxed);
   status_.state.store(static_cast<std::uint8_t>(so.state), std::memory_order_relaxed);

@@ -15,8 +15,10 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
+#include "boomdamp/commission/test_signal.hpp"
 #include "boomdamp/control/params.hpp"
 #include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/safety/supervisor.hpp"
@@ -33,6 +35,9 @@ struct CommandContext {
   double telemetry_rate_hz = 50;                  // the daemon's; a subscription gets at most this
   bool store_enabled = true;                      // [store] enabled
   bool streaming = false;  // a session is still being sent on this connection
+  // Commissioning (issue 17): a test is running in the loop; the last boom test's suggestion.
+  bool commission_running = false;
+  std::optional<std::pair<double, double>> commission_suggestion;  // (c, d)
 };
 
 struct CommandDecision {
@@ -45,6 +50,7 @@ struct CommandDecision {
     kStatus,         // the status reply (the server has the live figures)
     kSessions,       // the list of stored sessions (`sessions_limit` of them)
     kSession,        // one stored session, streamed (`session_*`)
+    kCommission,     // a commissioning test: start, hold, stop or show (`commission_*`)
   };
   Action action = Action::kProtocolError;
   std::int64_t id = 0;
@@ -70,6 +76,10 @@ struct CommandDecision {
   std::int64_t session_id = 0;                // kSession
   bool session_telemetry = false;             // kSession: with its telemetry rows
   std::int64_t session_max_rows = 1'000'000;  // kSession: at most this many telemetry rows
+
+  enum class CommissionOp : std::uint8_t { kStart, kHold, kStop, kShow };
+  CommissionOp commission_op = CommissionOp::kShow;            // kCommission
+  commission::TestKind commission_kind = commission::TestKind::kNone;  // kStart
 };
 
 // `message` is a decoded frame of type "command" (ipc::FrameDecoder checked the envelope).

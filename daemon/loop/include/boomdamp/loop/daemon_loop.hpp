@@ -115,6 +115,9 @@ struct LoopStatus {
   // (acquire), DaemonLoop::test_signal()'s record is complete and stays until the next start.
   std::atomic<std::uint8_t> test_kind{0}, test_state{0}, test_abort{0};
   std::atomic<double> test_progress{0};
+  // The plans taken (started or refused) << 8 | the test's state, in one word: which test a
+  // state belongs to, read at once.
+  std::atomic<std::uint64_t> test_starts_state{0};
 };
 static_assert(std::atomic<double>::is_always_lock_free, "the RT thread publishes doubles");
 
@@ -176,6 +179,7 @@ class DaemonLoop {
   bool params_valid_ = true;
   control::DampingController controller_;
   commission::TestSignal test_;
+  std::uint32_t test_starts_ = 0;
   safety::WatchdogConfig watchdog_config_;
   safety::Watchdog watchdog_;
   safety::Supervisor supervisor_;

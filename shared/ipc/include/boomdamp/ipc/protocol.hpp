@@ -201,6 +201,10 @@ inline constexpr std::string_view kUnsubscribe = "unsubscribe";
 inline constexpr std::string_view kStatus = "status";
 inline constexpr std::string_view kSessions = "sessions";
 inline constexpr std::string_view kSession = "session";
+// Issue 17, technicians only: {"action": "valve" | "boom"} starts a test (STANDBY only),
+// "hold" is the hold-to-run control's heartbeat (every 100 ms while the test runs), "stop" ends
+// it, "show" gives the test's progress and the last results, "apply" sets the suggested c, d.
+inline constexpr std::string_view kCommission = "commission";
 }  // namespace cmd
 
 // "code" of a failed reply.

@@ -1,0 +1,34 @@
+// What the IPC thread keeps of the commissioning tests (issue 17): the test it started, and what
+// the analysis (daemon/commission, run here off the RT thread once the loop's record is complete)
+// found in the last ones; and the JSON `commission show` answers with.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "boomdamp/commission/analysis.hpp"
+#include "boomdamp/loop/daemon_loop.hpp"
+#include "boomdamp/store/records.hpp"
+
+namespace boomdamp::server {
+
+struct Commissioning {
+  commission::TestKind running = commission::TestKind::kNone;  // started here, not yet analysed
+  std::uint32_t expect_starts = 0;  // LoopStatus::test_starts once the loop has taken it
+  store::Who who;                   // who started it
+  std::optional<commission::ValveFit> valve;
+  std::optional<commission::BoomFit> boom;
+  std::optional<commission::Suggestion> suggestion;
+  std::string last;  // the last test's end: "valve done", "boom aborted: speed_bound"
+};
+
+// The loop has ended the test `c.running` (its record complete): analyse it into `c`. Returns
+// the commissioning event's detail for the store (at most 95 characters).
+std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
+                         const control::ControllerParams& p);
+
+nlohmann::json commission_json(const Commissioning& c, const loop::LoopStatus& s);
+
+}  // namespace boomdamp::server
