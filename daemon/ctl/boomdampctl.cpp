@@ -238,15 +238,19 @@ void print_commission(const json& c, const std::string& action) {
   if (action != "suggest" && c["valve"].is_object()) {
     const json& v = c["valve"];
     if (v.value("ok", false)) {
-      std::printf("valve: dead band %.4f  null %+.4f  hysteresis %.4f  gains %.3f (P->A) %.3f (A->T)\n",
-                  v.value("valve_dead_band", 0.0), v.value("valve_offset", 0.0),
-                  v.value("valve_hysteresis", 0.0), v.value("valve_gain_positive", 0.0),
-                  v.value("valve_gain_negative", 0.0));
+      std::printf(
+          "valve: dead band %.4f  null %+.4f  hysteresis %.4f  gains %.3f (P->A) %.3f (A->T)\n",
+          v.value("valve_dead_band", 0.0), v.value("valve_offset", 0.0),
+          v.value("valve_hysteresis", 0.0), v.value("valve_gain_positive", 0.0),
+          v.value("valve_gain_negative", 0.0));
       std::string cmd, open;
-      for (const auto& x : v["proposed_valve_curve"]["command"]) cmd += (cmd.empty() ? "" : ", ") + num(x);
-      for (const auto& x : v["proposed_valve_curve"]["opening"]) open += (open.empty() ? "" : ", ") + num(x);
-      std::printf("  proposed [valve_curve]: command = [%s]\n                          opening = [%s]\n",
-                  cmd.c_str(), open.c_str());
+      for (const auto& x : v["proposed_valve_curve"]["command"])
+        cmd += (cmd.empty() ? "" : ", ") + num(x);
+      for (const auto& x : v["proposed_valve_curve"]["opening"])
+        open += (open.empty() ? "" : ", ") + num(x);
+      std::printf(
+          "  proposed [valve_curve]: command = [%s]\n                          opening = [%s]\n",
+          cmd.c_str(), open.c_str());
     } else {
       std::printf("valve: not measured: %s\n", v.value("reason", "").c_str());
     }
@@ -270,11 +274,12 @@ void print_commission(const json& c, const std::string& action) {
   if (c["suggestion"].is_object()) {
     const json& g = c["suggestion"];
     if (g.value("ok", false)) {
-      std::printf("suggested: c %s N/m, d %s N*s/m: settles in %.2f s (decay %.2f 1/s; now %.2f)%s\n",
-                  num(g["suggested_c_N_per_m"]).c_str(), num(g["suggested_d_Ns_per_m"]).c_str(),
-                  g.value("predicted_settle_s", 0.0), g.value("decay_rate_1_s", 0.0),
-                  g.value("current_decay_rate_1_s", 0.0),
-                  g.value("on_limit", false) ? " - on a limit" : "");
+      std::printf(
+          "suggested: c %s N/m, d %s N*s/m: settles in %.2f s (decay %.2f 1/s; now %.2f)%s\n",
+          num(g["suggested_c_N_per_m"]).c_str(), num(g["suggested_d_Ns_per_m"]).c_str(),
+          g.value("predicted_settle_s", 0.0), g.value("decay_rate_1_s", 0.0),
+          g.value("current_decay_rate_1_s", 0.0),
+          g.value("on_limit", false) ? " - on a limit" : "");
     } else {
       std::printf("no suggestion: %s\n", g.value("reason", "").c_str());
     }
@@ -311,10 +316,11 @@ int commission_main(ipc::Connection& conn, const std::string& action, bool as_js
   }
   json r = conn.command(ipc::cmd::kCommission, {{"action", action}});
   if (!r.value("ok", false)) return refused(r);
-  std::printf("%s test started: hold on (Ctrl-C stops it, valve held); piston travel <= %s m, "
-              "speed <= %s m/s\n",
-              action.c_str(), num(r["piston_travel_max_m"]).c_str(),
-              num(r["piston_speed_max_m_s"]).c_str());
+  std::printf(
+      "%s test started: hold on (Ctrl-C stops it, valve held); piston travel <= %s m, "
+      "speed <= %s m/s\n",
+      action.c_str(), num(r["piston_travel_max_m"]).c_str(),
+      num(r["piston_speed_max_m_s"]).c_str());
   auto next = std::chrono::steady_clock::now();
   int tick = 0;
   json c;
@@ -408,7 +414,8 @@ int main(int argc, char** argv) try {
       "Commissioning (technicians): valve | boom run a test while this holds its hold-to-run "
       "control (Ctrl-C stops it, valve held); show | suggest print the results; apply sets the "
       "suggested c, d; stop ends a test");
-  commission->add_option("action", commission_action, "valve | boom | show | suggest | apply | stop")
+  commission
+      ->add_option("action", commission_action, "valve | boom | show | suggest | apply | stop")
       ->required()
       ->check(CLI::IsMember({"valve", "boom", "show", "suggest", "apply", "stop"}));
   commission->add_flag("--json", commission_json_out, "Print the results as JSON");

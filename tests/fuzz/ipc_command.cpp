@@ -2,7 +2,8 @@
 // socket: every branch of every command at full speed (through the socket, fuzz_ipc_server, ~100
 // execs/s). The input is the ipc_server target's: byte 0, then frames (u32 LE length + JSON), so
 // the two share seeds. Byte 0 also chooses the context: the client's role, the loop's state, a
-// session being streamed, the store enabled, the spring base jogging.
+// session being streamed, the store enabled, the spring base jogging, a commissioning test
+// running (with a suggestion to apply).
 //
 // Each decoded message goes to decide_command(); what it decides must be what the daemon promises
 // to do and nothing else (checked below), and its effects carry over to the next message as in the
@@ -34,6 +35,9 @@ CommandContext context_of(std::uint8_t b) {
   ctx.streaming = (b & 0x10U) != 0;
   ctx.store_enabled = (b & 0x20U) == 0;
   ctx.jog_rate_m_s = (b & 0x40U) != 0 ? 0.01 : 0.0;
+  // A commissioning test running, and the last boom test's suggestion to apply.
+  ctx.commission_running = (b & 0x80U) != 0;
+  if ((b & 0x80U) != 0) ctx.commission_suggestion = std::pair{1.1e6, 1.3e6};
   ctx.params = control::default_params();
   ctx.telemetry_rate_hz = 100;
   return ctx;
@@ -107,6 +111,20 @@ void check(const json& m, CommandContext* ctx) {
     case Action::kSession:
       FUZZ_CHECK(ctx->store_enabled && !ctx->streaming && d.session_max_rows >= 1);
       return;
+    case Action::kCommission: {
+      // Technicians only; a test starts only from STANDBY and never beside another; a start and
+      // a stop are audited, a hold (ten a second) and a show are not.
+      using Op = CommandDecision::CommissionOp;
+      FUZZ_CHECK(ctx->role == ipc::Role::kTechnician);
+      if (d.commission_op == Op::kStart) {
+        FUZZ_CHECK(ctx->state == safety::State::kStandby && !ctx->commission_running);
+        FUZZ_CHECK(d.commission_kind == boomdamp::commission::TestKind::kValve ||
+                   d.commission_kind == boomdamp::commission::TestKind::kBoom);
+      }
+      FUZZ_CHECK(d.audit.size() ==
+                 (d.commission_op == Op::kStart || d.commission_op == Op::kStop ? 1U : 0U));
+      return;
+    }
   }
   FUZZ_CHECK(false);  // an action the switch does not know
 }

@@ -70,6 +70,9 @@ def ipc():
         ("jog", {"rate_m_s": 0.05}), ("heartbeat", {}), ("subscribe", {"rate_hz": 50}),
         ("unsubscribe", {}), ("status", {}), ("sessions", {"limit": 10}),
         ("session", {"id": 1, "telemetry": True, "max_rows": 1000}),
+        ("commission", {"action": "valve"}), ("commission", {"action": "hold"}),
+        ("commission", {"action": "show"}), ("commission", {"action": "apply"}),
+        ("commission", {"action": "stop"}),
     ]
     def server_side(name, data):
         # ipc_server sends the hello itself; ipc_command takes the same input (byte 0 is its

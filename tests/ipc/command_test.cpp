@@ -222,6 +222,54 @@ std::vector<Row> table() {
        Action::kParams,
        {},
        ""},
+      // commission (issue 17): technicians only, a test from STANDBY only
+      {"commission valve",
+       command("commission", {{"action", "valve"}}),
+       kTech,
+       kStandby,
+       Action::kCommission,
+       {},
+       ""},
+      {"commission boom",
+       command("commission", {{"action", "boom"}}),
+       kTech,
+       kStandby,
+       Action::kCommission,
+       {},
+       ""},
+      {"commission by an operator", command("commission", {{"action", "show"}}), kOp, kStandby,
+       Action::kRefuse, code::kForbidden, "for technicians"},
+      {"commission while damping", command("commission", {{"action", "valve"}}), kTech, kDamping,
+       Action::kRefuse, code::kRefused, "only in standby (now damping)"},
+      {"commission hold",
+       command("commission", {{"action", "hold"}}),
+       kTech,
+       kDamping,
+       Action::kCommission,
+       {},
+       ""},
+      {"commission stop",
+       command("commission", {{"action", "stop"}}),
+       kTech,
+       kDamping,
+       Action::kCommission,
+       {},
+       ""},
+      {"commission show",
+       command("commission", {{"action", "show"}}),
+       kTech,
+       State::kFault,
+       Action::kCommission,
+       {},
+       ""},
+      {"commission apply without a suggestion", command("commission", {{"action", "apply"}}), kTech,
+       kStandby, Action::kRefuse, code::kRefused, "run the boom test first"},
+      {"commission without an action", command("commission"), kTech, kStandby, Action::kRefuse,
+       code::kInvalid, "valve, boom, hold, stop, show or apply"},
+      {"commission fly", command("commission", {{"action", "fly"}}), kTech, kStandby,
+       Action::kRefuse, code::kInvalid, "valve, boom, hold, stop, show or apply"},
+      {"commission, extra argument", command("commission", {{"action", "show"}, {"x", 1}}), kTech,
+       kStandby, Action::kRefuse, code::kInvalid, "unknown argument 'x'"},
       // the envelope
       {"unknown command", command("fly"), kTech, kStandby, Action::kRefuse, code::kInvalid,
        "unknown command 'fly'"},
@@ -380,3 +428,39 @@ TEST(CommandHandler, SessionsNeedTheStoreAndOneStreamAtATime) {
     EXPECT_NE(off.text.find("store is disabled"), std::string::npos) << m.dump();
   }
 }
+
+namespace boomdamp::server {
+namespace {
+
+TEST(CommandHandler, CommissioningStartsOneTestAndAppliesTheSuggestionAudited) {
+  CommandContext ctx = context(Role::kTechnician, State::kStandby);
+  CommandDecision d = decide_command(command("commission", {{"action", "boom"}}), ctx);
+  ASSERT_EQ(d.action, Action::kCommission);
+  EXPECT_EQ(d.commission_op, CommandDecision::CommissionOp::kStart);
+  EXPECT_EQ(d.commission_kind, commission::TestKind::kBoom);
+  ASSERT_EQ(d.audit.size(), 1U);
+  EXPECT_STREQ(d.audit[0].detail, "boom start");
+  // Not beside another.
+  ctx.commission_running = true;
+  d = decide_command(command("commission", {{"action", "valve"}}), ctx);
+  EXPECT_EQ(d.action, Action::kRefuse);
+  EXPECT_NE(d.text.find("a test is running"), std::string::npos) << d.text;
+  // A hold is no audit row (ten a second), a stop is.
+  EXPECT_TRUE(decide_command(command("commission", {{"action", "hold"}}), ctx).audit.empty());
+  EXPECT_EQ(decide_command(command("commission", {{"action", "stop"}}), ctx).audit.size(), 1U);
+  // Apply: the suggestion becomes the set, each change audited as for `set`.
+  ctx.commission_suggestion = std::pair{1.1e6, 1.3e6};
+  d = decide_command(command("commission", {{"action", "apply"}}), ctx);
+  ASSERT_EQ(d.action, Action::kParams);
+  EXPECT_EQ(d.params.c_N_per_m, 1.1e6);
+  EXPECT_EQ(d.params.d_Ns_per_m, 1.3e6);
+  ASSERT_EQ(d.audit.size(), 2U);
+  EXPECT_STREQ(d.audit[0].kind, "param_changed");
+  // A suggestion outside the limits of now (changed since) is refused like any set.
+  ctx.commission_suggestion = std::pair{9e6, 1.3e6};
+  EXPECT_EQ(decide_command(command("commission", {{"action", "apply"}}), ctx).action,
+            Action::kRefuse);
+}
+
+}  // namespace
+}  // namespace boomdamp::server

@@ -224,11 +224,12 @@ class Decider {
       return refuse(ipc::code::kForbidden, "commissioning is for technicians");
     }
     const auto ap = args().find("action");
-    const std::string action = (ap != args().end() && ap->is_string()) ? ap->get<std::string>() : "";
+    const std::string action =
+        (ap != args().end() && ap->is_string()) ? ap->get<std::string>() : "";
     if (action == "valve" || action == "boom") {
       if (ctx_.state != safety::State::kStandby) {
         return refuse(ipc::code::kRefused,
-                      std::string("a commissioning test starts only in STANDBY (now ") +
+                      std::string("a commissioning test starts only in standby (now ") +
                           safety::state_name(ctx_.state) + "): damping off first");
       }
       if (ctx_.commission_running) return refuse(ipc::code::kRefused, "a test is running");

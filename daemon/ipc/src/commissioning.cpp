@@ -13,8 +13,8 @@ std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
   c.running = commission::TestKind::kNone;
   char detail[96];
   if (t.state() != commission::TestState::kDone) {
-    c.last = std::string(commission::kind_name(kind)) + " aborted: " +
-             commission::abort_name(t.abort_reason());
+    c.last = std::string(commission::kind_name(kind)) +
+             " aborted: " + commission::abort_name(t.abort_reason());
     std::snprintf(detail, sizeof detail, "aborted: %s", commission::abort_name(t.abort_reason()));
     return detail;
   }
@@ -23,8 +23,9 @@ std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
     c.valve = commission::fit_valve(
         std::span<const commission::StepResult>(&t.step_result(0), t.step_count()), p);
     if (!c.valve->ok) return "valve not fitted: " + c.valve->reason.substr(0, 70);
-    std::snprintf(detail, sizeof detail, "dead_band %.4f null %+.4f hysteresis %.4f gains %.3f %.3f",
-                  c.valve->dead_band, c.valve->offset, c.valve->hysteresis, c.valve->gain_positive,
+    std::snprintf(detail, sizeof detail,
+                  "dead_band %.4f null %+.4f hysteresis %.4f gains %.3f %.3f", c.valve->dead_band,
+                  c.valve->offset, c.valve->hysteresis, c.valve->gain_positive,
                   c.valve->gain_negative);
     return detail;
   }
@@ -55,19 +56,19 @@ json curve_json(const control::ValveCurve& v) {
 }  // namespace
 
 json commission_json(const Commissioning& c, const loop::LoopStatus& s) {
-  const auto state = static_cast<commission::TestState>(s.test_state.load(std::memory_order_acquire));
-  json out{
-      {"test",
-       {{"kind", commission::kind_name(static_cast<commission::TestKind>(s.test_kind.load()))},
-        {"state", commission::state_name(state)},
-        {"abort_reason",
-         commission::abort_name(static_cast<commission::AbortReason>(s.test_abort.load()))},
-        {"progress", s.test_progress.load()}}},
-      {"running", commission::kind_name(c.running)},
-      {"last", c.last},
-      {"valve", nullptr},
-      {"boom", nullptr},
-      {"suggestion", nullptr}};
+  const auto state =
+      static_cast<commission::TestState>(s.test_state.load(std::memory_order_acquire));
+  json out{{"test",
+            {{"kind", commission::kind_name(static_cast<commission::TestKind>(s.test_kind.load()))},
+             {"state", commission::state_name(state)},
+             {"abort_reason",
+              commission::abort_name(static_cast<commission::AbortReason>(s.test_abort.load()))},
+             {"progress", s.test_progress.load()}}},
+           {"running", commission::kind_name(c.running)},
+           {"last", c.last},
+           {"valve", nullptr},
+           {"boom", nullptr},
+           {"suggestion", nullptr}};
   if (c.valve) {
     const commission::ValveFit& v = *c.valve;
     out["valve"] = {{"ok", v.ok},

@@ -544,8 +544,8 @@ void IpcServer::run() {
             c.conn.send(ipc::make_reply(d.id));
             return;
           case CommandDecision::CommissionOp::kShow:
-            c.conn.send(ipc::make_reply(
-                d.id, {{"commission", commission_json(im.commissioning, status)}}));
+            c.conn.send(
+                ipc::make_reply(d.id, {{"commission", commission_json(im.commissioning, status)}}));
             return;
         }
         return;
@@ -982,8 +982,7 @@ void IpcServer::run() {
       if ((word >> 8) >= im.commissioning.expect_starts &&
           (st == commission::TestState::kDone || st == commission::TestState::kAborted)) {
         const char* kind = commission::kind_name(im.commissioning.running);
-        const std::string detail =
-            analyse_test(im.commissioning, loop_.test_signal(), im.params);
+        const std::string detail = analyse_test(im.commissioning, loop_.test_signal(), im.params);
         audit_event("commissioning", im.commissioning.who, kind,
                     st == commission::TestState::kDone ? "done" : "aborted", detail);
       }

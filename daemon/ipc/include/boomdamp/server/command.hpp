@@ -78,7 +78,7 @@ struct CommandDecision {
   std::int64_t session_max_rows = 1'000'000;  // kSession: at most this many telemetry rows
 
   enum class CommissionOp : std::uint8_t { kStart, kHold, kStop, kShow };
-  CommissionOp commission_op = CommissionOp::kShow;            // kCommission
+  CommissionOp commission_op = CommissionOp::kShow;                    // kCommission
   commission::TestKind commission_kind = commission::TestKind::kNone;  // kStart
 };
 
