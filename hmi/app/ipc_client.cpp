@@ -132,6 +132,29 @@ Telemetry ParseTelemetry(const json& m) {
     v.excited_s = Num(*it, "excited_s").value_or(0.0);
     t.valve_adaptation = v;
   }
+  if (const auto it = m.find("commissioning"); it != m.end() && it->is_object()) {
+    CommissioningInfo ci;
+    ci.running = Str(*it, "running");
+    ci.state = Str(*it, "state");
+    ci.progress = Num(*it, "progress").value_or(0.0);
+    ci.last = Str(*it, "last");
+    if (const auto v = it->find("valve"); v != it->end() && v->is_object()) {
+      ci.dead_band = Num(*v, "dead_band");
+      ci.offset = Num(*v, "offset");
+      ci.hysteresis = Num(*v, "hysteresis");
+    }
+    if (const auto f = it->find("modes_hz"); f != it->end() && f->is_array()) {
+      for (const auto& x : *f) {
+        if (x.is_number()) ci.modes_hz.push_back(x.get<double>());
+      }
+    }
+    if (const auto g = it->find("suggestion"); g != it->end() && g->is_object()) {
+      ci.suggested_c_N_per_m = Num(*g, "c_N_per_m");
+      ci.suggested_d_Ns_per_m = Num(*g, "d_Ns_per_m");
+      ci.predicted_settle_s = Num(*g, "predicted_settle_s");
+    }
+    t.commissioning = ci;
+  }
   return t;
 }
 
@@ -172,6 +195,8 @@ json CommandMessage(const Command& c) {
       return ipc::make_command(id, ipc::cmd::kAck);
     case Command::Kind::kSessions:
       return ipc::make_command(id, ipc::cmd::kSessions, {{"limit", 50}});
+    case Command::Kind::kCommission:
+      return ipc::make_command(id, ipc::cmd::kCommission, {{"action", c.name}});
     case Command::Kind::kSession:
       // Every k-th row up to 200k: enough for a plot of an hour at 50 Hz.
       return ipc::make_command(id, ipc::cmd::kSession,

@@ -193,6 +193,7 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   if (t.loop_overruns) loop_overruns_ = *t.loop_overruns;
   if (t.loop_period_max_ms) loop_period_max_ms_ = *t.loop_period_max_ms;
   if (t.valve_adaptation) valve_adaptation_ = t.valve_adaptation;
+  if (t.commissioning) commissioning_ = t.commissioning;
   Touch();
 }
 
@@ -481,6 +482,37 @@ void AppModel::SetJogInput(int direction, double now_s) {
 }
 
 void AppModel::Acknowledge(double now_s) { Send(Command{Command::Kind::kAck}, "ack", now_s); }
+
+void AppModel::CommissionHeld(const std::string& test, double now_s) {
+  if (commission_held_ != test) {
+    commission_held_ = test;
+    Command c{Command::Kind::kCommission};
+    c.name = test;
+    Send(c, "commission", now_s);
+    commission_hold_sent_s_ = now_s;
+    return;
+  }
+  if (now_s - commission_hold_sent_s_ >= 0.1) {
+    Command c{Command::Kind::kCommission};
+    c.name = "hold";
+    Send(c, "", now_s);
+    commission_hold_sent_s_ = now_s;
+  }
+}
+
+void AppModel::CommissionRelease(double now_s) {
+  if (commission_held_.empty()) return;
+  commission_held_.clear();
+  Command c{Command::Kind::kCommission};
+  c.name = "stop";
+  Send(c, "", now_s);
+}
+
+void AppModel::CommissionApply(double now_s) {
+  Command c{Command::Kind::kCommission};
+  c.name = "apply";
+  Send(c, "commission_apply", now_s);
+}
 
 void AppModel::RequestSessions(double now_s) {
   sessions_requested_ = true;

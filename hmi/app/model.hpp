@@ -98,6 +98,17 @@ struct ValveAdaptationInfo {
   double excited_s = 0;                        // the time it has learned from
 };
 
+// The daemon's commissioning (issue 17), as telemetry's `commissioning` says.
+struct CommissioningInfo {
+  std::string running = "none";  // the test the daemon started and has not analysed: valve, boom
+  std::string state = "idle";    // the loop's test: idle, running, done, aborted
+  double progress = 0;           // 0..1
+  std::string last;              // "valve done", "boom aborted: speed_bound", "" = none yet
+  std::optional<double> dead_band, offset, hysteresis;  // the last valve test's
+  std::vector<double> modes_hz;                         // the last boom test's
+  std::optional<double> suggested_c_N_per_m, suggested_d_Ns_per_m, predicted_settle_s;
+};
+
 // empty and leaves the model's value as it was.
 struct Telemetry {
   std::optional<double> rod_force_N;
@@ -122,6 +133,7 @@ struct Telemetry {
   std::optional<double> loop_overruns;  // from `loop`, shown to the technician
   std::optional<double> loop_period_max_ms;
   std::optional<ValveAdaptationInfo> valve_adaptation;  // absent from an older daemon
+  std::optional<CommissioningInfo> commissioning;       // absent from an older daemon
 };
 
 struct Alarm {
@@ -145,7 +157,8 @@ struct Command {
     kHeartbeat,  // while a jog is held
     kAck,
     kSessions,
-    kSession,  // session_id
+    kSession,     // session_id
+    kCommission,  // name = "valve" | "boom" | "hold" | "stop" | "apply"
   };
   Command() = default;
   explicit Command(Kind k) : kind(k) {}
@@ -258,6 +271,15 @@ class AppModel {
   double loop_overruns() const { return loop_overruns_; }
   double loop_period_max_ms() const { return loop_period_max_ms_; }
   const std::optional<ValveAdaptationInfo>& valve_adaptation() const { return valve_adaptation_; }
+  const std::optional<CommissioningInfo>& commissioning() const { return commissioning_; }
+  // A commissioning test's hold-to-run control (technicians): called every frame the control is
+  // held. The first call starts the test ("valve" or "boom"); then a hold goes out every 100 ms,
+  // which keeps the daemon's test running. Released (CommissionRelease) or not called for 300 ms
+  // (the panel froze, the display died), the daemon holds the valve.
+  void CommissionHeld(const std::string& test, double now_s);
+  void CommissionRelease(double now_s);
+  void CommissionApply(double now_s);
+  bool CommissionHolding() const { return !commission_held_.empty(); }
 
   const std::vector<ParamEntry>& params() const { return params_; }
   const ParamEntry* FindParam(const std::string& name) const;
@@ -361,6 +383,9 @@ class AppModel {
   Kpis kpis_;
   double loop_overruns_ = kNaN;
   std::optional<ValveAdaptationInfo> valve_adaptation_;
+  std::optional<CommissioningInfo> commissioning_;
+  std::string commission_held_;  // the test whose control is held ("" = none)
+  double commission_hold_sent_s_ = -1e9;
   double loop_period_max_ms_ = kNaN;
 
   TuneStatus tune_;

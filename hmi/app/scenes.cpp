@@ -69,6 +69,7 @@ struct FeedOptions {
   bool hold = false;     // from t_fault_s on the daemon is in HOLD (a transient), not FAULT
   std::string degraded;  // from t_fault_s on DEGRADED without this sensor, damping going on
   Kpis kpi;
+  std::optional<CommissioningInfo> commissioning;  // what the daemon's telemetry says of it
 };
 
 void Feed(AppModel* m, const FeedOptions& o) {
@@ -123,6 +124,7 @@ void Feed(AppModel* m, const FeedOptions& o) {
     // What the default plant's valve teaches in a shift's work (lockstep, pumping-resonant:
     // null +0.0055, dead band +0.0022 against the bench curve).
     tm.valve_adaptation = ValveAdaptationInfo{true, false, 0.0055, 0.0022, 340};
+    tm.commissioning = o.commissioning;
     m->OnTelemetry(tm, t);
   }
 }
@@ -241,6 +243,10 @@ const std::vector<SceneSpec>& Scenes() {
       {"technician",
        "technician screen: limits, settings (c = 8e6 typed, refused with the daemon's reason), "
        "tuning, sessions",
+       1280, 800, false, Role::kTechnician},
+      {"commissioning",
+       "technician screen without a plant file: the valve measured, a boom test running, "
+       "the suggestion of an earlier boom test",
        1280, 800, false, Role::kTechnician},
       {"compact_technician", "800x480 technician: the settings page, the same refusal", 800, 480,
        false, Role::kTechnician},
@@ -413,6 +419,25 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     f.first_fault = "valve_fault";
     f.fault_action = f.fault_details[0].action;
     Feed(m, f);
+  } else if (name == "commissioning") {
+    // The boom at rest, damping off: what `integration.commission` measured on the default
+    // plant, the boom test 40 % through.
+    CommissioningInfo ci;
+    ci.running = "boom";
+    ci.state = "running";
+    ci.progress = 0.4;
+    ci.last = "valve done";
+    ci.dead_band = 0.0392;
+    ci.offset = 0.0108;
+    ci.hysteresis = 0.0088;
+    ci.modes_hz = {0.812, 3.028};
+    ci.suggested_c_N_per_m = 9.88e5;
+    ci.suggested_d_Ns_per_m = 1.02e6;
+    ci.predicted_settle_s = 0.98;
+    o.commissioning = ci;
+    o.swing = {kNow + 10, 0, INFINITY};
+    Feed(m, o);
+    m->screen = Screen::kTechnician;
   } else if (name == "technician" || name == "compact_technician" ||
              name == "compact_tech_sessions") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

@@ -2,6 +2,7 @@
 // the boom's low modes with an ideal spring-damper at C), next to the values in use, and a button
 // that applies the suggestion within the operator limits.
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -34,6 +35,94 @@ void DrawValveAdaptation(const AppModel& m, ViewContext& ctx, ImVec2 at, float w
   if (ctx.drawn) ctx.drawn->texts["valve_adaptation"] = buf;
 }
 
+// Commissioning (issue 17), when no plant file was given: the daemon measures the valve and the
+// boom itself. Two hold-to-run buttons (the test runs while one is held, the valve is held the
+// moment it is let go), what the last tests found, and the suggestion with APPLY. The daemon
+// refuses a test unless damping is off.
+// Wrapped text at `at`; returns its height.
+float WrappedAt(ImDrawList* dl, ImFont* font, ImVec2 at, ImU32 col, const char* text, float width) {
+  TextAtWrapped(dl, font, at, col, text, width);
+  return font->CalcTextSizeA(font->FontSize, FLT_MAX, width, text).y;
+}
+
+void DrawCommissioning(AppModel& m, ViewContext& ctx, Rect r, ImVec2 c, float right) {
+  const Palette& p = *ctx.pal;
+  const CommissioningInfo& ci = *m.commissioning();
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  float y = c.y;
+  char buf[200];
+  const float width = right - c.x, gap = ctx.Px(10);
+  // The three buttons in a row: as wide as the panel allows, at most the wide screen's.
+  const float hw = std::min(ctx.Px(170), (width - 2 * gap) / 3);
+  const float bw = std::min(ctx.Px(190), (width - 2 * gap) / 3);
+  const float bh = std::max(ctx.touch_px, kMinTouch_px);
+  // Three lines above the buttons: the suggestion (or what to do for one), what the last tests
+  // found, and the test of now.
+  std::string found;
+  if (ci.suggested_c_N_per_m && ci.suggested_d_Ns_per_m) {
+    std::snprintf(buf, sizeof buf, "c %s kN/m  \xC2\xB7  d %s kN\xC2\xB7s/m  (in use %s, %s)",
+                  Fmt(*ci.suggested_c_N_per_m, 0, 1e3).c_str(),
+                  Fmt(*ci.suggested_d_Ns_per_m, 0, 1e3).c_str(), Fmt(m.c_N_per_m(), 0, 1e3).c_str(),
+                  Fmt(m.d_Ns_per_m(), 0, 1e3).c_str());
+    y += WrappedAt(dl, ctx.fonts.bold, ImVec2(c.x, y), p.text, buf, width) + ctx.Px(2);
+    if (ctx.drawn) ctx.drawn->texts["commission_suggestion"] = buf;
+    found = "settle \xE2\x89\x88 " + Fmt(ci.predicted_settle_s.value_or(kNaN), 2) + " s";
+  } else {
+    y += WrappedAt(dl, ctx.fonts.body, ImVec2(c.x, y), p.text_dim,
+                   "Damping off, boom at rest: hold VALVE TEST, then BOOM TEST.", width) +
+         ctx.Px(2);
+  }
+  if (ci.dead_band) {
+    std::snprintf(buf, sizeof buf, "valve: dead band %.4f, null %+.4f, hysteresis %.4f",
+                  *ci.dead_band, ci.offset.value_or(0.0), ci.hysteresis.value_or(0.0));
+    found += (found.empty() ? "" : "  \xC2\xB7  ") + std::string(buf);
+  }
+  if (!found.empty()) {
+    y += WrappedAt(dl, ctx.fonts.small, ImVec2(c.x, y), p.text_dim, found.c_str(), width) +
+         ctx.Px(2);
+  }
+  std::string now;
+  if (!ci.modes_hz.empty()) {
+    now = "boom modes ";
+    for (std::size_t i = 0; i < ci.modes_hz.size() && i < 3; ++i) {
+      now += (i ? ", " : "") + Fmt(ci.modes_hz[i], 3);
+    }
+    now += " Hz  \xC2\xB7  ";
+  }
+  if (ci.running != "none") {
+    std::snprintf(buf, sizeof buf, "%s test %s %.0f %%%s", ci.running.c_str(), ci.state.c_str(),
+                  100 * ci.progress, m.CommissionHolding() ? ": release stops it" : "");
+  } else {
+    std::snprintf(buf, sizeof buf, "%s",
+                  ci.last.empty() ? "no test run yet" : ("last: " + ci.last).c_str());
+  }
+  now += buf;
+  const bool aborted = ci.running == "none" && ci.last.find("aborted") != std::string::npos;
+  WrappedAt(dl, ctx.fonts.small, ImVec2(c.x, y), aborted ? p.warning : p.text_dim, now.c_str(),
+            width);
+  if (ctx.drawn) ctx.drawn->texts["commission_state"] = now;
+
+  const float by = r.pos.y + r.size.y - ctx.Px(10) - bh;
+  const bool can_start = ctx.link_live && m.state() == DampingState::kStandby;
+  ImGui::SetCursorScreenPos(ImVec2(c.x, by));
+  const bool valve = HoldButton(ctx, "commission_valve", "VALVE TEST", ImVec2(hw, bh),
+                                DefaultButton(ctx), can_start || m.CommissionHolding());
+  ImGui::SetCursorScreenPos(ImVec2(c.x + hw + gap, by));
+  const bool boom = HoldButton(ctx, "commission_boom", "BOOM TEST", ImVec2(hw, bh),
+                               DefaultButton(ctx), can_start || m.CommissionHolding());
+  if (valve != boom) {
+    m.CommissionHeld(valve ? "valve" : "boom", ctx.now_s);
+  } else {
+    m.CommissionRelease(ctx.now_s);
+  }
+  ImGui::SetCursorScreenPos(ImVec2(right - bw, by));
+  if (TouchButton(
+          ctx, "commission_apply", "APPLY", ImVec2(bw, bh), StateButton(ctx, p.standby),
+          ctx.link_live && ci.suggested_c_N_per_m.has_value() && !m.Pending("commission_apply"))) {
+    m.CommissionApply(ctx.now_s);
+  }
+}
+
 }  // namespace
 
 void DrawTuningPanel(AppModel& m, ViewContext& ctx, Rect r) {
@@ -46,6 +135,11 @@ void DrawTuningPanel(AppModel& m, ViewContext& ctx, Rect r) {
   float y = c.y;
   switch (t.state) {
     case TuneState::kNone:
+      if (m.commissioning()) {
+        DrawCommissioning(m, ctx, r, c, right);
+        EndPanel();
+        return;
+      }
       TextWrapped(ctx.fonts.body, p.text_dim,
                   "No analysis: start with --plant FILE (runs boomdamp-sim tune) or --tune FILE.",
                   right - c.x);

@@ -353,6 +353,33 @@ TEST(IpcMessages, CommandsHaveTheProtocolsShape) {
   EXPECT_EQ(CommandMessage(session)["id"], 1);
   EXPECT_EQ(CommandMessage(session)["args"]["id"], 7);
   EXPECT_EQ(CommandMessage(Command(Command::Kind::kAck))["cmd"], "ack");
+  Command hold(Command::Kind::kCommission);
+  hold.name = "hold";
+  EXPECT_EQ(CommandMessage(hold)["cmd"], "commission");
+  EXPECT_EQ(CommandMessage(hold)["args"]["action"], "hold");
+}
+
+// Telemetry's `commissioning`, in the keys daemon/ipc/src/commissioning.cpp writes
+// (tests/ipc: TelemetryJson.CarriesTheCommissioningSummary holds the daemon's side).
+TEST(IpcMessages, CommissioningReachesTheTelemetry) {
+  const json msg = json::parse(R"({"v": 1, "type": "telemetry", "t_s": 3.0,
+      "commissioning": {"running": "boom", "state": "running", "progress": 0.4,
+                        "last": "valve done",
+                        "valve": {"dead_band": 0.0392, "offset": 0.0108, "hysteresis": 0.0088},
+                        "modes_hz": [0.812, 3.028],
+                        "suggestion": {"c_N_per_m": 9.88e5, "d_Ns_per_m": 1.02e6,
+                                       "predicted_settle_s": 0.98}}})");
+  const Telemetry t = ParseTelemetry(msg);
+  ASSERT_TRUE(t.commissioning);
+  EXPECT_EQ(t.commissioning->running, "boom");
+  EXPECT_EQ(t.commissioning->state, "running");
+  EXPECT_DOUBLE_EQ(t.commissioning->progress, 0.4);
+  EXPECT_EQ(t.commissioning->last, "valve done");
+  EXPECT_DOUBLE_EQ(t.commissioning->dead_band.value_or(0), 0.0392);
+  EXPECT_DOUBLE_EQ(t.commissioning->offset.value_or(0), 0.0108);
+  ASSERT_EQ(t.commissioning->modes_hz.size(), 2u);
+  EXPECT_DOUBLE_EQ(t.commissioning->suggested_d_Ns_per_m.value_or(0), 1.02e6);
+  EXPECT_FALSE(ParseTelemetry(json::parse(R"({"v": 1, "type": "telemetry"})")).commissioning);
 }
 
 }  // namespace

@@ -136,6 +136,49 @@ TEST(Model, JogSendsOnPressHeartbeatsWhileHeldAndStopsOnRelease) {
   EXPECT_TRUE(m.TakeOutbox().empty()) << "no heartbeats once released";
 }
 
+// Issue 17: the commissioning buttons are hold-to-run controls. The first frame held starts the
+// test; while held a hold goes out every 0.1 s (the daemon ends the test 0.3 s after the last);
+// the release sends a stop at once. Telemetry's `commissioning` reaches the model.
+TEST(Model, ACommissioningTestStartsOnPressHoldsWhileHeldAndStopsOnRelease) {
+  AppModel m = Connected(0);
+  double t = 0;
+  m.CommissionHeld("valve", t);
+  auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kCommission);
+  EXPECT_EQ(out[0].name, "valve");
+  EXPECT_TRUE(m.CommissionHolding());
+  int holds = 0;
+  for (int i = 0; i < 30; ++i) {  // 0.5 s of frames at 60 Hz
+    t += 1.0 / 60;
+    m.CommissionHeld("valve", t);
+    for (const Command& c : m.TakeOutbox()) {
+      ASSERT_EQ(c.kind, Command::Kind::kCommission);
+      ASSERT_EQ(c.name, "hold") << "no second start while held";
+      ++holds;
+    }
+  }
+  EXPECT_GE(holds, 4);
+  EXPECT_LE(holds, 5);
+  m.CommissionRelease(t);
+  out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].name, "stop");
+  EXPECT_FALSE(m.CommissionHolding());
+  m.CommissionRelease(t + 0.1);
+  EXPECT_TRUE(m.TakeOutbox().empty()) << "one stop per release";
+
+  Telemetry tm = Sample(170e3);
+  CommissioningInfo ci;
+  ci.running = "boom";
+  ci.suggested_c_N_per_m = 9.9e5;
+  tm.commissioning = ci;
+  m.OnTelemetry(tm, t + 0.2);
+  ASSERT_TRUE(m.commissioning());
+  EXPECT_EQ(m.commissioning()->running, "boom");
+  EXPECT_EQ(m.commissioning()->suggested_c_N_per_m, 9.9e5);
+}
+
 TEST(Model, JogLostLinkNeedsAReleaseBeforeItMovesAgain) {
   AppModel m = Connected(0);
   m.SetJogInput(-1, 0);

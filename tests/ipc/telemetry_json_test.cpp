@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "boomdamp/safety/fault.hpp"
+#include "boomdamp/server/commissioning.hpp"
 
 using boomdamp::hub::Kpi;
 using boomdamp::hub::KpiReason;
@@ -132,4 +133,47 @@ TEST(TelemetryJson, TheSamplesFaultsMostImportantFirst) {
   EXPECT_EQ(details[3]["class"], "warning");
   for (const auto& d : details) EXPECT_FALSE(d["action"].get<std::string>().empty());
   EXPECT_EQ(j["fault_details"], details);
+}
+
+// Issue 17: telemetry carries the commissioning summary the technician's screen reads (the HMI's
+// side: tests/hmi IpcMessages.CommissioningReachesTheTelemetry, the same keys).
+TEST(TelemetryJson, CarriesTheCommissioningSummary) {
+  boomdamp::server::Commissioning c;
+  boomdamp::loop::LoopStatus status;
+  status.test_state.store(static_cast<std::uint8_t>(boomdamp::commission::TestState::kRunning));
+  status.test_progress.store(0.4);
+  c.running = boomdamp::commission::TestKind::kBoom;
+  c.last = "valve done";
+  boomdamp::commission::ValveFit v;
+  v.ok = true;
+  v.dead_band = 0.0392;
+  v.offset = 0.0108;
+  v.hysteresis = 0.0088;
+  c.valve = v;
+  boomdamp::commission::BoomFit b;
+  b.ok = true;
+  b.frequencies_hz = {0.812, 3.028, 7.51, 15.1};
+  c.boom = b;
+  boomdamp::commission::Suggestion g;
+  g.ok = true;
+  g.c_N_per_m = 9.88e5;
+  g.d_Ns_per_m = 1.02e6;
+  g.predicted_settle_s = 0.98;
+  c.suggestion = g;
+  TelemetryContext ctx;
+  ctx.commissioning = boomdamp::server::commission_summary_json(c, status);
+  const auto j = telemetry_json(TelemetrySample{}, Kpi{}, ctx);
+  const auto& s = j["commissioning"];
+  EXPECT_EQ(s["running"], "boom");
+  EXPECT_EQ(s["state"], "running");
+  EXPECT_DOUBLE_EQ(s["progress"].get<double>(), 0.4);
+  EXPECT_EQ(s["last"], "valve done");
+  EXPECT_DOUBLE_EQ(s["valve"]["dead_band"].get<double>(), 0.0392);
+  EXPECT_DOUBLE_EQ(s["valve"]["offset"].get<double>(), 0.0108);
+  EXPECT_EQ(s["modes_hz"].size(), 3U);  // the first three
+  EXPECT_DOUBLE_EQ(s["suggestion"]["d_Ns_per_m"].get<double>(), 1.02e6);
+  EXPECT_LT(j.dump().size(), 2048U);  // what the server admits per message
+  // Without it (a TelemetryContext of an older caller): no key.
+  EXPECT_FALSE(
+      telemetry_json(TelemetrySample{}, Kpi{}, TelemetryContext{}).contains("commissioning"));
 }

@@ -105,4 +105,31 @@ json commission_json(const Commissioning& c, const loop::LoopStatus& s) {
   return out;
 }
 
+json commission_summary_json(const Commissioning& c, const loop::LoopStatus& s) {
+  const auto state =
+      static_cast<commission::TestState>(s.test_state.load(std::memory_order_acquire));
+  json out{{"running", commission::kind_name(c.running)},
+           {"state", commission::state_name(state)},
+           {"progress", s.test_progress.load()},
+           {"last", c.last}};
+  if (c.valve && c.valve->ok) {
+    out["valve"] = {{"dead_band", c.valve->dead_band},
+                    {"offset", c.valve->offset},
+                    {"hysteresis", c.valve->hysteresis}};
+  }
+  if (c.boom && c.boom->ok) {
+    json f = json::array();
+    for (std::size_t i = 0; i < c.boom->frequencies_hz.size() && i < 3; ++i) {
+      f.push_back(c.boom->frequencies_hz[i]);
+    }
+    out["modes_hz"] = f;
+  }
+  if (c.suggestion && c.suggestion->ok) {
+    out["suggestion"] = {{"c_N_per_m", c.suggestion->c_N_per_m},
+                         {"d_Ns_per_m", c.suggestion->d_Ns_per_m},
+                         {"predicted_settle_s", c.suggestion->predicted_settle_s}};
+  }
+  return out;
+}
+
 }  // namespace boomdamp::server

@@ -794,6 +794,7 @@ void IpcServer::run() {
         tc.valve_null_shift = va.null_shift();
         tc.valve_dead_band_shift = va.dead_band_shift();
         tc.valve_excited_s = va.excited_positive_s + va.excited_negative_s;
+        tc.commissioning = commission_summary_json(im.commissioning, status);
         base = telemetry_json(s, h.kpi, tc);
       }
       base["skipped"] = c.conn.skipped();

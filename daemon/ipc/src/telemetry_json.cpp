@@ -61,7 +61,7 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
   const control::ControllerParams& p = ctx.params != nullptr ? *ctx.params : none;
   const auto first = static_cast<safety::Fault>(s.first_fault);
   const double t_s = (static_cast<double>(s.t_ns) - static_cast<double>(ctx.t0_ns)) * 1e-9;
-  return json{
+  json out{
       {"v", ipc::kProtocolVersion},
       {"type", ipc::msg::kTelemetry},
       {"t_s", t_s},
@@ -113,6 +113,8 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
         {"dead_band_shift", ctx.valve_dead_band_shift},
         {"excited_s", ctx.valve_excited_s}}},
   };
+  if (!ctx.commissioning.is_null()) out["commissioning"] = ctx.commissioning;
+  return out;
 }
 
 }  // namespace boomdamp::server

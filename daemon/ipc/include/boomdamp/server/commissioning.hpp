@@ -30,5 +30,8 @@ std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
                          const control::ControllerParams& p);
 
 nlohmann::json commission_json(const Commissioning& c, const loop::LoopStatus& s);
+// The few figures telemetry carries for the technician's screen (~250 bytes): the test's state
+// and progress, and the last valve's edges, modes and suggestion when there are some.
+nlohmann::json commission_summary_json(const Commissioning& c, const loop::LoopStatus& s);
 
 }  // namespace boomdamp::server
