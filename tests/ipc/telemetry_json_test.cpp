@@ -161,7 +161,8 @@ TEST(TelemetryJson, CarriesTheCommissioningSummary) {
   g.predicted_settle_s = 0.98;
   c.suggestion = g;
   TelemetryContext ctx;
-  ctx.commissioning = boomdamp::server::commission_summary_json(c, status);
+  const auto summary = boomdamp::server::commission_summary_json(c, status);
+  ctx.commissioning = &summary;
   const auto j = telemetry_json(TelemetrySample{}, Kpi{}, ctx);
   const auto& s = j["commissioning"];
   EXPECT_EQ(s["running"], "boom");

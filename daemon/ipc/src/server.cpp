@@ -794,7 +794,8 @@ void IpcServer::run() {
         tc.valve_null_shift = va.null_shift();
         tc.valve_dead_band_shift = va.dead_band_shift();
         tc.valve_excited_s = va.excited_positive_s + va.excited_negative_s;
-        tc.commissioning = commission_summary_json(im.commissioning, status);
+        const json commissioning = commission_summary_json(im.commissioning, status);
+        tc.commissioning = &commissioning;
         base = telemetry_json(s, h.kpi, tc);
       }
       base["skipped"] = c.conn.skipped();

@@ -113,7 +113,7 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
         {"dead_band_shift", ctx.valve_dead_band_shift},
         {"excited_s", ctx.valve_excited_s}}},
   };
-  if (!ctx.commissioning.is_null()) out["commissioning"] = ctx.commissioning;
+  if (ctx.commissioning != nullptr) out["commissioning"] = *ctx.commissioning;
   return out;
 }
 

@@ -36,8 +36,8 @@ struct TelemetryContext {
   std::string store_error;
   // The valve adaptation's estimate (LoopStatus): for the technician's screen.
   double valve_null_shift = 0, valve_dead_band_shift = 0, valve_excited_s = 0;
-  // Commissioning (issue 17): commission_summary_json(); null = not sent.
-  nlohmann::json commissioning;
+  // Commissioning (issue 17): commission_summary_json(); nullptr = not sent.
+  const nlohmann::json* commissioning = nullptr;
 };
 
 nlohmann::json telemetry_json(const loop::TelemetrySample& sample, const hub::Kpi& kpi,
