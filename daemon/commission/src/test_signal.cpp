@@ -91,7 +91,7 @@ const char* plan_problem(const TestPlan& p) noexcept {
       !in(p.pulse_command_negative, -p.command_max, 0)) {
     return "pulse commands outside +-command_max";
   }
-  if (!in(p.sweep_pause_s, 0, 5) || !in(p.kick_s, 0.02, 1) || !in(p.kick_command, 0, 0.1) ||
+  if (!in(p.sweep_pause_s, 0, 5) || !in(p.kick_s, 0.02, 1) ||
       !in(p.compression_A_m_per_Pa, -1e-7, 1e-7) || !in(p.compression_B_m_per_Pa, -1e-7, 1e-7)) {
     return "sweep_pause_s or the compression terms out of range";
   }
@@ -207,7 +207,7 @@ void TestSignal::begin_step(double command) noexcept {
   enter(Phase::kSweep);
 }
 
-void TestSignal::finish_step(const control::Measurements&) noexcept {
+void TestSignal::finish_step() noexcept {
   // The speed: the slope of the line through the window's positions (times from the window's
   // start), the pressures: their means.
   const double den = s1_ * sxx_ - sx_ * sx_;
@@ -296,7 +296,7 @@ TestOutput TestSignal::valve_step(const control::Measurements& m, double dt) noe
     spb_ += m.pressure_B_Pa;
   }
   const TestOutput out{true, command_};
-  if (phase_t_ + 0.5 * dt >= plan_.step_settle_s + plan_.step_measure_s) finish_step(m);
+  if (phase_t_ + 0.5 * dt >= plan_.step_settle_s + plan_.step_measure_s) finish_step();
   return out;
 }
 
@@ -441,7 +441,7 @@ TestOutput TestSignal::step(const control::Measurements& m, double dt) noexcept 
       } else {
         // A ramp from just below where that side first moved up to its top: a step from rest
         // would ring the piston on its oil to three times the top's speed.
-        const double top = std::min(plan_.command_max, top_magnitude_[side] + plan_.kick_command);
+        const double top = std::min(plan_.command_max, top_magnitude_[side]);
         const double from = std::max(0.0, first_motion_[side] - plan_.command_step);
         out = {true, sign * (from + (top - from) * std::min(1.0, phase_t_ / plan_.kick_s))};
       }

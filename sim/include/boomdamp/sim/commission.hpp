@@ -43,7 +43,6 @@ struct TestRun {
 struct CommissionResult {
   commission::ValveFit valve;
   std::vector<commission::StepResult> valve_steps;  // the valve test's measured steps
-  std::vector<double> valve_step_positions_m;       // the piston at each step's end (truth)
   commission::BoomFit boom;
   commission::Suggestion suggestion;
   TestRun valve_run, boom_run;

@@ -62,9 +62,8 @@ struct TestPlan {
   double sweep_stop_speed_m_s = 0.006;  // a rising sweep ends at this speed (travel: ~4 mm)
   double moving_speed_m_s = 0.001;      // below: the valve is closed (a falling sweep ends)
   double sweep_pause_s = 1.0;           // valve held between the sweeps
-  // A falling sweep begins with a kick: a ramp up to its side's rising top (plus this), which
-  // sets the valve's play as the rising sweep left it.
-  double kick_command = 0.0;
+  // A falling sweep begins with a kick: a ramp up to its side's rising top, which sets the
+  // valve's play as the rising sweep left it.
   double kick_s = 0.4;
   // The oil's compression, so that a step's speed is the valve's flow and not the boom swinging
   // on the oil columns: the flow per area of the metering side is dy/dt + cA dp_A/dt + cB
@@ -167,7 +166,7 @@ class TestSignal {
  private:
   void enter(Phase p) noexcept;
   void begin_step(double command) noexcept;
-  void finish_step(const control::Measurements& m) noexcept;
+  void finish_step() noexcept;
   bool next_sweep() noexcept;  // false: the sweeps are done
   void begin_sweep() noexcept;
   TestOutput valve_step(const control::Measurements& m, double dt_s) noexcept;
