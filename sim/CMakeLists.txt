@@ -31,12 +31,20 @@ target_compile_options(boomdamp_sim_node PRIVATE -O2)
 
 # Lockstep runs: the node and the daemon's own cycle (boomdamp_loop) on an in-process bus.
 # The uncertainty set and its corners (`boomdamp-sim corners`) run the lockstep on threads.
-add_library(boomdamp_lockstep STATIC src/lockstep.cpp src/uncertainty.cpp src/commission.cpp)
+# The pumping envelope (`boomdamp-sim envelope`) draws its heatmap with libstb (stb_truetype,
+# stb_image_write: the HMI's image library) and DejaVu Sans.
+add_library(boomdamp_lockstep STATIC src/lockstep.cpp src/uncertainty.cpp src/commission.cpp
+            src/envelope.cpp)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SIM_STB REQUIRED IMPORTED_TARGET GLOBAL stb)
 target_link_libraries(boomdamp_lockstep PUBLIC boomdamp_sim boomdamp_sim_node boomdamp_loop boomdamp_bus
-                      Threads::Threads)
+                      Threads::Threads PRIVATE PkgConfig::SIM_STB)
 target_compile_options(boomdamp_lockstep PRIVATE -O2)
 
 add_executable(boomdamp-sim app/main.cpp)
+set(BOOMDAMP_SIM_FONT_DIR /usr/share/fonts/truetype/dejavu CACHE PATH
+    "Where boomdamp-sim envelope --png finds DejaVuSans.ttf (fonts-dejavu-core)")
+target_compile_definitions(boomdamp-sim PRIVATE BOOMDAMP_FONT_DIR="${BOOMDAMP_SIM_FONT_DIR}")
 target_link_libraries(boomdamp-sim PRIVATE boomdamp_lockstep CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # `boomdamp-sim serve`: the plant in real time as a CAN node with fault injection (sim/serve/).

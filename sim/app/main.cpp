@@ -5,6 +5,7 @@
 //   corners  the README's scenarios on the corners of an uncertainty set (sim/src/uncertainty.cpp)
 //   commission  the commissioning procedure against the plant (sim/src/commission.cpp)
 //   limits   the realised loop's stability on those corners over the config's allowed (c, d)
+//   envelope the pumping envelope: poses x stroke frequencies x line empty/full, off and on
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
@@ -22,6 +23,7 @@
 
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/sim/commission.hpp"
+#include "boomdamp/sim/envelope.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
 #include "boomdamp/sim/uncertainty.hpp"
@@ -422,6 +424,119 @@ std::string corner_settings(const sim::UncertaintySet& set, const sim::Corner& c
     s += (s.empty() ? "" : ", ") + set.parameters[i].name + (c.levels[i] < 0 ? " low" : " high");
   }
   return s.empty() ? "the nominal plant" : s;
+}
+
+// `envelope`: the keys per point and at the top (a contract), then what a designer needs.
+json envelope_json(const sim::EnvelopeResult& r, const sim::EnvelopeGrid& g,
+                   const std::string& corner, int jobs) {
+  const auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+  json rows = json::array();
+  for (const sim::EnvelopePoint& p : r.points) {
+    const bool ran = p.reachable && p.error.empty();
+    rows.push_back(
+        {{"pose", p.pose},
+         {"filled", p.filled},
+         {"stroke_frequency_hz", p.stroke_frequency_hz},
+         {"rate_m3_h", p.rate_m3_h},
+         {"tip_rms_off_m", ran ? num(p.tip_rms_off_m) : json(nullptr)},
+         {"tip_rms_on_m", ran ? num(p.tip_rms_on_m) : json(nullptr)},
+         {"ratio", ran ? num(p.ratio) : json(nullptr)},
+         {"valve_saturated_fraction", ran ? json(p.valve_saturated_fraction) : json(nullptr)},
+         {"end_zone_reached", p.end_zone_reached},
+         {"frequency_factor", p.frequency_factor},
+         {"first_mode_hz", p.first_mode_hz},
+         {"reachable", p.reachable},
+         {"faults_off", p.faults_off},
+         {"faults_on", p.faults_on},
+         {"error", p.error}});
+  }
+  json poses = json::array();
+  for (const sim::EnvelopePose& p : g.poses) {
+    json angles = json::object();
+    for (const sim::JointAngle& a : p.pose) angles[a.link + "_deg"] = a.deg;
+    poses.push_back({{"name", p.name}, {"angles", angles}});
+  }
+  const auto point_of = [&](int i) { return i < 0 ? json(nullptr) : json(i); };
+  return json{{"points", rows},
+              {"worst_ratio", num(r.worst_ratio)},
+              {"resonant_ratio", num(r.resonant_ratio)},
+              {"never_worse", r.never_worse},
+              {"wall_s", r.wall_s},
+              {"runs", r.runs},
+              {"worst_point", point_of(r.worst_point)},
+              {"resonant_point", point_of(r.resonant_point)},
+              {"max_valve_saturated_fraction", r.max_valve_saturated_fraction},
+              {"end_zone_reached", r.end_zone_reached},
+              {"reference_pose", g.reference_pose},
+              {"poses", poses},
+              {"frequency_factors", g.frequency_factors},
+              {"grid", g.file},
+              {"corner", corner},
+              {"jobs", jobs}};
+}
+
+int envelope_main(const std::string& plant_path, const std::string& grid_path,
+                  const std::string& config_path, const std::string& uncertainty_path,
+                  const std::string& corner_name, int jobs, bool as_json,
+                  const std::string& png_path, const std::string& font_path) {
+  sim::PlantConfig plant = sim::load_plant(plant_path);
+  const sim::EnvelopeGrid grid = sim::load_envelope_grid(grid_path);
+  sim::EnvelopeOptions eo;
+  eo.run.config_path = config_path;
+  eo.jobs = jobs > 0 ? jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  std::string corner = "nominal";
+  if (!uncertainty_path.empty() || !corner_name.empty()) {
+    if (uncertainty_path.empty() || corner_name.empty()) {
+      std::fprintf(stderr, "boomdamp-sim envelope: --uncertainty and --corner go together\n");
+      return 2;
+    }
+    const sim::UncertaintySet set = sim::load_uncertainty(uncertainty_path);
+    const std::vector<sim::Corner> design = sim::corner_design(set);
+    const auto it = std::find_if(design.begin(), design.end(),
+                                 [&](const sim::Corner& c) { return c.name == corner_name; });
+    if (it == design.end()) {
+      std::fprintf(stderr, "boomdamp-sim envelope: %s has no corner \"%s\" (see `corners`)\n",
+                   uncertainty_path.c_str(), corner_name.c_str());
+      return 2;
+    }
+    sim::apply_corner(set, *it, plant, eo.run);
+    corner = corner_name;
+  }
+  const sim::EnvelopeResult r = sim::run_envelope(plant, grid, eo);
+  if (!png_path.empty()) {
+    sim::write_envelope_png(r, grid,
+                            "Pumping envelope: " + plant.name + " (" + corner + "), " +
+                                std::to_string(r.runs) + " points, damping off and on",
+                            font_path, png_path);
+  }
+  if (as_json) {
+    std::cout << envelope_json(r, grid, corner, eo.jobs).dump(2) << "\n";
+    return 0;
+  }
+  std::printf("%-12s %-5s %6s %8s %8s %10s %10s %7s %5s %s\n", "pose", "line", "f/f1", "f_Hz",
+              "m3/h", "off_m", "on_m", "ratio", "sat%", "notes");
+  for (const sim::EnvelopePoint& p : r.points) {
+    std::string notes = p.error;
+    if (p.end_zone_reached) notes += " end zone";
+    for (const std::string& f : p.faults_on) notes += " on:" + f;
+    for (const std::string& f : p.faults_off) notes += " off:" + f;
+    if (!p.reachable || !p.error.empty()) {
+      std::printf("%-12s %-5s %6.2f %8.3f %8.0f %10s %10s %7s %5s %s\n", p.pose.c_str(),
+                  p.filled ? "full" : "empty", p.frequency_factor, p.stroke_frequency_hz,
+                  p.rate_m3_h, "-", "-", "-", "-", notes.c_str());
+      continue;
+    }
+    std::printf("%-12s %-5s %6.2f %8.3f %8.0f %10.4f %10.4f %7.2f %5.1f %s\n", p.pose.c_str(),
+                p.filled ? "full" : "empty", p.frequency_factor, p.stroke_frequency_hz, p.rate_m3_h,
+                p.tip_rms_off_m, p.tip_rms_on_m, p.ratio, 100 * p.valve_saturated_fraction,
+                notes.c_str());
+  }
+  std::printf(
+      "%d points run in %.1f s (%d jobs); worst ratio %.2f, resonant %.2f, never worse: "
+      "%s, valve saturated at most %.2f %%, end zone %s\n",
+      r.runs, r.wall_s, eo.jobs, r.worst_ratio, r.resonant_ratio, r.never_worse ? "yes" : "no",
+      100 * r.max_valve_saturated_fraction, r.end_zone_reached ? "reached" : "never reached");
+  return 0;
 }
 
 int corners_main(const std::string& plant_path, const std::string& uncertainty_path,
@@ -958,6 +1073,28 @@ int main(int argc, char** argv) {
   commission->add_option("--csv", csv_path, "Write every cycle of the tests to this CSV file");
   commission->add_flag("--json", as_json, "Print JSON");
 
+  std::string grid_path, png_path, corner_name;
+  std::string font_path = std::string(BOOMDAMP_FONT_DIR) + "/DejaVuSans.ttf";
+  CLI::App* envelope = app.add_subcommand(
+      "envelope",
+      "The pumping envelope: poses x stroke frequencies through the first mode x line empty and "
+      "full, damping off and on (tip RMS off/on per point)");
+  envelope->add_option("--plant", plant_path, "Plant TOML file (with a [pipeline])")->required();
+  envelope
+      ->add_option("--grid", grid_path,
+                   "Envelope grid (assets/envelope/default.toml documents the format)")
+      ->required();
+  envelope->add_option("--config", config_path, "boomdampd config (controller parameters)");
+  envelope->add_option("--uncertainty", uncertainty_path,
+                       "Uncertainty set whose --corner the plant is taken at");
+  envelope->add_option("--corner", corner_name,
+                       "A corner of --uncertainty by name (nominal, friction_N:high, ff07, ...)");
+  envelope->add_option("--jobs", jobs, "Runs in parallel (threads; default: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  envelope->add_option("--png", png_path, "Write the heatmap of the ratio to this PNG file");
+  envelope->add_option("--font", font_path, "TrueType font for the PNG (default: DejaVu Sans)");
+  envelope->add_flag("--json", as_json, "Print JSON");
+
   boomdamp::sim::serve::ServeOptions serve_opts;
   CLI::App* serve = boomdamp::sim::serve::add_serve_subcommand(app, serve_opts);
 
@@ -978,6 +1115,10 @@ int main(int argc, char** argv) {
     if (limits->parsed()) {
       return limits_main(plant_path, uncertainty_path, config_path, jobs, grid, margin_1_s, as_json,
                          check);
+    }
+    if (envelope->parsed()) {
+      return envelope_main(plant_path, grid_path, config_path, uncertainty_path, corner_name, jobs,
+                           as_json, png_path, font_path);
     }
     if (commission->parsed() && !uncertainty_path.empty()) {
       return commission_corners_main(plant_path, uncertainty_path, config_path, jobs, as_json);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <deque>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -156,6 +157,8 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
   double energy_min = 0;
   bool energy_started = false;
   double verr_sq = 0;
+  double piston_min = std::numeric_limits<double>::infinity();
+  double piston_max = -std::numeric_limits<double>::infinity();
   long verr_n = 0;
   // Engage/disengage at rest: the tip's excursion in the 10 s after each switch.
   double switch_time = -1, switch_tip = 0;
@@ -250,6 +253,8 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
     us.push_back(next.valve_command);
     actives.push_back(out.active);
     res.max_piston_speed_m_s = std::max(res.max_piston_speed_m_s, std::abs(tr.piston_velocity_m_s));
+    piston_min = std::min(piston_min, tr.piston_position_m);
+    piston_max = std::max(piston_max, tr.piston_position_m);
     res.max_valve_command = std::max(res.max_valve_command, std::abs(out.valve_command));
     if (out.active) {
       const double e = tr.piston_velocity_m_s - out.v_set_m_s;
@@ -315,6 +320,13 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
     const double cfg_neg = control::invert_valve_curve(params.valve_curve, -1e-9, 0.0);
     res.valve_null_shift_true = vc.offset - 0.5 * (cfg_pos + cfg_neg);
     res.valve_dead_band_shift_true = vc.dead_band - 0.5 * (cfg_pos - cfg_neg);
+  }
+  if (piston_min <= piston_max) {
+    res.piston_min_m = piston_min;
+    res.piston_max_m = piston_max;
+    const double margin = dcfg.watchdog.stroke_end_margin_m;
+    res.end_zone_reached = config.cylinder && !popt.bench &&
+                           (piston_min < margin || piston_max > config.cylinder->stroke_m - margin);
   }
   const Truth last = truck ? truck->truth() : plant->truth();
   res.final_tip_z_m = last.tip_z_m;

@@ -5,8 +5,9 @@ add_executable(sim_tests
   config_test.cpp
   metrics_test.cpp
   pipeline_pose_test.cpp
-  commission_lockstep_test.cpp)
-target_link_libraries(sim_tests PRIVATE boomdamp_lockstep GTest::gtest_main)
+  commission_lockstep_test.cpp
+  envelope_test.cpp)
+target_link_libraries(sim_tests PRIVATE boomdamp_lockstep GTest::gtest_main PkgConfig::SIM_STB)
 target_compile_definitions(sim_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 gtest_discover_tests(sim_tests PROPERTIES LABELS sim)
 
@@ -36,3 +37,9 @@ add_test(NAME sim_limits_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/limits_cli_test.sh $<TARGET_FILE:boomdamp-sim>
          ${BOOMDAMP_ASSETS_DIR})
 set_tests_properties(sim_limits_cli PROPERTIES LABELS sim)
+
+# `boomdamp-sim envelope`: the issue's JSON keys on a small grid, the PNG, a bad grid refused.
+add_test(NAME sim_envelope_cli
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/envelope_cli_test.sh $<TARGET_FILE:boomdamp-sim>
+         ${BOOMDAMP_ASSETS_DIR})
+set_tests_properties(sim_envelope_cli PROPERTIES LABELS sim)

@@ -62,6 +62,11 @@ struct RunResult {
   double spring_force_change_N = 0;  // c*(y0 - y) at the end minus at engagement
   double final_tip_z_m = 0;
   double final_piston_position_m = 0;
+  // The piston's range over the run (truth), and whether it came within the daemon's
+  // [watchdog] stroke_end_margin_m of either end of the stroke at any sample (the end zones a
+  // pumping envelope must keep clear of, issue 18).
+  double piston_min_m = 0, piston_max_m = 0;
+  bool end_zone_reached = false;
   double loop_rate_hz = 0;
   int relinearisations = 0;
   int damping_episodes = 0;
