@@ -6,6 +6,7 @@ add_executable(boomdamp_safety_tests
   fault_test.cpp
   supervisor_test.cpp
   watchdog_test.cpp
+  element_power_test.cpp
   integration_test.cpp)
 target_link_libraries(boomdamp_safety_tests PRIVATE boomdamp_safety GTest::gtest_main)
 gtest_discover_tests(boomdamp_safety_tests TEST_PREFIX "safety." PROPERTIES LABELS safety)

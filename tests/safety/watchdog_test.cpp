@@ -1085,6 +1085,47 @@ TEST(OscillationMonitor, TheBoomsOwnModesAndNoiseAreNot) {
   }
 }
 
+// The boom's third mode rung by the pump (7 Hz, +-12 mm/s of v_set: 14 reversals a second, more
+// than the budget), with the cylinder's force and position frames showing who drives it: the
+// element taking its energy (the force opposes the piston's motion) is the boom's oscillation, not
+// the loop's; the same reversals with the element giving energy are the loop's, caught within 1 s.
+// Returns the first tick with loop_oscillation, or -1.
+long forced_mode_tick(double force_per_velocity_Ns_m, double seconds) {
+  Rig rig;
+  rig.drive(0);
+  const double w = 2 * std::numbers::pi * 7.0;
+  const double v_amp = 0.011;  // piston: 0.25 mm at 7 Hz
+  const long n = std::lround(seconds / 0.002);
+  for (long i = 0; i < n; ++i) {
+    const double t = 0.002 * static_cast<double>(i);
+    rig.velocity_m_s = v_amp * std::cos(w * t);
+    rig.force_N = 150e3 + force_per_velocity_Ns_m * rig.velocity_m_s;
+    rig.in.controller.v_set_m_s = 0.012 * std::cos(w * t);
+    rig.in.controller.valve_command = 0.1 * std::cos(w * t);
+    if (rig.tick().test(Fault::kLoopOscillation)) return i;
+  }
+  return -1;
+}
+
+TEST(OscillationMonitor, AForcedModeTheElementDampsIsNotTheLoops) {
+  EXPECT_EQ(forced_mode_tick(-1.2e6, 10), -1);
+}
+
+TEST(OscillationMonitor, TheSameReversalsWithTheElementGivingEnergyAreCaught) {
+  const long tick = forced_mode_tick(+1.2e6, 3);
+  ASSERT_GE(tick, 0);
+  EXPECT_LT(tick * 0.002, 1.0);
+}
+
+TEST(OscillationMonitor, WithoutMotionEveryReversalCountsAsBefore) {
+  // A spring-like element (force in phase with position, no work) or no motion at all gives no
+  // evidence of absorbing: the reversals count (the synthetic cases above have no motion).
+  Rig rig;
+  const long tick = first_oscillation_tick(rig, 7.0, 0.012, 3);
+  ASSERT_GE(tick, 0);
+  EXPECT_LT(tick * 0.002, 1.0);
+}
+
 TEST(OscillationMonitor, TheCommandChatteringAcrossTheDeadBandAtRestIsNot) {
   // The boom at rest, damping on: v_set +-0.2 mm/s of force noise around 0, and the dead-band
   // compensation flipping the valve command between the dead band's edges on each sign change,

@@ -73,7 +73,7 @@ constexpr double kBudgetMax = kBudgetCapacity - 1;
 }  // namespace
 
 // The reasons in full are the comments on WatchdogConfig's fields; these are their one line.
-const std::array<WatchdogThreshold, 26> kWatchdogThresholds = {{
+const std::array<WatchdogThreshold, 30> kWatchdogThresholds = {{
     real("position_margin_m", &W::position_margin_m, 0, 0.5, "m",
          "beyond either end by more than this: the encoder lost its reference"),
     real("force_max_abs_N", &W::force_max_abs_N, 1e3, 5e5, "N",
@@ -123,6 +123,14 @@ const std::array<WatchdogThreshold, 26> kWatchdogThresholds = {{
           "reversals per window while driven: 12 in 1 s is 6 Hz, above the boom's modes"),
     time("oscillation_window_ms", "oscillation_window_ns", &W::oscillation_window_ns, 100, 10'000,
          "the window of oscillation_reversals_max"),
+    real("oscillation_highpass_hz", &W::oscillation_highpass_hz, 1, 50, "Hz",
+         "the element's power is judged above the modes the law damps (0.8, 3 Hz)"),
+    time("oscillation_power_time_ms", "oscillation_power_time_ns", &W::oscillation_power_time_ns,
+         50, 5'000, "the element's power averaged over about a few of its periods"),
+    real("oscillation_absorbing_ratio", &W::oscillation_absorbing_ratio, -1, 0, "",
+         "a reversal is the boom's while the element takes at least this share (-1: all)"),
+    real("oscillation_power_min_W", &W::oscillation_power_min_W, 0, 1e5, "W",
+         "below this much power moving the ratio is noise and every reversal counts"),
     time("hmi_heartbeat_timeout_ms", "hmi_heartbeat_timeout_ns", &W::hmi_heartbeat_timeout_ns, 20,
          200, "a jog needs a heartbeat this fresh: 200 ms is the requirement"),
     real("stroke_end_margin_m", &W::stroke_end_margin_m, 0, 0.5, "m",
@@ -244,7 +252,11 @@ Watchdog::Watchdog(const WatchdogConfig& config, std::uint64_t start_ns) noexcep
       pressure_B_lim_(limits(kNoLowerBound, cfg_.pressure_max_Pa, cfg_.pressure_step_max_Pa,
                              cfg_.pressure_frozen_frames, Fault::kPressureBOutOfRange)),
       reversal_budget_(cfg_.oscillation_reversals_max, cfg_.oscillation_window_ns),
-      overrun_budget_(cfg_.overrun_max, cfg_.overrun_window_cycles) {}
+      overrun_budget_(cfg_.overrun_max, cfg_.overrun_window_cycles) {
+  element_power_.configure(cfg_.oscillation_highpass_hz,
+                           static_cast<double>(can::kCylStateDesc.period_ms) * 1e-3,
+                           static_cast<double>(cfg_.oscillation_power_time_ns) * 1e-9);
+}
 
 const can::RxCounts& Watchdog::rx_counts(Message m) const noexcept {
   switch (m) {
@@ -356,8 +368,12 @@ can::RxEvent Watchdog::on_cyl_state(can::DecodeStatus status, std::uint8_t count
     break_step(force_);
     return event;
   }
+  // The element's power above the damped modes, from consecutive frames only: a frame after a
+  // gap or a rejected one starts it afresh (a gap is not a step of the boom).
+  if (!position_.step_ref || !force_.step_ref) element_power_.reset();
   check_signal(position_, position_lim_, values.piston_position_m, motion_commanded_);
   check_signal(force_, force_lim_, values.rod_force_N, true);
+  element_power_.step(values.rod_force_N, values.piston_position_m);
   return event;
 }
 
@@ -519,7 +535,12 @@ const FaultSet& Watchdog::update(std::uint64_t now_ns, const CycleInputs& in) no
     } else if (swing_direction_ * (v - swing_extreme_m_s_) > 0) {
       swing_extreme_m_s_ = v;  // further the same way
     } else if (std::abs(v - swing_extreme_m_s_) >= swing) {
-      reversal_budget_.record(now_ns);
+      // Counted unless the element is shown to take the oscillation's energy: then it is the
+      // boom's, forced or ringing, and the element damps it (element_power.hpp). Without that
+      // evidence (no motion, no force frames) every reversal counts, as before.
+      const bool absorbing = element_power_.mean_abs_W() > cfg_.oscillation_power_min_W &&
+                             element_power_.ratio() < cfg_.oscillation_absorbing_ratio;
+      if (!absorbing) reversal_budget_.record(now_ns);
       swing_direction_ = -swing_direction_;
       swing_extreme_m_s_ = v;
     }

@@ -28,6 +28,7 @@
 #include "boomdamp/can/rx_monitor.hpp"
 #include "boomdamp/control/controller.hpp"
 #include "boomdamp/control/params.hpp"
+#include "boomdamp/safety/element_power.hpp"
 #include "boomdamp/safety/event_budget.hpp"
 #include "boomdamp/safety/fault.hpp"
 
@@ -142,6 +143,19 @@ struct WatchdogConfig {
   double oscillation_velocity_swing_m_s = 0.005;
   std::uint32_t oscillation_reversals_max = 12;
   std::uint64_t oscillation_window_ns = 1000 * kNsPerMs;
+  // A reversal counts only while the element is not shown to absorb (element_power.hpp): the
+  // boom's third mode (6.9-7.5 Hz) rung by the pump's strokes reverses v_set as often as the loop
+  // oscillating would, but the element takes its energy, where an oscillating loop gives it. The
+  // power F.v is taken above oscillation_highpass_hz (between the damped 3 Hz mode and the spool),
+  // averaged over oscillation_power_time_ns; the element absorbs when mean(F.v) / mean(|F.v|) is
+  // below oscillation_absorbing_ratio with more than oscillation_power_min_W moving. Measured in
+  // the lockstep: -0.96 to -0.98 for the forced third mode at the 45 deg pose's pumping
+  // resonance, +0.5 to +0.95 for the 8 Hz spool with d = 3e5; -0.5 sits between with margin both
+  // ways. The force noise (300 N) and the encoder's 10 um steps move about 1 W.
+  double oscillation_highpass_hz = 4.5;
+  std::uint64_t oscillation_power_time_ns = 500 * kNsPerMs;
+  double oscillation_absorbing_ratio = -0.5;
+  double oscillation_power_min_W = 2.0;
 
   // ---- hmi_heartbeat_lost: while the operator jogs, a heartbeat at most this old is required.
   // The heartbeat is fresh while its age is below the timeout: at exactly 200 ms motion stops.
@@ -175,7 +189,7 @@ struct WatchdogThreshold {
   void set(WatchdogConfig& c, double value) const noexcept;
   bool in_range(double value) const noexcept;
 };
-extern const std::array<WatchdogThreshold, 26> kWatchdogThresholds;
+extern const std::array<WatchdogThreshold, 30> kWatchdogThresholds;
 // By config key or field name; nullptr if none.
 const WatchdogThreshold* find_watchdog_threshold(std::string_view key_or_field) noexcept;
 
@@ -330,6 +344,7 @@ class Watchdog {
   int swing_direction_ = 0;
   double swing_extreme_m_s_ = 0;
   bool swing_tracked_ = false;
+  ElementPower element_power_;
 
   EventBudget<kBudgetCapacity> overrun_budget_;
   std::uint32_t overruns_ = 0;
