@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -672,6 +673,34 @@ TEST(WatchdogNoisy, ForceStepOf20kNTripsInThatCycle) {
   EXPECT_TRUE(rig.tick().test(Fault::kForceNoisy));
   // A steady force afterwards: the condition clears (the supervisor keeps the latch).
   EXPECT_FALSE(rig.tick().test(Fault::kForceNoisy));
+}
+
+// The C-cylinder's load reversing through its counterbalance valves (the pumping envelope, tower
+// pose at twice its first mode): the rod force swings 170 kN in 22 ms, up to 24 kN a frame,
+// smoothly. That is the boom, not the gauges. A jump of 15 kN either way on the same swing is the
+// gauges: caught in that frame, or in the next when the jump against the swing leaves that frame's
+// step under the limit (the next step then departs from it).
+TEST(WatchdogNoisy, AFastSmoothSwingIsNotNoiseAJumpOnItIs) {
+  const auto swing = [](int i) {  // half a cosine from +80 kN to -90 kN over 11 frames
+    const double x = std::clamp((i - 100) / 11.0, 0.0, 1.0);
+    return -5e3 + 85e3 * std::cos(std::numbers::pi * x);
+  };
+  Rig rig;
+  for (int i = 0; i < 200; ++i) {
+    rig.force_N = swing(i);
+    ASSERT_FALSE(rig.tick().test(Fault::kForceNoisy)) << i;
+  }
+  EXPECT_GT(std::abs(swing(106) - swing(105)), 2 * rig.cfg.force_step_max_N);
+  for (const double jump_N : {-15e3, 15e3}) {
+    Rig jump;
+    int first = -1;
+    for (int i = 0; i < 200; ++i) {
+      jump.force_N = swing(i) + (i >= 105 ? jump_N : 0.0);
+      if (jump.tick().test(Fault::kForceNoisy) && first < 0) first = i;
+    }
+    EXPECT_GE(first, 105) << jump_N;
+    EXPECT_LE(first, 106) << jump_N;
+  }
 }
 
 TEST(WatchdogNoisy, StepEdges) {

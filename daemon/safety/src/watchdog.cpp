@@ -325,7 +325,13 @@ can::RxEvent Watchdog::on_frame(Rx& rx, can::DecodeStatus status, std::uint8_t c
 void Watchdog::check_signal(Signal& s, const SignalLimits& lim, double value,
                             bool count_repeat) noexcept {
   s.out_of_range = !in_range(value, lim.lo, lim.hi);
-  s.noisy = s.step_ref && std::abs(value - s.last) > lim.step_max;
+  // A step beyond plausibility that the previous step does not explain (watchdog.hpp, at
+  // force_step_max_N): after a gap only the step itself is known.
+  const double step = value - s.last;
+  const double departure = s.slope_ref ? step - s.last_step : step;
+  s.noisy = s.step_ref && std::abs(step) > lim.step_max && std::abs(departure) > lim.step_max;
+  s.slope_ref = s.step_ref;
+  s.last_step = s.step_ref ? step : 0.0;
   // Bit for bit: "the same value" must not depend on rounding, and it is what a replaying sender
   // produces.
   const auto bits = std::bit_cast<std::uint64_t>(value);

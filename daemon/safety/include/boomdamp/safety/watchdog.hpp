@@ -65,6 +65,13 @@ struct WatchdogConfig {
   double position_step_max_m = 2e-3;
   // 10 kN: 300 N noise makes steps of ~2.5 kN at most (6 sigma of a difference); the boom's
   // vibration changes the force by < 1 kN per frame and pumping shocks by a few kN.
+  // A step counts as noisy only if it also departs by more than the limit from the step before
+  // (the signal's own slope): a sensor's spike or jump does, a fast but smooth swing does not. The
+  // pumping envelope measured such swings: at the tower pose pumped at twice its first mode the
+  // C-cylinder's load reverses through its counterbalance valves, p_B rising 0.25 -> 8.7 MPa in
+  // 22 ms, the rod force slewing 17 kN a frame with 3 kN at most between consecutive steps; the
+  // step alone called that force_noisy and stopped the damping at a quarter of the envelope. The
+  // same rule holds for every signal; for a signal at rest (every test of a step) it is the step.
   double force_step_max_N = 10e3;
   // 8 MPa: 20 kPa noise is far below; a chamber of the cylinder cannot compress that fast.
   double pressure_step_max_Pa = 8e6;
@@ -296,6 +303,10 @@ class Watchdog {
     std::uint64_t last_bits = 0;
     bool have_last = false;  // a previous accepted value exists (for the freeze count)
     bool step_ref = false;   // ... and it came from the frame right before (for the step check)
+    // The step into `last` from the frame right before it (slope_ref: there was one): what the
+    // signal's own motion predicts for the next step.
+    double last_step = 0;
+    bool slope_ref = false;
     std::uint32_t same_frames = 0;  // frames carrying last_bits
     bool out_of_range = false, frozen = false, noisy = false;
   };
@@ -306,7 +317,10 @@ class Watchdog {
                         std::uint64_t rx_time_ns) noexcept;
   // The frame is not accepted, or arrived after a timeout: the previous value is no longer the
   // immediate predecessor of the next one, so its step must not be judged.
-  static void break_step(Signal& s) noexcept { s.step_ref = false; }
+  static void break_step(Signal& s) noexcept {
+    s.step_ref = false;
+    s.slope_ref = false;
+  }
   void check_signal(Signal& s, const SignalLimits& lim, double value, bool count_repeat) noexcept;
   void report_signal(FaultSet& f, const Signal& s, const SignalLimits& lim) const noexcept;
   // Persistence timer: true once `condition` has held at every update for longer than `limit_ns`.
