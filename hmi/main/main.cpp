@@ -5,6 +5,7 @@
 //   boomdamp-hmi --scene NAME [--headless --snapshot F.png]   a fixture state, no daemon
 //   boomdamp-hmi report --db FILE --session N --out F.png     a session's report page
 //   boomdamp-hmi report --db FILE --session N --json F.json   its figures (- for stdout)
+//   boomdamp-hmi report --envelope F.json --out F.png      the pumping envelope's page
 //
 // One binary; the backend is chosen at start. Time is the monotonic clock when live and fixed in
 // scenes (with a fixed frame delta), so that snapshots are reproducible.
@@ -71,6 +72,7 @@ struct Options {
   // report
   std::string db;
   long long session = -1;
+  std::string envelope;
   std::string out;
   std::string json_out;
 };
@@ -221,6 +223,36 @@ int RunReport(const Options& o) {
   if (!Snapshot(*backend, o.out)) return 1;
   std::printf("report of session %lld (%zu samples) written to %s\n", o.session,
               session.samples.size(), o.out.c_str());
+  return 0;
+}
+
+int RunEnvelopeReport(const Options& o) {
+  int w = 1600, h = 1000;
+  if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
+    std::fprintf(stderr, "boomdamp-hmi report: --size must be WxH\n");
+    return 2;
+  }
+  EnvelopeData envelope;
+  std::string error;
+  if (!ReadEnvelopeFile(o.envelope, &envelope, &error)) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  Ui ui;
+  ui.RecordTexts(!o.targets.empty());
+  if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  std::unique_ptr<Backend> backend = MakeBackend(true, w, h, &error);
+  if (!backend) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  for (int i = 0; i < 2; ++i) ui.EnvelopeFrame(*backend, envelope, kSceneFrameDelta_s);
+  if (!Snapshot(*backend, o.out)) return 1;
+  if (!o.targets.empty() && !WriteTargets(o.targets, ui.drawn())) return 1;
+  std::printf("envelope page (%zu points) written to %s\n", envelope.cells.size(), o.out.c_str());
   return 0;
 }
 
@@ -442,9 +474,15 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--duration", o.duration_s, "Stop after this many seconds (live)");
   app.add_flag("-v,--verbose", o.verbose, "Print the renderer and snapshot times");
-  CLI::App* report = app.add_subcommand("report", "Render a session's report page to a PNG");
-  report->add_option("--db", o.db, "The daemon's SQLite session store")->required();
-  report->add_option("--session", o.session, "Session id")->required();
+  CLI::App* report = app.add_subcommand(
+      "report", "Render a session's report page, or the pumping envelope's, to a PNG");
+  CLI::Option* db_opt = report->add_option("--db", o.db, "The daemon's SQLite session store");
+  CLI::Option* session_opt = report->add_option("--session", o.session, "Session id");
+  report
+      ->add_option("--envelope", o.envelope,
+                   "The pumping envelope page instead, from `boomdamp-sim envelope --json` output")
+      ->excludes(db_opt)
+      ->excludes(session_opt);
   report->add_option("--out", o.out, "Output PNG");
   report->add_option("--json", o.json_out, "Write the report's figures as JSON (- for stdout)");
   report->add_option("--size", o.size, "Page size WxH (default 1600x1000)");
@@ -464,6 +502,19 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (report->parsed()) {
+    if (!o.envelope.empty()) {
+      if (o.out.empty() || !o.json_out.empty()) {
+        std::fprintf(stderr,
+                     "boomdamp-hmi report --envelope: --out F.png is required (and "
+                     "--json is the simulator's own output)\n");
+        return 2;
+      }
+      return RunEnvelopeReport(o);
+    }
+    if (o.db.empty() || o.session < 0) {
+      std::fprintf(stderr, "boomdamp-hmi report: --db FILE --session N (or --envelope FILE)\n");
+      return 2;
+    }
     if (o.out.empty() && o.json_out.empty()) {
       std::fprintf(stderr, "boomdamp-hmi report: --out F.png and/or --json F.json is required\n");
       return 2;

@@ -110,4 +110,12 @@ void Ui::ReportFrame(Backend& backend, const SessionData& session, double dt_s) 
   EndFrame(backend);
 }
 
+void Ui::EnvelopeFrame(Backend& backend, const EnvelopeData& envelope, double dt_s) {
+  BeginFrame(backend, dt_s, nullptr);
+  ViewContext ctx = Context(0);
+  ctx.live = ctx.link_live = true;
+  DrawEnvelopeReport(envelope, ctx, ImGui::GetIO().DisplaySize);
+  EndFrame(backend);
+}
+
 }  // namespace boomdamp::hmi

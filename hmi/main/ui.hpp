@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "app/envelope_data.hpp"
 #include "app/model.hpp"
 #include "backend/backend.hpp"
 #include "views/view_context.hpp"
@@ -39,6 +40,7 @@ class Ui {
   void DrawBuilt(Backend& backend);
   // One frame of the session report.
   void ReportFrame(Backend& backend, const SessionData& session, double dt_s);
+  void EnvelopeFrame(Backend& backend, const EnvelopeData& envelope, double dt_s);
 
   const DrawnFrame& drawn() const { return drawn_; }
   // Every drawn text with its box (DrawnFrame::drawn_texts), for --targets and the layout check.

@@ -45,4 +45,8 @@ void DrawScreen(AppModel& model, ViewContext& ctx, ImVec2 display_size);
 // (report_view.cpp).
 void DrawReport(const SessionData& session, ViewContext& ctx, ImVec2 display_size);
 
+// `boomdamp-hmi report --envelope FILE`: the pumping envelope's heatmap (envelope_view.cpp).
+struct EnvelopeData;
+void DrawEnvelopeReport(const EnvelopeData& envelope, ViewContext& ctx, ImVec2 display_size);
+
 }  // namespace boomdamp::hmi

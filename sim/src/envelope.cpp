@@ -27,6 +27,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "boomdamp/envelope_colour.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/toml_reader.hpp"
 
@@ -274,27 +275,7 @@ EnvelopeResult run_envelope(const PlantConfig& plant, const EnvelopeGrid& grid,
 
 // ---- The heatmap.
 
-unsigned envelope_ratio_colour(double ratio) {
-  struct Stop {
-    double log_ratio;
-    double r, g, b;
-  };
-  // Red at and below 1x (damping does not help), orange at 3x (issue 18's worst-point goal),
-  // green from 10x (the resonant goal) up.
-  static constexpr Stop kStops[] = {
-      {0.0, 190, 40, 40}, {0.477, 235, 150, 40}, {0.75, 225, 210, 70}, {1.0, 50, 160, 80}};
-  if (!(ratio > 0)) return 0xBE2828;
-  const double x = std::clamp(std::log10(ratio), 0.0, 1.0);
-  std::size_t k = 1;
-  while (k + 1 < std::size(kStops) && x > kStops[k].log_ratio) ++k;
-  const Stop& a = kStops[k - 1];
-  const Stop& b = kStops[k];
-  const double t = std::clamp((x - a.log_ratio) / (b.log_ratio - a.log_ratio), 0.0, 1.0);
-  const auto mix = [&](double u, double v) {
-    return static_cast<unsigned>(std::lround(u + (v - u) * t));
-  };
-  return (mix(a.r, b.r) << 16) | (mix(a.g, b.g) << 8) | mix(a.b, b.b);
-}
+unsigned envelope_ratio_colour(double ratio) { return ratio_colour_rgb(ratio); }
 
 namespace {
 
@@ -383,7 +364,7 @@ std::string fmt(const char* f, double v) {
 
 std::string ratio_text(double r) {
   if (!std::isfinite(r)) return "inf";
-  return r >= 10 ? fmt("%.0fx", r) : fmt("%.1fx", r);
+  return r >= 10 ? fmt("%.0fx", r) : r >= 1 ? fmt("%.1fx", r) : fmt("%.2fx", r);
 }
 
 }  // namespace

@@ -14,8 +14,9 @@ add_executable(hmi_report_tests report_test.cpp)
 target_link_libraries(hmi_report_tests PRIVATE boomdamp_hmi_app boomdamp_hmi_backend boomdamp_store
                       boomdamp_lockstep SQLite::SQLite3 GTest::gtest_main)
 target_compile_definitions(hmi_report_tests PRIVATE BOOMDAMP_HMI_BIN="$<TARGET_FILE:boomdamp-hmi>"
+                           BOOMDAMP_SIM_BIN="$<TARGET_FILE:boomdamp-sim>"
                            BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
-add_dependencies(hmi_report_tests boomdamp-hmi)
+add_dependencies(hmi_report_tests boomdamp-hmi boomdamp-sim)
 gtest_discover_tests(hmi_report_tests PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RENDER_ENV}")
 
 add_executable(hmi_golden_check golden_check.cpp)

@@ -5,6 +5,7 @@
 #include <sqlite3.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <boomdamp/sim/lockstep.hpp>
 #include <boomdamp/store/store.hpp>
 #include <cstdio>
@@ -14,9 +15,11 @@
 #include <sstream>
 #include <string>
 
+#include "app/envelope_data.hpp"
 #include "app/scenes.hpp"
 #include "app/session_store.hpp"
 #include "backend/image_io.hpp"
+#include "boomdamp/envelope_colour.hpp"
 
 namespace boomdamp::hmi {
 namespace {
@@ -306,6 +309,123 @@ TEST(ReportVsLockstep, TheSameShakeGivesTheLockstepsFigures) {
   EXPECT_FALSE(j["settle_estimated"].get<bool>());
   if (!HasFailure() && !std::getenv("BOOMDAMP_KEEP_TEST_FILES"))
     std::filesystem::remove_all(dir);  // else kept: the runs and the page
+}
+
+}  // namespace
+}  // namespace boomdamp::hmi
+
+namespace boomdamp::hmi {
+namespace {
+
+// ---- The pumping envelope's page (issue 18 §3) ----------------------------------------------
+
+TEST(EnvelopeData, ReadsTheSimulatorsJson) {
+  const std::string text = R"({"points": [
+      {"pose": "b", "filled": true, "frequency_factor": 1.0, "stroke_frequency_hz": 0.8,
+       "rate_m3_h": 160, "tip_rms_off_m": 0.9, "tip_rms_on_m": 0.1, "ratio": 9.0,
+       "valve_saturated_fraction": 0.02, "end_zone_reached": false, "reachable": true,
+       "faults_on": [], "error": ""},
+      {"pose": "a", "filled": true, "frequency_factor": 0.5, "stroke_frequency_hz": 0.4,
+       "rate_m3_h": 80, "tip_rms_off_m": 0.2, "tip_rms_on_m": 0.4, "ratio": 0.5,
+       "valve_saturated_fraction": 0, "end_zone_reached": true, "reachable": true,
+       "faults_on": ["force_noisy", "loop_oscillation"], "error": ""},
+      {"pose": "a", "filled": true, "frequency_factor": 3.0, "stroke_frequency_hz": 2.4,
+       "rate_m3_h": 480, "tip_rms_off_m": null, "tip_rms_on_m": null, "ratio": null,
+       "valve_saturated_fraction": null, "end_zone_reached": false, "reachable": false,
+       "faults_on": [], "error": "beyond the pump"}],
+    "worst_ratio": 0.5, "resonant_ratio": 9.0, "never_worse": false, "worst_point": 1,
+    "resonant_point": 0, "corner": "nominal", "reference_pose": "b"})";
+  EnvelopeData e;
+  std::string error;
+  ASSERT_TRUE(ParseEnvelopeJson(text, &e, &error)) << error;
+  EXPECT_EQ(e.poses, (std::vector<std::string>{"b", "a"}));  // the rows in the file's order
+  EXPECT_EQ(e.frequency_factors, (std::vector<double>{0.5, 1.0, 3.0}));
+  EXPECT_EQ(e.fills, (std::vector<bool>{true}));
+  EXPECT_EQ(e.worst_point, 1);
+  EXPECT_FALSE(e.never_worse);
+  const EnvelopeCell* c = e.Find("a", true, 0.5);
+  ASSERT_NE(c, nullptr);
+  EXPECT_TRUE(c->run);
+  EXPECT_EQ(c->first_fault_on, "force_noisy");
+  EXPECT_TRUE(c->end_zone_reached);
+  const EnvelopeCell* beyond = e.Find("a", true, 3.0);
+  ASSERT_NE(beyond, nullptr);
+  EXPECT_FALSE(beyond->run);
+  EXPECT_FALSE(beyond->reachable);
+  EXPECT_EQ(e.Find("a", false, 0.5), nullptr);
+  EXPECT_FALSE(ParseEnvelopeJson("{}", &e, &error));
+  EXPECT_NE(error.find("points"), std::string::npos) << error;
+  EXPECT_FALSE(ParseEnvelopeJson("[1]", &e, &error));
+  EXPECT_FALSE(ParseEnvelopeJson(R"({"points": [{"pose": 1}], "worst_ratio": 1,
+      "resonant_ratio": 1, "never_worse": true})",
+                                 &e, &error));
+}
+
+// The simulator's envelope on a small grid, through `boomdamp-hmi report --envelope`: the page
+// names what it shows, and each run cell is drawn in the simulator's colour for its ratio.
+TEST(EnvelopeReport, RendersTheSimulatorsEnvelope) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("boomdamp-hmi-envelope-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string grid = (dir / "grid.toml").string();
+  {
+    std::ofstream g(grid);
+    g << "frequency_factors = [0.5, 1.0, 3.0]\nline = [\"full\"]\npumping_s = 8\n"
+         "transient_s = 3\nreference_pose = \"horizontal\"\n[pump]\nstart_s = 1\n"
+         "[[pose]]\nname = \"horizontal\"\n[[pose]]\nname = \"raised\"\nA_deg = 40\n";
+  }
+  const std::string json = (dir / "envelope.json").string();
+  const std::string sim = std::string("'") + BOOMDAMP_SIM_BIN + "' envelope --plant '" +
+                          BOOMDAMP_ASSETS + "/plants/default.toml' --grid '" + grid +
+                          "' --jobs 2 --json > '" + json + "'";
+  ASSERT_EQ(std::system(sim.c_str()), 0) << sim;
+  EnvelopeData e;
+  std::string error;
+  ASSERT_TRUE(ReadEnvelopeFile(json, &e, &error)) << error;
+  ASSERT_EQ(e.cells.size(), 6U);
+
+  const std::string png = (dir / "envelope.png").string();
+  const std::string targets = (dir / "targets.json").string();
+  const std::string cmd = std::string("'") + BOOMDAMP_HMI_BIN + "' --targets '" + targets +
+                          "' report --envelope '" + json + "' --out '" + png + "'";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  Image img;
+  ASSERT_TRUE(ReadPng(png, &img, &error)) << error;
+  std::ifstream tf(targets);
+  const nlohmann::json t = nlohmann::json::parse(tf);
+  std::vector<std::string> texts;
+  for (const auto& d : t["drawn_texts"]) texts.push_back(d["text"].get<std::string>());
+  const auto has = [&](const std::string& s) {
+    return std::any_of(texts.begin(), texts.end(),
+                       [&](const std::string& x) { return x.find(s) != std::string::npos; });
+  };
+  EXPECT_TRUE(has("Pumping envelope"));
+  EXPECT_TRUE(has("raised"));
+  EXPECT_TRUE(has("line full of concrete"));
+  EXPECT_TRUE(has("At resonance"));
+  EXPECT_TRUE(has("Worst point"));
+  // The resonant cell: its ratio's text sits on its ratio's colour.
+  const EnvelopeCell* res = e.Find("horizontal", true, 1.0);
+  ASSERT_NE(res, nullptr);
+  ASSERT_TRUE(res->run);
+  char label[32];
+  std::snprintf(label, sizeof label, res->ratio >= 10 ? "%.0f\xC3\x97" : "%.1f\xC3\x97",
+                res->ratio);
+  const unsigned want = ratio_colour_rgb(res->ratio);
+  int checked = 0;
+  for (const auto& d : t["drawn_texts"]) {
+    if (d["text"].get<std::string>() != label) continue;
+    const int x = static_cast<int>(d["rect"][0].get<double>()) - 4;
+    const int y = static_cast<int>(d["rect"][1].get<double>()) + 2;
+    const std::uint8_t* p = img.Pixel(x, y);
+    const unsigned got = (unsigned{p[0]} << 16) | (unsigned{p[1]} << 8) | p[2];
+    if (got == want) ++checked;
+  }
+  EXPECT_GE(checked, 1) << "no '" << label << "' on colour " << std::hex << want;
+  const std::string bad = std::string("'") + BOOMDAMP_HMI_BIN + "' report --envelope '" + grid +
+                          "' --out '" + png + "' 2>/dev/null";
+  EXPECT_NE(std::system(bad.c_str()), 0) << "a file that is not the envelope's JSON is an error";
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
