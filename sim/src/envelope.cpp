@@ -263,6 +263,10 @@ EnvelopeResult run_envelope(const PlantConfig& plant, const EnvelopeGrid& grid,
     p.tip_rms_on_m = on.tip.rms_m;
     p.ratio =
         on.tip.rms_m > 0 ? off.tip.rms_m / on.tip.rms_m : std::numeric_limits<double>::infinity();
+    p.tip_offset_off_m = off.tip.mean_offset_m;
+    p.tip_offset_on_m = on.tip.mean_offset_m;
+    p.tip_vibration_rms_off_m = off.tip.vibration_rms_m;
+    p.tip_vibration_rms_on_m = on.tip.vibration_rms_m;
     p.valve_saturated_fraction = on.valve.saturated_fraction;
     p.end_zone_reached = off.end_zone_reached || on.end_zone_reached;
     p.faults_off = off.faults;

@@ -162,6 +162,18 @@ TipMetrics tip_metrics(const std::vector<double>& t, const std::vector<double>& 
   for (size_t i = 0; i < n && t[i] < reference_s; ++i) i_ref = i;
   const double z_static = z[i_ref];
   m.rms_m = rms_about(t, z, z_static, window_start_s, window_end_s);
+  {
+    double sum_z = 0;
+    size_t count_z = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (t[i] >= window_start_s && t[i] <= window_end_s) sum_z += z[i], ++count_z;
+    }
+    if (count_z > 0) {
+      const double mean = sum_z / static_cast<double>(count_z);
+      m.mean_offset_m = mean - z_static;
+      m.vibration_rms_m = rms_about(t, z, mean, window_start_s, window_end_s);
+    }
+  }
   for (size_t i = 0; i < n; ++i) {
     if (t[i] >= window_start_s && t[i] <= window_end_s) {
       m.peak_m = std::max(m.peak_m, std::abs(z[i] - z_static));

@@ -48,6 +48,9 @@ assert len(run) == 2 and all(p["frequency_factor"] == 1.0 for p in run), pts
 assert all(p["ratio"] is None for p in pts if not p["reachable"])
 for p in run:
     assert abs(p["ratio"] - p["tip_rms_off_m"] / p["tip_rms_on_m"]) < 1e-9 * p["ratio"], p
+    for m in ("off", "on"):  # the RMS is where the tip sits and how it bounces
+        rms, off, vib = p["tip_rms_%s_m" % m], p["tip_offset_%s_m" % m], p["tip_vibration_rms_%s_m" % m]
+        assert abs(rms * rms - off * off - vib * vib) < 1e-9 * max(rms * rms, 1e-12), (m, p)
     assert abs(p["rate_m3_h"] - 0.0548 * p["stroke_frequency_hz"] * 3600) < 1e-6, p
 assert j["worst_ratio"] == min(p["ratio"] for p in run), j["worst_ratio"]
 ref = [p for p in run if p["pose"] == "horizontal"][0]

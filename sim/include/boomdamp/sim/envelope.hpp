@@ -52,6 +52,10 @@ struct EnvelopePoint {
   bool reachable = true;
   double tip_rms_off_m = 0, tip_rms_on_m = 0;
   double ratio = 0;                     // off / on
+  // tip_rms split into where the tip sits and how it bounces (TipMetrics): a boom that damping
+  // walks away from its position shows in the offset, not in the bounce.
+  double tip_offset_off_m = 0, tip_offset_on_m = 0;
+  double tip_vibration_rms_off_m = 0, tip_vibration_rms_on_m = 0;
   double valve_saturated_fraction = 0;  // damping on
   bool end_zone_reached = false;        // either run, the daemon's stroke-end margin
   std::vector<std::string> faults_off, faults_on;

@@ -53,7 +53,12 @@ DecayMetrics decay_metrics(const std::vector<double>& t_s, const std::vector<dou
 
 // A signal's motion about its static value before the excitation.
 struct TipMetrics {
-  double rms_m = 0;           // RMS of z - z_static over the evaluation window
+  double rms_m = 0;  // RMS of z - z_static over the evaluation window
+  // The same split in two: the mean of z - z_static over the window (where the tip sits: a sag, or
+  // a boom walked up by the valve loop), and the RMS of z about that mean (how it bounces).
+  // rms_m^2 = mean_offset_m^2 + vibration_rms_m^2.
+  double mean_offset_m = 0;
+  double vibration_rms_m = 0;
   double peak_m = 0;          // largest |z - z_static| over the evaluation window
   double static_drift_m = 0;  // z at the end minus z_static
   double limit_cycle_m = 0;   // (max z - min z) / 2 over the last limit_cycle_window_s of the run
