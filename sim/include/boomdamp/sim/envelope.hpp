@@ -51,7 +51,7 @@ struct EnvelopePoint {
   // point is listed but not run, and counts in no figure.
   bool reachable = true;
   double tip_rms_off_m = 0, tip_rms_on_m = 0;
-  double ratio = 0;                     // off / on
+  double ratio = 0;  // off / on
   // tip_rms split into where the tip sits and how it bounces (TipMetrics): a boom that damping
   // walks away from its position shows in the offset, not in the bounce.
   double tip_offset_off_m = 0, tip_offset_on_m = 0;
