@@ -81,5 +81,7 @@ printf 'frequency_factors = [1]\ntypo = 1\n[pump]\n[[pose]]\nname = "a"\n' > "$d
 err=$("$sim" envelope --plant "$assets/plants/default.toml" --grid "$dir/bad.toml" 2>&1 >/dev/null)
 rc=$?
 [ $rc -eq 2 ] || fail "a bad grid: exit $rc, expected 2"
-[ "$(echo "$err" | wc -l)" -eq 1 ] && echo "$err" | grep -q typo || fail "a bad grid: '$err'"
+if [ "$(echo "$err" | wc -l)" -ne 1 ] || ! echo "$err" | grep -q typo; then
+  fail "a bad grid: '$err'"
+fi
 echo "sim_envelope_cli: ok"
