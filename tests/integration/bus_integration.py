@@ -214,13 +214,32 @@ def test_commission(bin_dir, assets, _):
     store = os.path.join(directory, "sessions.sqlite")
     rig = Rig(bin_dir, assets, daemon_args=["--store", store])
     ctl = [f"{bin_dir}/boomdampctl", "--socket", os.path.join(rig.dir, "boomdampd.sock")]
+    def commission(kind):
+        # A test that a watchdog condition ends (a late sensor frame when the machine is loaded:
+        # CI runs this beside the other live tests) is stopped as on the truck, valve held; the
+        # technician starts it again. Up to three attempts, each abort's conditions printed; any
+        # other failure fails at once.
+        for attempt in range(3):
+            n_before = len(rig.event_list())
+            out = subprocess.run([*ctl, "commission", kind, "--json"], capture_output=True,
+                                 text=True, timeout=120)
+            c = json.loads(out.stdout[out.stdout.index("\n{") + 1:]) if "\n{" in out.stdout else {}
+            if (out.returncode != 0 and attempt < 2 and
+                    (c.get("test") or {}).get("abort_reason") == "condition_active"):
+                raised = [e.get("fault") for e in rig.event_list()[n_before:]
+                          if e["kind"] == "fault_raised"]
+                print(f"{kind} test attempt {attempt + 1} ended by a watchdog condition: {raised}")
+                rig.wait_state("standby", 10)
+                time.sleep(2.0)
+                continue
+            assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
+            return c
+        raise AssertionError("unreachable")
+
     try:
         rig.wait_state("standby", 10)
         time.sleep(1.0)
-        out = subprocess.run([*ctl, "commission", "valve", "--json"], capture_output=True,
-                             text=True, timeout=120)
-        assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
-        c = json.loads(out.stdout[out.stdout.index("\n{") + 1:])
+        c = commission("valve")
         v = c["valve"]
         print("valve: dead band %.4f null %+.4f hysteresis %.4f" %
               (v["valve_dead_band"], v["valve_offset"], v["valve_hysteresis"]))
@@ -229,10 +248,7 @@ def test_commission(bin_dir, assets, _):
         assert abs(v["valve_offset"] - 0.01) <= 0.005, v
 
         time.sleep(2.0)
-        out = subprocess.run([*ctl, "commission", "boom", "--json"], capture_output=True,
-                             text=True, timeout=120)
-        assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
-        c = json.loads(out.stdout[out.stdout.index("\n{") + 1:])
+        c = commission("boom")
         b, g = c["boom"], c["suggestion"]
         modes = json.loads(subprocess.check_output(
             [f"{bin_dir}/boomdamp-sim", "modes", "--plant", f"{assets}/plants/default.toml",
@@ -570,7 +586,12 @@ def test_replay(bin_dir, assets, argv):
     rel = (err2 / max(sig2, 1e-30)) ** 0.5
     print(f"replay vs live: {n} samples of v_set, rms difference {100 * rel:.1f} % of the live rms"
           f" ({(sig2 / n) ** 0.5 * 1e3:.2f} mm/s)")
-    assert rel <= 0.25, rel  # sampling phase: 100 Hz telemetry of a 1-3 Hz signal, +-5 ms
+    # The daemon reads the same frames, but which cycle takes a frame depends on when the replay's
+    # reader and the loop wake: v_set is a few mm/s here, so a frame taken one cycle earlier or
+    # later is seen. Measured on this machine, 2 cores: 12.5-14 % idle, 24-29 % with both cores
+    # busy (CI runs this beside the fault suite's live tests). A replay that lost or reordered
+    # frames differs by the signal itself (100 % and more).
+    assert rel <= 0.40, rel
 
 
 def main():
