@@ -214,6 +214,8 @@ def test_commission(bin_dir, assets, _):
     store = os.path.join(directory, "sessions.sqlite")
     rig = Rig(bin_dir, assets, daemon_args=["--store", store])
     ctl = [f"{bin_dir}/boomdampctl", "--socket", os.path.join(rig.dir, "boomdampd.sock")]
+    expected_rows = []  # the commissioning events the store must hold, retried aborts included
+
     def commission(kind):
         # A test that a watchdog condition ends (a late sensor frame when the machine is loaded:
         # CI runs this beside the other live tests) is stopped as on the truck, valve held; the
@@ -229,10 +231,12 @@ def test_commission(bin_dir, assets, _):
                 raised = [e.get("fault") for e in rig.event_list()[n_before:]
                           if e["kind"] == "fault_raised"]
                 print(f"{kind} test attempt {attempt + 1} ended by a watchdog condition: {raised}")
+                expected_rows.append((kind, "aborted"))
                 rig.wait_state("standby", 10)
                 time.sleep(2.0)
                 continue
             assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
+            expected_rows.append((kind, "done"))
             return c
         raise AssertionError("unreachable")
 
@@ -291,8 +295,8 @@ def test_commission(bin_dir, assets, _):
         finally:
             db.close()
         print("store: %s" % rows)
-        assert [r[:2] for r in rows] == [("valve", "done"), ("boom", "done"),
-                                         ("valve", "aborted")], rows
+        expected_rows.append(("valve", "aborted"))  # the killed boomdampctl
+        assert [r[:2] for r in rows] == expected_rows, (rows, expected_rows)
         assert applied, "the applied c is not audited"
     finally:
         rig.close()
