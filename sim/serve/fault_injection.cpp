@@ -249,6 +249,10 @@ const can::MessageDesc& message_desc(TxMessage m) noexcept {
       return can::kCylStateDesc;
     case TxMessage::kCylPressures:
       return can::kCylPressuresDesc;
+    case TxMessage::kPumpState:
+      return can::kPumpStateDesc;
+    case TxMessage::kBoomPose:
+      return can::kBoomPoseDesc;
     case TxMessage::kValveStatus:
       break;
   }
@@ -403,9 +407,10 @@ std::string_view fault_spec_help() noexcept {
   return R"(Fault SPEC: KIND[:TARGET][=VALUE][@START_S][+DURATION_S]
   START_S: simulation time in s (default: 0 on the command line, at once on the control socket);
   DURATION_S: how long (default: until 'clear').
-  MSG = cyl_state | cyl_pressures | valve_status
+  MSG = cyl_state | cyl_pressures | valve_status | pump_state | boom_pose
   SIG = position | force (CYL_STATE), supply | pressure_a | pressure_b (CYL_PRESSURES),
-        spool | valve_state | fault_code (VALVE_STATUS)
+        spool | valve_state | fault_code (VALVE_STATUS), pumping | delivery_rate (PUMP_STATE),
+        inclination_a | inclination_b | inclination_c | inclination_d (BOOM_POSE)
   drop:MSG               stop sending MSG (its counter keeps counting, as for lost frames)
   freeze:SIG             keep sending the value SIG had when the fault began (live counter, CRC)
   nan:SIG                encode NaN: the codec sends physical 0 and reports it

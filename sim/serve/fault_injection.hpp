@@ -12,7 +12,8 @@
 // Spec grammar:  KIND[:TARGET][=VALUE][@START_S][+DURATION_S]
 //   START_S is simulation time (s since the sim started); without it the fault starts at 0 on the
 //   command line and at once on the control socket. Without +DURATION_S it lasts until `clear`.
-// Kinds (MSG = cyl_state | cyl_pressures | valve_status; SIG = a signal, see kSignalTargets):
+// Kinds (MSG = cyl_state | cyl_pressures | valve_status | pump_state | boom_pose; SIG = a signal,
+// see kSignalTargets):
 //   drop:MSG            the message is not sent (frames lost: its counter keeps counting)
 //   freeze:SIG          the signal keeps the value it had when the fault began; counter and CRC
 //                       stay live, so only a plausibility check can see it
@@ -49,9 +50,10 @@
 
 namespace boomdamp::sim::serve {
 
-// The messages the simulated machine sends (its sensors and its valve).
-enum class TxMessage : std::uint8_t { kCylState, kCylPressures, kValveStatus };
-inline constexpr std::size_t kTxMessageCount = 3;
+// The messages the simulated machine sends (its sensors, its valve, and since issue 18 its pump
+// controller and the arms' inclinometers).
+enum class TxMessage : std::uint8_t { kCylState, kCylPressures, kValveStatus, kPumpState, kBoomPose };
+inline constexpr std::size_t kTxMessageCount = 5;
 
 enum class FaultKind : std::uint8_t {
   kDrop,
@@ -77,7 +79,7 @@ struct SignalTarget {
   std::string_view dbc_name;  // the DBC signal it stands for
 };
 
-inline constexpr std::array<SignalTarget, 8> kSignalTargets{{
+inline constexpr std::array<SignalTarget, 14> kSignalTargets{{
     {"position", TxMessage::kCylState, "PISTON_POSITION"},
     {"force", TxMessage::kCylState, "ROD_FORCE"},
     {"supply", TxMessage::kCylPressures, "SUPPLY_PRESSURE"},
@@ -86,10 +88,16 @@ inline constexpr std::array<SignalTarget, 8> kSignalTargets{{
     {"spool", TxMessage::kValveStatus, "SPOOL_POSITION"},
     {"valve_state", TxMessage::kValveStatus, "VALVE_STATE"},
     {"fault_code", TxMessage::kValveStatus, "VALVE_FAULT_CODE"},
+    {"pumping", TxMessage::kPumpState, "PUMPING"},
+    {"delivery_rate", TxMessage::kPumpState, "DELIVERY_RATE"},
+    {"inclination_a", TxMessage::kBoomPose, "INCLINATION_A"},
+    {"inclination_b", TxMessage::kBoomPose, "INCLINATION_B"},
+    {"inclination_c", TxMessage::kBoomPose, "INCLINATION_C"},
+    {"inclination_d", TxMessage::kBoomPose, "INCLINATION_D"},
 }};
 
 inline constexpr std::array<std::string_view, kTxMessageCount> kMessageTargetNames{
-    "cyl_state", "cyl_pressures", "valve_status"};
+    "cyl_state", "cyl_pressures", "valve_status", "pump_state", "boom_pose"};
 
 const can::MessageDesc& message_desc(TxMessage m) noexcept;
 std::string_view kind_name(FaultKind k) noexcept;

@@ -51,6 +51,12 @@ PlantNode::PlantNode(const PlantConfig& config, const NodeOptions& options)
                               static_cast<double>(opt_.period_ns);
   every_[idx(TxMessage::kValveStatus)] =
       static_cast<std::uint32_t>(std::max(1.0, std::round(status_ticks)));
+  for (const TxMessage m : {TxMessage::kPumpState, TxMessage::kBoomPose}) {
+    const double ticks = static_cast<double>(message_desc(m).period_ms) * 1e6 /
+                         static_cast<double>(opt_.period_ns);
+    every_[idx(m)] = static_cast<std::uint32_t>(std::max(1.0, std::round(ticks)));
+  }
+  last_stroke_.assign(opt_.excitations.size(), -1);
   truth_ = plant_.truth(/*with_oil_energy=*/false);
 }
 
@@ -175,6 +181,12 @@ can::Frame PlantNode::build(TxMessage m) noexcept {
       frame = can::encode(can::ValveStatus{valve_.state, truth_.spool, valve_.fault_code},
                           counter++, &report);
       break;
+    case TxMessage::kPumpState:
+      frame = can::encode(pump_, counter++, &report);
+      break;
+    case TxMessage::kBoomPose:
+      frame = can::encode(pose_, counter++, &report);
+      break;
   }
   if (!report.ok()) ++tx_.encode_saturated;
   return frame;
@@ -219,6 +231,45 @@ void PlantNode::emit(TxMessage m, double t_s, TxBatch& out) noexcept {
   }
 }
 
+void PlantNode::update_pump_and_pose(double t_s, double concrete_pressure_Pa) noexcept {
+  // The pump controller knows what it does: pumping while a stroke runs, each change-over one
+  // switch, the rate it delivers at (strokes x volume), the pressure at its outlet.
+  bool pumping = false;
+  double rate_m3_h = 0;
+  for (std::size_t i = 0; i < opt_.excitations.size(); ++i) {
+    const Excitation& e = opt_.excitations[i];
+    if (e.kind != ExcitationKind::kPumping) continue;
+    const PumpFlow pf = pump_flow(e, t_s, opt_.first_mode_hz);
+    if (pf.stroke < 0) continue;
+    pumping = true;
+    if (pf.stroke > last_stroke_[i]) {
+      strokes_ += static_cast<std::uint32_t>(pf.stroke - last_stroke_[i]);
+      last_stroke_[i] = pf.stroke;
+    }
+    if (pf.stroke_period_s > 0) rate_m3_h += e.stroke_volume_m3 / pf.stroke_period_s * 3600.0;
+  }
+  const PlantConfig& cfg = plant_.config();
+  pump_.pumping = pumping ? 1 : 0;
+  pump_.line_filled = cfg.pipeline && cfg.pipeline->filled ? 1 : 0;
+  pump_.stroke_count = static_cast<std::uint8_t>(strokes_ & 0xFF);
+  pump_.delivery_rate_m3_per_h = rate_m3_h;
+  pump_.concrete_pressure_Pa = std::max(0.0, concrete_pressure_Pa);
+  // The inclinometers: each arm's rigid-body angle to the horizontal, the C-joint at its current
+  // hinge angle. Not the elastic rotation at the sensor's mount (a real one sees that too, a few
+  // hundredths of a degree at the amplitudes the watchdog allows).
+  double absolute_deg = 0;
+  const int cyl = cfg.cylinder_link();
+  double* const out[] = {&pose_.inclination_a_deg, &pose_.inclination_b_deg,
+                         &pose_.inclination_c_deg, &pose_.inclination_d_deg};
+  for (std::size_t i = 0; i < 4; ++i) {
+    if (i < cfg.links.size()) {
+      absolute_deg += static_cast<int>(i) == cyl ? truth_.hinge_angle_rad * 180.0 / std::numbers::pi
+                                                 : cfg.links[i].joint_angle_deg;
+    }
+    *out[i] = absolute_deg;
+  }
+}
+
 void PlantNode::tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept {
   out.count = 0;
   const double t = now_s();
@@ -226,13 +277,16 @@ void PlantNode::tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept {
   update_valve(t, now_mono_ns);
   truth_ = plant_.truth(/*with_oil_energy=*/false);
   sensors_.update(t, truth_);
+  const LineLoad line = line_load(opt_.excitations, t, opt_.first_mode_hz, plant_.config());
+  update_pump_and_pose(t, line.pressure_Pa);
   emit(TxMessage::kCylState, t, out);
   emit(TxMessage::kCylPressures, t, out);
   emit(TxMessage::kValveStatus, t, out);
+  emit(TxMessage::kPumpState, t, out);
+  emit(TxMessage::kBoomPose, t, out);
   inputs_.valve_enable = valve_.enable;
   inputs_.valve_command = valve_.enable ? valve_.command : 0.0;
   inputs_.tip_force_N = tip_force_at(t);
-  const LineLoad line = line_load(opt_.excitations, t, opt_.first_mode_hz, plant_.config());
   inputs_.line_pressure_Pa = line.pressure_Pa;
   inputs_.line_inertial_pressure_Pa = line.inertial_pressure_Pa;
   inputs_.line_momentum_flux_Pa = line.momentum_flux_Pa;

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <array>
+#include <vector>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -133,6 +134,9 @@ class PlantNode {
     return k_ == 0 ? 0.0 : static_cast<double>((k_ - 1) * opt_.period_ns) / 1e9;
   }
   std::uint32_t valve_status_every() const noexcept { return every_[2]; }
+  // What the pump controller and the inclinometers sent (or would have) at the last tick.
+  const can::PumpState& pump_state() const noexcept { return pump_; }
+  const can::BoomPose& boom_pose() const noexcept { return pose_; }
 
   // As of the last tick (before its plant step): what the sensors and the valve saw. Without the
   // oil's energy (NaN): plant().oil_energy_J() of its pressures and position gives it.
@@ -151,6 +155,8 @@ class PlantNode {
   void update_valve(double t_s, std::uint64_t now_mono_ns) noexcept;
   double tip_force_at(double t_s) noexcept;
   can::Frame build(TxMessage m) noexcept;
+  // PUMP_STATE and BOOM_POSE of time t_s from the excitations, the line and the plant's pose.
+  void update_pump_and_pose(double t_s, double concrete_pressure_Pa) noexcept;
   void emit(TxMessage m, double t_s, TxBatch& out) noexcept;
 
   NodeOptions opt_;
@@ -174,6 +180,10 @@ class PlantNode {
   ExcitationView exc_;
   double tip_until_s_ = 0;
   double shake_start_s_ = 0, shake_until_s_ = 0;
+  can::PumpState pump_{};
+  can::BoomPose pose_{};
+  std::vector<long> last_stroke_;  // per excitation: the stroke index last seen (-1: none yet)
+  std::uint32_t strokes_ = 0;      // stroke switches since start
 };
 
 }  // namespace boomdamp::sim::serve

@@ -55,6 +55,16 @@ const std::vector<std::pair<int, std::string>> kGolden = {
     {103, "loop_oscillation"},
     {201, "hmi_heartbeat_lost"},
     {202, "stroke_end"},
+    {211, "pump_state_timeout"},
+    {212, "pump_state_bad_checksum"},
+    {213, "pump_state_bad_counter"},
+    {214, "pump_state_wrong_length"},
+    {215, "pump_state_period_jitter"},
+    {221, "boom_pose_timeout"},
+    {222, "boom_pose_bad_checksum"},
+    {223, "boom_pose_bad_counter"},
+    {224, "boom_pose_wrong_length"},
+    {225, "boom_pose_period_jitter"},
 };
 
 TEST(FaultTable, CodesAndNamesAreStable) {
@@ -99,7 +109,7 @@ TEST(FaultTable, EveryFaultTellsTheOperatorWhatToDo) {
   }
 }
 
-TEST(FaultTable, OnlyTimingHeartbeatAndStrokeEndAreNotLatching) {
+TEST(FaultTable, OnlyTimingHeartbeatStrokeEndAndTheScheduleInputsAreNotLatching) {
   // Transient (issue 19): a message late or irregular, the loop missing deadlines - timing, not
   // content. Everything about what a frame says (CRC, counter, length, range, freeze, steps,
   // plausibility) and the valve latch at once.
@@ -112,7 +122,13 @@ TEST(FaultTable, OnlyTimingHeartbeatAndStrokeEndAreNotLatching) {
     if (transient.test(info.fault)) expected = FaultClass::kTransient;
     if (info.fault == Fault::kHmiHeartbeatLost) expected = FaultClass::kMotionStop;
     if (info.fault == Fault::kStrokeEnd) expected = FaultClass::kWarning;
+    // Issue 18: the pump's and the inclinometers' messages only schedule c and d.
+    if (fault_code(info.fault) >= 211) expected = FaultClass::kWarning;
     EXPECT_EQ(fault_class(info.fault), expected) << info.name;
+    // 201 and up: nothing stops damping (the code's first digit says so on a bus trace).
+    if (fault_code(info.fault) > 200) {
+      EXPECT_TRUE(expected == FaultClass::kWarning || expected == FaultClass::kMotionStop);
+    }
   }
 }
 

@@ -1,4 +1,4 @@
-// A test rig for the watchdog: the three supervised messages as the machine sends them, through
+// A test rig for the watchdog: the supervised messages as the machine sends them, through
 // the real codec (encode -> Frame -> decode -> on_*), one 2 ms tick at a time, with strain-gauge
 // and pressure noise like the default plant's. Time only moves when a test calls tick().
 #pragma once
@@ -35,6 +35,12 @@ class Rig {
  public:
   explicit Rig(const WatchdogConfig& config = {}) : wd(config, kT0), cfg(wd.config()) {
     valve.every_ticks = 5;  // VALVE_STATUS: 10 ms
+    // PUMP_STATE and BOOM_POSE (issue 18): 20 ms, and silent unless a test wants them (a machine
+    // without a pump controller or inclinometers on the bus).
+    pump.every_ticks = 10;
+    pose.every_ticks = 10;
+    pump.send = false;
+    pose.send = false;
   }
 
   Watchdog wd;
@@ -44,6 +50,7 @@ class Rig {
   CycleInputs in;  // sticky: a test sets it, every tick() uses it
 
   Link state, pressures, valve;
+  Link pump, pose;
 
   // The machine.
   double position_m = 0.75;
@@ -79,6 +86,8 @@ class Rig {
     if (due(state)) send_cyl_state();
     if (due(pressures)) send_cyl_pressures();
     if (due(valve)) send_valve_status();
+    if (due(pump)) send(pump, can::PumpState{.pumping = 1, .delivery_rate_m3_per_h = 100.0});
+    if (due(pose)) send(pose, can::BoomPose{.inclination_a_deg = 30.0});
     if (hmi_alive && (ticks - 1) % hmi_every_ticks == 0) {
       wd.on_hmi_heartbeat(now);
       last_heartbeat_ns = now;
@@ -149,6 +158,16 @@ class Rig {
         const can::DecodeStatus st = can::decode(frame, v, &counter);
         return wd.on_cyl_pressures(st, counter, rx_ns, v);
       }
+      case can::kPumpStateDesc.id: {
+        can::PumpState v;
+        const can::DecodeStatus st = can::decode(frame, v, &counter);
+        return wd.on_pump_state(st, counter, rx_ns);
+      }
+      case can::kBoomPoseDesc.id: {
+        can::BoomPose v;
+        const can::DecodeStatus st = can::decode(frame, v, &counter);
+        return wd.on_boom_pose(st, counter, rx_ns);
+      }
       default: {
         can::ValveStatus v;
         const can::DecodeStatus st = can::decode(frame, v, &counter);
@@ -191,6 +210,12 @@ class Rig {
   }
   can::RxEvent send_direct(const can::ValveStatus& v, std::uint8_t counter, std::uint64_t rx_ns) {
     return wd.on_valve_status(can::DecodeStatus::kOk, counter % 16, rx_ns, v);
+  }
+  can::RxEvent send_direct(const can::PumpState&, std::uint8_t counter, std::uint64_t rx_ns) {
+    return wd.on_pump_state(can::DecodeStatus::kOk, counter % 16, rx_ns);
+  }
+  can::RxEvent send_direct(const can::BoomPose&, std::uint8_t counter, std::uint64_t rx_ns) {
+    return wd.on_boom_pose(can::DecodeStatus::kOk, counter % 16, rx_ns);
   }
 
   std::mt19937_64 rng_{20240611};

@@ -202,8 +202,27 @@ TEST(WatchdogStartup, NothingEverArrivesIsWaitingNotATimeout) {
     EXPECT_FALSE(f.test(Fault::kCylStateTimeout)) << (t - kT0) / kMs;
     EXPECT_FALSE(f.test(Fault::kCylPressuresTimeout));
     EXPECT_FALSE(f.test(Fault::kValveStatusTimeout));
+    EXPECT_FALSE(f.test(Fault::kPumpStateTimeout));
+    EXPECT_FALSE(f.test(Fault::kBoomPoseTimeout));
     EXPECT_FALSE(wd.sensors_ready());
+    EXPECT_FALSE(wd.pump_fresh());
+    EXPECT_FALSE(wd.pose_fresh());
   }
+}
+
+// A machine without a pump controller or inclinometers on the bus (issue 18): the sensors are
+// ready, nothing is reported about the messages it never sends, the schedule has no input.
+TEST(WatchdogStartup, NoPumpOrPoseOnTheBusIsNoCondition) {
+  Rig rig;
+  EXPECT_TRUE(rig.run(2000).none()) << names(rig.ever);
+  EXPECT_TRUE(rig.wd.sensors_ready());
+  EXPECT_FALSE(rig.wd.pump_fresh());
+  EXPECT_FALSE(rig.wd.pose_fresh());
+  rig.pump.send = true;
+  rig.pose.send = true;
+  EXPECT_TRUE(rig.run(100).none()) << names(rig.ever);
+  EXPECT_TRUE(rig.wd.pump_fresh());
+  EXPECT_TRUE(rig.wd.pose_fresh());
 }
 
 // Once heard, a message that stops times out after its DBC timeout, whatever came before.
@@ -235,6 +254,9 @@ struct MessageCase {
   Message message;
   std::uint64_t timeout_ns;
   Fault timeout, bad_checksum, bad_counter, wrong_length, jitter;
+  // Damping needs it (sensors_ready); else a schedule input (issue 18): its own freshness flag.
+  bool required = true;
+  bool (Watchdog::*fresh)() const noexcept = nullptr;
 };
 
 const MessageCase kMessages[] = {
@@ -247,15 +269,28 @@ const MessageCase kMessages[] = {
     {"valve_status", &Rig::valve, Message::kValveStatus, 50 * kMs, Fault::kValveStatusTimeout,
      Fault::kValveStatusBadChecksum, Fault::kValveStatusBadCounter, Fault::kValveStatusWrongLength,
      Fault::kValveStatusPeriodJitter},
+    {"pump_state", &Rig::pump, Message::kPumpState, 100 * kMs, Fault::kPumpStateTimeout,
+     Fault::kPumpStateBadChecksum, Fault::kPumpStateBadCounter, Fault::kPumpStateWrongLength,
+     Fault::kPumpStatePeriodJitter, false, &Watchdog::pump_fresh},
+    {"boom_pose", &Rig::pose, Message::kBoomPose, 100 * kMs, Fault::kBoomPoseTimeout,
+     Fault::kBoomPoseBadChecksum, Fault::kBoomPoseBadCounter, Fault::kBoomPoseWrongLength,
+     Fault::kBoomPosePeriodJitter, false, &Watchdog::pose_fresh},
 };
+
+// Whether the message counts as usable now: sensors_ready for the sensors, its own flag else.
+bool usable(const MessageCase& m, const Rig& rig) {
+  return m.required ? rig.wd.sensors_ready() : (rig.wd.*m.fresh)();
+}
 
 class PerMessage : public ::testing::TestWithParam<MessageCase> {};
 
 TEST_P(PerMessage, TimeoutExactlyWhenItElapsesAndClearsWhenFramesReturn) {
   const MessageCase& m = GetParam();
   Rig rig;
-  rig.run(20);
   Link& link = rig.*m.link;
+  link.send = true;
+  rig.run(20);
+  EXPECT_TRUE(usable(m, rig));
   // Run until a frame of this message was just sent, then silence it.
   while (link.last_rx_ns != rig.now) rig.tick();
   const std::uint64_t last_ns = link.last_rx_ns;
@@ -265,7 +300,12 @@ TEST_P(PerMessage, TimeoutExactlyWhenItElapsesAndClearsWhenFramesReturn) {
   }
   ASSERT_EQ(rig.now, last_ns + m.timeout_ns);  // exactly the timeout: still fresh
   EXPECT_TRUE(rig.wd.update(last_ns + m.timeout_ns + 1, rig.in).test(m.timeout));
-  EXPECT_FALSE(rig.wd.sensors_ready());
+  EXPECT_FALSE(usable(m, rig));
+  // A schedule input's loss is a warning: the sensors damping needs are still ready.
+  if (!m.required) {
+    EXPECT_TRUE(rig.wd.sensors_ready());
+    EXPECT_EQ(fault_class(m.timeout), FaultClass::kWarning);
+  }
   EXPECT_TRUE(rig.tick().test(m.timeout));
   EXPECT_EQ(rig.wd.episodes(m.timeout), 1U);
   EXPECT_EQ(rig.wd.rx_counts(m.message).timeouts, 1U);
@@ -273,7 +313,7 @@ TEST_P(PerMessage, TimeoutExactlyWhenItElapsesAndClearsWhenFramesReturn) {
   link.send = true;
   link.every_ticks = 1;
   EXPECT_FALSE(rig.tick().test(m.timeout));
-  EXPECT_TRUE(rig.wd.sensors_ready());
+  EXPECT_TRUE(usable(m, rig));
   // Only the timeout itself (and nothing else) was ever raised.
   EXPECT_EQ(rig.ever, FaultSet{m.timeout}) << names(rig.ever);
 }
@@ -292,6 +332,7 @@ TEST_P(PerMessage, ErrorBudgetsPerKind) {
     SCOPED_TRACE(fault_name(k.fault));
     Rig rig;
     Link& link = rig.*m.link;
+    link.send = true;
     rig.run(10);
     // rx_errors_max (2) errors within the window: bridged, no fault.
     std::uint64_t first_error_ns = 0;
@@ -307,6 +348,10 @@ TEST_P(PerMessage, ErrorBudgetsPerKind) {
     link.next = k.corruption;
     EXPECT_TRUE(rig.tick_until_frame(link).test(k.fault));
     EXPECT_EQ(rig.wd.episodes(k.fault), 1U);
+    // Values of a message over its error budget are not used, though frames still arrive.
+    if (!m.required) {
+      EXPECT_FALSE(usable(m, rig));
+    }
     // It clears by itself once the first error leaves the window.
     while (rig.now + kTick < first_error_ns + rig.cfg.rx_error_window_ns) {
       ASSERT_TRUE(rig.tick().test(k.fault)) << (rig.now - first_error_ns) / kMs << " ms";
@@ -321,6 +366,7 @@ TEST_P(PerMessage, ErrorsSpreadWiderThanTheWindowAreNoFault) {
   const MessageCase& m = GetParam();
   Rig rig;
   Link& link = rig.*m.link;
+  link.send = true;
   rig.run(10);
   // One bad CRC every 0.5 s and a bit: never three within one second.
   for (int i = 0; i < 10; ++i) {
@@ -333,6 +379,7 @@ TEST_P(PerMessage, ErrorsSpreadWiderThanTheWindowAreNoFault) {
 }
 
 std::int64_t period_ns(const MessageCase& m) {
+  if (!m.required) return 20'000'000;
   return m.message == Message::kValveStatus ? 10'000'000 : 2'000'000;
 }
 
@@ -342,6 +389,7 @@ TEST_P(PerMessage, PeriodJitterToleranceEdge) {
   c.jitter_events_max = 0;  // every out-of-tolerance arrival is the fault: isolates the edge
   Rig rig(c);
   Link& link = rig.*m.link;
+  link.send = true;
   rig.run(20);
   const auto tolerance_ns =
       static_cast<std::int64_t>(c.period_tolerance_fraction * static_cast<double>(period_ns(m)));
@@ -368,6 +416,7 @@ TEST_P(PerMessage, PeriodJitterBudget) {
   c.jitter_events_max = 3;
   Rig rig(c);
   Link& link = rig.*m.link;
+  link.send = true;
   rig.run(20);
   const std::int64_t early_ns = -period_ns(m) * 3 / 4;  // a quarter period after its predecessor
   // One early frame makes 2 events: early, then the next one (on time) late.

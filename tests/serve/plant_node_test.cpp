@@ -29,7 +29,9 @@ struct Sent {
 
 // A node on the default plant, fed and ticked by hand. The "monotonic" clock is the sim clock.
 struct Rig {
-  explicit Rig(NodeOptions o = {}) : cfg(load_plant(BOOMDAMP_ASSETS "/plants/default.toml")) {
+  explicit Rig(NodeOptions o = {}, const Pose& pose = {})
+      : cfg(load_plant(BOOMDAMP_ASSETS "/plants/default.toml")) {
+    if (!pose.empty()) apply_pose(cfg, pose, "test");
     node.emplace(cfg, o);
   }
 
@@ -86,8 +88,9 @@ TEST(PlantNode, FrameScheduleCountersAndValues) {
   for (int k = 0; k < 50; ++k) {
     rig.tick();
     const Truth& t = rig.node->truth();
-    // Each tick: CYL_STATE then CYL_PRESSURES; VALVE_STATUS every 10 ms = 5 ticks.
-    const std::size_t expected = (k % 5 == 0) ? 3 : 2;
+    // Each tick: CYL_STATE then CYL_PRESSURES; VALVE_STATUS every 10 ms = 5 ticks; PUMP_STATE
+    // and BOOM_POSE every 20 ms = 10 ticks.
+    const std::size_t expected = 2 + (k % 5 == 0 ? 1 : 0) + (k % 10 == 0 ? 2 : 0);
     ASSERT_EQ(rig.batch.count, expected) << k;
     can::CylState cs{};
     std::uint8_t c = 0;
@@ -101,7 +104,7 @@ TEST(PlantNode, FrameScheduleCountersAndValues) {
     EXPECT_EQ(c, k % 16);
     EXPECT_NEAR(p.pressure_a_Pa, t.p_A_Pa, 5 * 2e4 + 1000);
     EXPECT_NEAR(p.pressure_b_Pa, t.p_B_Pa, 5 * 2e4 + 1000);
-    if (expected == 3) {
+    if (k % 5 == 0) {
       can::ValveStatus v{};
       ASSERT_EQ(can::decode(rig.batch.frames[2], v, &c), can::DecodeStatus::kOk);
       EXPECT_EQ(c, (k / 5) % 16);
@@ -111,6 +114,55 @@ TEST(PlantNode, FrameScheduleCountersAndValues) {
   EXPECT_EQ(rig.node->valve().neutral_reason, NeutralReason::kStartup);
   EXPECT_EQ(rig.node->tx_counts().sent[0], 50U);
   EXPECT_EQ(rig.node->tx_counts().sent[2], 10U);
+  EXPECT_EQ(rig.node->tx_counts().sent[3], 5U);
+  EXPECT_EQ(rig.node->tx_counts().sent[4], 5U);
+}
+
+TEST(PlantNode, PumpStateAndBoomPoseSayWhatThePumpAndThePoseAre) {
+  // Issue 18 §1: pumping-nominal (100 m3/h from 2 s to 42 s) on the tower pose.
+  NodeOptions o;
+  o.excitations = load_scenario(BOOMDAMP_ASSETS "/scenarios/pumping-nominal.toml").excitations;
+  const Scenario tower = load_scenario(BOOMDAMP_ASSETS "/scenarios/pose-tower.toml");
+  Rig rig(o, tower.pose);
+  const double period_s = pump_stroke_period_s(o.excitations[0], 0.0);
+  EXPECT_NEAR(period_s, 0.0873 * 3600 / 100, 1e-9);
+  rig.run(10.0);
+  const std::vector<Sent> pump = rig.of(can::kPumpStateDesc.id);
+  const std::vector<Sent> pose = rig.of(can::kBoomPoseDesc.id);
+  ASSERT_EQ(pump.size(), 500U);
+  ASSERT_EQ(pose.size(), 500U);
+  const bool filled = rig.cfg.pipeline && rig.cfg.pipeline->filled;
+  std::uint8_t last_counter = 15;
+  for (const Sent& s : pump) {
+    const double t = static_cast<double>(s.tick) * kTickS;
+    can::PumpState p{};
+    std::uint8_t c = 0;
+    ASSERT_EQ(can::decode(s.frame, p, &c), can::DecodeStatus::kOk);
+    EXPECT_EQ(c, (last_counter + 1) % 16);
+    last_counter = c;
+    EXPECT_EQ(p.line_filled, filled ? 1 : 0);
+    if (t < 2.0) {
+      EXPECT_EQ(p.pumping, 0) << t;
+      EXPECT_EQ(p.stroke_count, 0) << t;
+      EXPECT_EQ(p.delivery_rate_m3_per_h, 0.0) << t;
+    } else if (t > 2.0 + 1e-9) {
+      EXPECT_EQ(p.pumping, 1) << t;
+      // Each stroke begins with its switch: the first at the start.
+      const int switches = 1 + static_cast<int>(std::floor((t - 2.0) / period_s + 1e-9));
+      EXPECT_EQ(p.stroke_count, switches) << t;
+      EXPECT_NEAR(p.delivery_rate_m3_per_h, 100.0, 0.01) << t;
+      EXPECT_GE(p.concrete_pressure_Pa, 0.0);
+    }
+  }
+  // The arms to the horizontal: A, A+B, A+B+C (C at the cylinder's hinge angle), + D.
+  can::BoomPose b{};
+  ASSERT_EQ(can::decode(pose.back().frame, b), can::DecodeStatus::kOk);
+  const double hinge_deg = rig.node->truth().hinge_angle_rad * 180 / std::numbers::pi;
+  EXPECT_NEAR(hinge_deg, 20.0, 1.0) << "the tower's C held near its 20 deg";
+  EXPECT_NEAR(b.inclination_a_deg, 75.0, 0.05);
+  EXPECT_NEAR(b.inclination_b_deg, 85.0, 0.05);
+  EXPECT_NEAR(b.inclination_c_deg, 85.0 + hinge_deg, 0.1);
+  EXPECT_NEAR(b.inclination_d_deg, b.inclination_c_deg, 0.05);
 }
 
 TEST(PlantNode, ValidCommandsActivateAndTheTimeoutNeutralisesOnTheExactTick) {

@@ -113,6 +113,20 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
         {"dead_band_shift", ctx.valve_dead_band_shift},
         {"excited_s", ctx.valve_excited_s}}},
   };
+  const loop::MachineState& m = s.machine;
+  const auto link_state = [](bool heard, bool fresh) {
+    return !heard ? "absent" : fresh ? "ok" : "lost";
+  };
+  out["pump"] = {{"state", link_state(m.pump_heard, m.pump_fresh)},
+                 {"pumping", m.pump.pumping != 0},
+                 {"line_filled", m.pump.line_filled != 0},
+                 {"strokes", m.pump.stroke_count},
+                 {"delivery_rate_m3_h", m.pump.delivery_rate_m3_per_h},
+                 {"concrete_pressure_Pa", m.pump.concrete_pressure_Pa}};
+  out["pose"] = {{"state", link_state(m.pose_heard, m.pose_fresh)},
+                 {"inclination_deg",
+                  {m.pose.inclination_a_deg, m.pose.inclination_b_deg, m.pose.inclination_c_deg,
+                   m.pose.inclination_d_deg}}};
   if (ctx.commissioning != nullptr) out["commissioning"] = *ctx.commissioning;
   return out;
 }

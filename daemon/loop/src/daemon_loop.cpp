@@ -23,7 +23,8 @@ DaemonLoop::DaemonLoop(const daemon::DaemonConfig& config, bus::Bus& bus, std::u
           1.0, std::round(config.loop.rate_hz * can::kDaemonHeartbeatDesc.period_ms / 1000.0)))) {
   params_valid_ = control::valid(params_);
   const std::uint32_t ids[] = {can::kCylStateDesc.id, can::kCylPressuresDesc.id,
-                               can::kValveStatusDesc.id};
+                               can::kValveStatusDesc.id, can::kPumpStateDesc.id,
+                               can::kBoomPoseDesc.id};
   bus_.set_filters(ids);
 }
 
@@ -73,6 +74,24 @@ void DaemonLoop::receive(std::uint64_t now_ns, int budget) noexcept {
           // What the valve says of itself, for the technician (its fault code names the cause).
           status_.valve_state.store(v.valve_state, std::memory_order_relaxed);
           status_.valve_fault_code.store(v.valve_fault_code, std::memory_order_relaxed);
+        }
+        break;
+      }
+      case can::kPumpStateDesc.id: {
+        can::PumpState v{};
+        const can::DecodeStatus st = can::decode(tf.frame, v, &counter);
+        if (watchdog_.on_pump_state(st, counter, rx) == can::RxEvent::kAccepted) {
+          machine_.pump = v;
+          machine_.pump_heard = true;
+        }
+        break;
+      }
+      case can::kBoomPoseDesc.id: {
+        can::BoomPose v{};
+        const can::DecodeStatus st = can::decode(tf.frame, v, &counter);
+        if (watchdog_.on_boom_pose(st, counter, rx) == can::RxEvent::kAccepted) {
+          machine_.pose = v;
+          machine_.pose_heard = true;
         }
         break;
       }
@@ -183,7 +202,8 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   commission::TestOutput test_out{};
   const bool test_stop = requests_.test_stop.exchange(false, std::memory_order_acq_rel);
   if (requests_.test_pending.load(std::memory_order_acquire)) {
-    if (so.state != safety::State::kStandby || !si.sensors_ready || so.active.any()) {
+    const bool blocking = so.active.without(safety::kScheduleInputFaults).any();
+    if (so.state != safety::State::kStandby || !si.sensors_ready || blocking) {
       test_.refuse(requests_.test_plan.kind, commission::AbortReason::kNotReady);
     } else {
       test_.start(requests_.test_plan, meas_);
@@ -200,7 +220,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
       why = commission::AbortReason::kStopped;
     } else if (so.state != safety::State::kStandby) {
       why = commission::AbortReason::kNotStandby;
-    } else if (so.active.any()) {
+    } else if (so.active.without(safety::kScheduleInputFaults).any()) {
       why = commission::AbortReason::kCondition;
     } else if (!hold_fresh) {
       why = commission::AbortReason::kReleased;
@@ -299,6 +319,9 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     s.sensor_lost = static_cast<std::uint8_t>(so.lost);
     s.valve_fault_code = status_.valve_fault_code.load(std::memory_order_relaxed);
     s.faults = so.active.words();
+    s.machine = machine_;
+    s.machine.pump_fresh = watchdog_.pump_fresh();
+    s.machine.pose_fresh = watchdog_.pose_fresh();
     telemetry_.push(s);
   }
 

@@ -37,6 +37,8 @@ constexpr Fault offset(Fault base, std::uint8_t k) {
 static_assert(offset(Fault::kCylStateTimeout, 4) == Fault::kCylStatePeriodJitter);
 static_assert(offset(Fault::kCylPressuresTimeout, 4) == Fault::kCylPressuresPeriodJitter);
 static_assert(offset(Fault::kValveStatusTimeout, 4) == Fault::kValveStatusPeriodJitter);
+static_assert(offset(Fault::kPumpStateTimeout, 4) == Fault::kPumpStatePeriodJitter);
+static_assert(offset(Fault::kBoomPoseTimeout, 4) == Fault::kBoomPosePeriodJitter);
 static_assert(offset(Fault::kCylStateTimeout, 1) == Fault::kCylStateBadChecksum &&
               offset(Fault::kCylStateTimeout, 2) == Fault::kCylStateBadCounter &&
               offset(Fault::kCylStateTimeout, 3) == Fault::kCylStateWrongLength);
@@ -240,6 +242,8 @@ Watchdog::Watchdog(const WatchdogConfig& config, std::uint64_t start_ns) noexcep
       cyl_state_(can::kCylStateDesc, cfg_, start_ns, Fault::kCylStateTimeout),
       cyl_pressures_(can::kCylPressuresDesc, cfg_, start_ns, Fault::kCylPressuresTimeout),
       valve_status_(can::kValveStatusDesc, cfg_, start_ns, Fault::kValveStatusTimeout),
+      pump_state_(can::kPumpStateDesc, cfg_, start_ns, Fault::kPumpStateTimeout),
+      boom_pose_(can::kBoomPoseDesc, cfg_, start_ns, Fault::kBoomPoseTimeout),
       position_lim_(limits(-cfg_.position_margin_m, cfg_.stroke_m + cfg_.position_margin_m,
                            cfg_.position_step_max_m, cfg_.position_frozen_frames,
                            Fault::kPositionOutOfRange)),
@@ -264,6 +268,10 @@ const can::RxCounts& Watchdog::rx_counts(Message m) const noexcept {
       return cyl_state_.monitor.counts();
     case Message::kCylPressures:
       return cyl_pressures_.monitor.counts();
+    case Message::kPumpState:
+      return pump_state_.monitor.counts();
+    case Message::kBoomPose:
+      return boom_pose_.monitor.counts();
     case Message::kValveStatus:
       break;
   }
@@ -426,6 +434,16 @@ can::RxEvent Watchdog::on_valve_status(can::DecodeStatus status, std::uint8_t co
   return event;
 }
 
+can::RxEvent Watchdog::on_pump_state(can::DecodeStatus status, std::uint8_t counter,
+                                     std::uint64_t rx_time_ns) noexcept {
+  return on_frame(pump_state_, status, counter, rx_time_ns);
+}
+
+can::RxEvent Watchdog::on_boom_pose(can::DecodeStatus status, std::uint8_t counter,
+                                    std::uint64_t rx_time_ns) noexcept {
+  return on_frame(boom_pose_, status, counter, rx_time_ns);
+}
+
 void Watchdog::on_hmi_heartbeat(std::uint64_t rx_time_ns) noexcept {
   // Keep the newest: heartbeats that overtook each other on the IPC must not age the link.
   if (!have_heartbeat_ || rx_time_ns > last_heartbeat_ns_) last_heartbeat_ns_ = rx_time_ns;
@@ -451,7 +469,7 @@ const FaultSet& Watchdog::update(std::uint64_t now_ns, const CycleInputs& in) no
   pending_.clear();
 
   // ---- Receive supervision.
-  for (Rx* rx : {&cyl_state_, &cyl_pressures_, &valve_status_}) {
+  for (Rx* rx : {&cyl_state_, &cyl_pressures_, &valve_status_, &pump_state_, &boom_pose_}) {
     rx->monitor.poll_timeout(now_ns);  // keeps the monitor's timeout count for telemetry
     // A message not heard once since start is no fault: the daemon is up before the sensor node
     // (STANDBY, sensors not ready, damping refused with that reason). It times out once heard.
@@ -468,6 +486,15 @@ const FaultSet& Watchdog::update(std::uint64_t now_ns, const CycleInputs& in) no
   const bool valve_fresh = valve_status_.monitor.health(now_ns) == can::RxHealth::kFresh;
   sensors_ready_ = state_fresh && pressures_fresh && valve_fresh;
   ready_without_pressures_ = state_fresh && valve_fresh;
+  const auto usable = [&](const Rx& rx) {
+    if (rx.monitor.health(now_ns) != can::RxHealth::kFresh) return false;
+    for (std::uint8_t k = 0; k < 5; ++k) {
+      if (f.test(offset(rx.timeout_fault, k))) return false;
+    }
+    return true;
+  };
+  pump_fresh_ = usable(pump_state_);
+  pose_fresh_ = usable(boom_pose_);
   // Frames after a silence are not neighbours of the last one before it.
   if (!state_fresh) {
     break_step(position_);

@@ -64,6 +64,16 @@ struct Requests {
 // a row, or the control released, end a test.
 inline constexpr std::uint64_t kTestHoldTimeoutNs = 300'000'000;
 
+// What the machine around the C-joint says of its work (issue 18 §1): the pump controller's and
+// the inclinometers' last accepted frames. `*_heard`: one was ever accepted (a machine without
+// them never hears one); `*_fresh`: the watchdog finds them usable now (the schedule's input).
+struct MachineState {
+  can::PumpState pump{};
+  can::BoomPose pose{};
+  bool pump_heard = false, pump_fresh = false;
+  bool pose_heard = false, pose_fresh = false;
+};
+
 struct TelemetrySample {
   std::uint64_t t_ns = 0;
   double rod_force_N = 0, piston_position_m = 0, piston_velocity_m_s = 0;
@@ -79,6 +89,7 @@ struct TelemetrySample {
   // Every active condition of this cycle (safety::FaultSet::words()): carried in each sample, so a
   // raised or cleared event lost from a ring cannot leave a client's fault list wrong.
   std::array<std::uint64_t, 4> faults{};
+  MachineState machine;
 };
 
 struct LoggedEvent {
@@ -201,6 +212,7 @@ class DaemonLoop {
   control::Output last_output_{};
   LatencyHistogram e2e_;
   std::uint64_t newest_sensor_rx_ns_ = 0;  // bus stamp of this cycle's newest CYL_STATE
+  MachineState machine_;                   // pump and pose, as last accepted
   bool enable_sent_ = false;
   std::uint8_t cmd_counter_ = 0, hb_counter_ = 0;
   std::uint64_t cycle_index_ = 0;

@@ -7,7 +7,8 @@
 //   1-5   CYL_STATE receive      11-15 CYL_PRESSURES receive   21-25 VALVE_STATUS receive
 //   31-33 piston position        41-44 rod force               51-53 supply pressure p0
 //   61-63 chamber pressure p_A   71-73 chamber pressure p_B    81-82 non-finite numbers
-//   91-92 valve                  101-103 daemon                201+  not latched (see FaultClass)
+//   91-92 valve                  101-103 daemon                201+  not latched (see FaultClass):
+//   201-202 operator link, stroke end     211-215 PUMP_STATE receive   221-225 BOOM_POSE receive
 #pragma once
 
 #include <array>
@@ -71,6 +72,19 @@ enum class Fault : std::uint8_t {
   // Not latched: see FaultClass.
   kHmiHeartbeatLost = 201,  // while jogging: spring-base motion stops
   kStrokeEnd = 202,         // piston near a stroke end while the valve is driven
+  // The pump controller's and the inclinometers' messages (issue 18): what they carry schedules
+  // c and d, and damping does not need it (the fixed c, d), so each is a warning. Same five per
+  // message as for the sensors; supervised once first heard (a machine without them is fine).
+  kPumpStateTimeout = 211,
+  kPumpStateBadChecksum = 212,
+  kPumpStateBadCounter = 213,
+  kPumpStateWrongLength = 214,
+  kPumpStatePeriodJitter = 215,
+  kBoomPoseTimeout = 221,
+  kBoomPoseBadChecksum = 222,
+  kBoomPoseBadCounter = 223,
+  kBoomPoseWrongLength = 224,
+  kBoomPosePeriodJitter = 225,
 };
 
 // What the supervisor does while a condition is active.
@@ -262,6 +276,26 @@ inline constexpr auto kFaultTable = std::to_array<FaultInfo>({
     {Fault::kStrokeEnd, FaultClass::kWarning, "stroke_end",
      "Piston near a stroke end, damping range limited: move the boom away from the cylinder's "
      "end."},
+    {Fault::kPumpStateTimeout, FaultClass::kWarning, "pump_state_timeout",
+     "Pump controller silent: damping goes on with the fixed c and d. Check its bus cable."},
+    {Fault::kPumpStateBadChecksum, FaultClass::kWarning, "pump_state_bad_checksum",
+     "Pump controller frames corrupted: damping goes on with the fixed c and d. Check the bus."},
+    {Fault::kPumpStateBadCounter, FaultClass::kWarning, "pump_state_bad_counter",
+     "Pump controller frames lost or repeated: damping goes on with the fixed c and d."},
+    {Fault::kPumpStateWrongLength, FaultClass::kWarning, "pump_state_wrong_length",
+     "Pump controller frames have the wrong length: its firmware does not match, call service."},
+    {Fault::kPumpStatePeriodJitter, FaultClass::kWarning, "pump_state_period_jitter",
+     "Pump controller frames arrive irregularly: damping goes on with the fixed c and d."},
+    {Fault::kBoomPoseTimeout, FaultClass::kWarning, "boom_pose_timeout",
+     "Inclination sensors silent: damping goes on with the fixed c and d. Check their cable."},
+    {Fault::kBoomPoseBadChecksum, FaultClass::kWarning, "boom_pose_bad_checksum",
+     "Inclination frames corrupted: damping goes on with the fixed c and d. Check the bus."},
+    {Fault::kBoomPoseBadCounter, FaultClass::kWarning, "boom_pose_bad_counter",
+     "Inclination frames lost or repeated: damping goes on with the fixed c and d."},
+    {Fault::kBoomPoseWrongLength, FaultClass::kWarning, "boom_pose_wrong_length",
+     "Inclination frames have the wrong length: sensor firmware does not match, call service."},
+    {Fault::kBoomPosePeriodJitter, FaultClass::kWarning, "boom_pose_period_jitter",
+     "Inclination frames arrive irregularly: damping goes on with the fixed c and d."},
 });
 
 constexpr std::uint8_t fault_code(Fault f) noexcept { return static_cast<std::uint8_t>(f); }
@@ -382,5 +416,13 @@ class FaultSet {
  private:
   std::array<std::uint64_t, 4> words_{};
 };
+
+// The conditions of the schedule's inputs (PUMP_STATE, BOOM_POSE): they take away nothing the
+// valve loop or a commissioning test uses, so neither stops for them.
+inline constexpr FaultSet kScheduleInputFaults{
+    Fault::kPumpStateTimeout,     Fault::kPumpStateBadChecksum, Fault::kPumpStateBadCounter,
+    Fault::kPumpStateWrongLength, Fault::kPumpStatePeriodJitter, Fault::kBoomPoseTimeout,
+    Fault::kBoomPoseBadChecksum,  Fault::kBoomPoseBadCounter,   Fault::kBoomPoseWrongLength,
+    Fault::kBoomPosePeriodJitter};
 
 }  // namespace boomdamp::safety

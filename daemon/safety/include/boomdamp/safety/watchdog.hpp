@@ -228,7 +228,7 @@ struct CycleInputs {
 };
 
 // The supervised messages, for the per-message accessors.
-enum class Message : std::uint8_t { kCylState, kCylPressures, kValveStatus };
+enum class Message : std::uint8_t { kCylState, kCylPressures, kValveStatus, kPumpState, kBoomPose };
 
 class Watchdog {
  public:
@@ -245,6 +245,13 @@ class Watchdog {
                                 std::uint64_t rx_time_ns, const can::CylPressures& values) noexcept;
   can::RxEvent on_valve_status(can::DecodeStatus status, std::uint8_t counter,
                                std::uint64_t rx_time_ns, const can::ValveStatus& values) noexcept;
+  // The schedule's inputs (issue 18): supervised like the others (CRC, counter, length, period,
+  // timeout once first heard), but each of their conditions is a warning. The values are the
+  // caller's to keep; pump_fresh()/pose_fresh() say whether they may be used.
+  can::RxEvent on_pump_state(can::DecodeStatus status, std::uint8_t counter,
+                             std::uint64_t rx_time_ns) noexcept;
+  can::RxEvent on_boom_pose(can::DecodeStatus status, std::uint8_t counter,
+                            std::uint64_t rx_time_ns) noexcept;
   void on_hmi_heartbeat(std::uint64_t rx_time_ns) noexcept;
 
   // Once per cycle: the conditions active now (all classes; the supervisor sorts them).
@@ -256,6 +263,10 @@ class Watchdog {
   bool sensors_ready() const noexcept { return sensors_ready_; }
   // ... all but CYL_PRESSURES: enough for damping once the pressures are lost (DEGRADED).
   bool ready_without_pressures() const noexcept { return ready_without_pressures_; }
+  // At the last update(): PUMP_STATE / BOOM_POSE accepted within their timeout and none of their
+  // conditions active (an error budget exceeded means its values are not to be trusted either).
+  bool pump_fresh() const noexcept { return pump_fresh_; }
+  bool pose_fresh() const noexcept { return pose_fresh_; }
   // At the last update(): a heartbeat younger than hmi_heartbeat_timeout_ns.
   bool hmi_heartbeat_fresh() const noexcept { return hmi_fresh_; }
 
@@ -331,6 +342,8 @@ class Watchdog {
   bool config_valid_;
 
   Rx cyl_state_, cyl_pressures_, valve_status_;
+  Rx pump_state_, boom_pose_;
+  bool pump_fresh_ = false, pose_fresh_ = false;
 
   SignalLimits position_lim_, force_lim_, supply_lim_, pressure_A_lim_, pressure_B_lim_;
   Signal position_, force_, supply_, pressure_A_, pressure_B_;

@@ -119,7 +119,15 @@
 //  "link":{"sensors_ready":bool,"data_age_ms":x},
 //  "kpi":{"amplitude_N":x,"decay_time_s":x|null,"damping_ratio":x|null,"valid":bool,
 //         "reason":"valid"|"waiting"|"calm"|"not_decaying"|"irregular"},
-//  "store":{"ok":bool,"error":"..."},"skipped":n}
+//  "store":{"ok":bool,"error":"..."},
+//  "pump":{"state":"absent"|"ok"|"lost","pumping":bool,"line_filled":bool,"strokes":n,
+//          "delivery_rate_m3_h":x,"concrete_pressure_Pa":x},
+//  "pose":{"state":"absent"|"ok"|"lost","inclination_deg":[A,B,C,D]},"skipped":n}
+//   pump, pose (issue 18): the pump controller's PUMP_STATE and the inclinometers' BOOM_POSE as
+//   last accepted. absent: never heard (a machine without them; the values are zeros); ok: fresh
+//   and clean; lost: heard once, now silent or failing its checks (a warning is active, the values
+//   are the last good ones). strokes: stroke switches since the pump's power-up, modulo 256.
+//   inclination_deg: each arm to the horizontal, + = its tip above its base.
 //   t_s: seconds since the daemon started (CLOCK_MONOTONIC), the same clock as events and the
 //   session's telemetry rows. data_age_ms: age of this sample when it was queued for this client.
 //   wake_p50/p99_us: wake-up latency of the RT loop over the last second. kpi: from the force
