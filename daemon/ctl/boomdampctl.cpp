@@ -3,7 +3,7 @@
 //
 //   boomdampctl [--socket PATH | --tcp HOST:PORT --token T] COMMAND
 //     status [--json]                 state, faults, parameters, store
-//     watch [--rate HZ] [--count N] [--for S]   telemetry and events until Ctrl-C
+//     watch [--rate HZ] [--count N] [--for S] [--json]   telemetry and events until Ctrl-C
 //     damping on|off
 //     set c=N d=N                     either or both (c_N_per_m / d_Ns_per_m)
 //     set-param NAME=VALUE            any parameter of the table, e.g. limits.c_max_N_per_m=7e6
@@ -124,6 +124,35 @@ bool parse_double(const std::string& s, double& out) {
   char* end = nullptr;
   out = std::strtod(s.c_str(), &end);
   return !s.empty() && end != nullptr && *end == '\0' && std::isfinite(out);
+}
+
+// The pump's and the pose's part of a telemetry line (issue 18): nothing on a machine without
+// them, "lost" once heard and gone.
+std::string machine_text(const json& m) {
+  std::string out;
+  char buf[160];
+  const json pump = m.value("pump", json::object());
+  const std::string ps = pump.value("state", "absent");
+  if (ps == "ok") {
+    std::snprintf(buf, sizeof buf, "  pump %s %.0f m3/h #%d%s",
+                  pump.value("pumping", false) ? "on" : "off",
+                  pump.value("delivery_rate_m3_h", 0.0), pump.value("strokes", 0),
+                  pump.value("line_filled", false) ? " full" : "");
+    out += buf;
+  } else if (ps == "lost") {
+    out += "  pump lost";
+  }
+  const json pose = m.value("pose", json::object());
+  const std::string qs = pose.value("state", "absent");
+  if (qs == "ok" && pose.contains("inclination_deg") && pose["inclination_deg"].size() == 4) {
+    const json& a = pose["inclination_deg"];
+    std::snprintf(buf, sizeof buf, "  pose %.1f/%.1f/%.1f/%.1f deg", a[0].get<double>(),
+                  a[1].get<double>(), a[2].get<double>(), a[3].get<double>());
+    out += buf;
+  } else if (qs == "lost") {
+    out += "  pose lost";
+  }
+  return out;
 }
 
 std::string event_text(const json& e) {
@@ -380,6 +409,9 @@ int main(int argc, char** argv) try {
   watch->add_option("--rate", watch_rate, "Telemetry lines per second")->capture_default_str();
   watch->add_option("--count", watch_count, "Stop after this many telemetry lines");
   watch->add_option("--for", watch_for, "Stop after this many seconds");
+  bool watch_json = false;
+  watch->add_flag("--json", watch_json,
+                  "Each telemetry and event message as it came, one JSON object per line");
 
   std::string on_off;
   auto* damping = app.add_subcommand("damping", "Damping on or off");
@@ -604,23 +636,32 @@ int main(int argc, char** argv) try {
       const auto until =
           std::chrono::steady_clock::now() + std::chrono::duration<double>(watch_for);
       int lines = 0;
-      std::printf("%9s %-8s %11s    %8s    %11s    %6s  %10s  %s\n", "t_s", "state", "force_N",
-                  "y_m", "v_set_m_s", "u", "ampl_N", "zeta");
+      if (!watch_json) {
+        std::printf("%9s %-8s %11s    %8s    %11s    %6s  %10s  %s\n", "t_s", "state", "force_N",
+                    "y_m", "v_set_m_s", "u", "ampl_N", "zeta");
+      }
       std::fflush(stdout);
       while (!g_stop.load()) {
         if (watch_for > 0 && std::chrono::steady_clock::now() >= until) break;
         const auto m = conn.wait_message(100);
         if (!m) continue;
         const std::string type = m->value("type", "");
+        if (watch_json && (type == ipc::msg::kTelemetry || type == ipc::msg::kEvent)) {
+          std::printf("%s\n", m->dump().c_str());
+          std::fflush(stdout);
+          if (type == ipc::msg::kTelemetry && watch_count > 0 && ++lines >= watch_count) break;
+          continue;
+        }
         if (type == ipc::msg::kTelemetry) {
           const json& k = (*m)["kpi"];
           std::printf(
-              "%9.3f %-8s F %9.0f N  y %.4f m  v_set %+.4f m/s  u %+.3f  amp %6.0f N  zeta %s%s\n",
+              "%9.3f %-8s F %9.0f N  y %.4f m  v_set %+.4f m/s  u %+.3f  amp %6.0f N  zeta %s%s%s\n",
               m->value("t_s", 0.0), m->value("state", "?").c_str(), m->value("rod_force_N", 0.0),
               m->value("piston_position_m", 0.0), m->value("v_set_m_s", 0.0),
               m->value("valve_command", 0.0), k.value("amplitude_N", 0.0),
               num(k["damping_ratio"]).c_str(),
-              (*m)["store"].value("ok", true) ? "" : "  STORE FAILING");
+              (*m)["store"].value("ok", true) ? "" : "  STORE FAILING",
+              machine_text(*m).c_str());
           std::fflush(stdout);
           if (watch_count > 0 && ++lines >= watch_count) break;
         } else if (type == ipc::msg::kEvent) {

@@ -42,6 +42,9 @@ class LoopRig {
       }
       ++counter_;
     }
+    // The pump controller and the inclinometers, every 20 ms, when the machine has them.
+    if (pump_on && tick_ % 10 == 0) node_->send(can::encode(pump, pump_counter_++));
+    if (pose_on && tick_ % 10 == 0) node_->send(can::encode(pose, pose_counter_++));
     loop_->cycle(t_ns_, 10'000, false);
     bus::TimedFrame tf;
     while (node_->receive(tf) == bus::BusStatus::kOk) {
@@ -63,6 +66,9 @@ class LoopRig {
   std::uint64_t now_ns() const { return t_ns_; }
 
   bool sensors_on = true;
+  bool pump_on = false, pose_on = false;
+  can::PumpState pump{};
+  can::BoomPose pose{};
   double force_N = 170e3;
   bool last_enable = false;
   double last_command = 0;
@@ -73,7 +79,7 @@ class LoopRig {
   daemon::DaemonConfig cfg_;
   std::unique_ptr<bus::Bus> daemon_bus_, node_;
   std::unique_ptr<loop::DaemonLoop> loop_;
-  std::uint8_t counter_ = 0, status_counter_ = 0;
+  std::uint8_t counter_ = 0, status_counter_ = 0, pump_counter_ = 0, pose_counter_ = 0;
   std::uint64_t tick_ = 0;
 };
 

@@ -223,6 +223,47 @@ TEST(DaemonLoop, EventsAndTelemetryReachTheRings) {
   EXPECT_NEAR(s.rod_force_N, 170e3, 1e3);
 }
 
+// Issue 18 §1: the pump's and the pose's frames reach telemetry; losing them is a warning, and
+// damping goes on (the schedule falls back to the fixed c, d).
+TEST(DaemonLoop, PumpAndPoseReachTelemetryAndTheirLossDoesNotStopDamping) {
+  LoopRig r("pump-pose");
+  r.pump_on = r.pose_on = true;
+  r.pump = {.pumping = 1, .line_filled = 1, .stroke_count = 7, .delivery_rate_m3_per_h = 120.0,
+            .concrete_pressure_Pa = 6e6};
+  r.pose = {.inclination_a_deg = 45.0, .inclination_b_deg = 30.0, .inclination_c_deg = 10.0,
+            .inclination_d_deg = -5.0};
+  r.ticks(20);
+  r.loop().requests().damping_on.store(true);
+  r.ticks(50);
+  ASSERT_EQ(state(r), State::kDamping);
+  loop::TelemetrySample s;
+  while (r.loop().telemetry().pop(s)) {
+  }
+  EXPECT_TRUE(s.machine.pump_heard && s.machine.pump_fresh);
+  EXPECT_TRUE(s.machine.pose_heard && s.machine.pose_fresh);
+  EXPECT_EQ(s.machine.pump.stroke_count, 7);
+  EXPECT_NEAR(s.machine.pump.delivery_rate_m3_per_h, 120.0, 0.01);
+  EXPECT_NEAR(s.machine.pose.inclination_a_deg, 45.0, 0.05);
+  EXPECT_NEAR(s.machine.pose.inclination_d_deg, -5.0, 0.05);
+
+  r.pose_on = false;  // the inclinometers' cable cut: 100 ms timeout
+  r.ticks(100);
+  EXPECT_EQ(state(r), State::kDamping);
+  EXPECT_TRUE(r.last_enable);
+  while (r.loop().telemetry().pop(s)) {
+  }
+  EXPECT_TRUE(s.machine.pose_heard);
+  EXPECT_FALSE(s.machine.pose_fresh);
+  EXPECT_TRUE(s.machine.pump_fresh);
+  safety::FaultSet active;
+  for (std::size_t w = 0; w < 4; ++w) {
+    for (int b = 0; b < 64; ++b) {
+      if ((s.faults[w] >> b) & 1U) active.set(static_cast<safety::Fault>(w * 64 + b));
+    }
+  }
+  EXPECT_EQ(active, safety::FaultSet{safety::Fault::kBoomPoseTimeout});
+}
+
 // Requests with an id (the IPC server's path): each one taken gets its own outcome, the
 // supervisor's decision in that cycle, pushed after that cycle's events.
 TEST(DaemonLoop, EveryRequestIdGetsTheSupervisorsOutcome) {

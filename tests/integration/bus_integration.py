@@ -351,6 +351,19 @@ def test_pumping(bin_dir, assets, _):
         try:
             rig.wait_state("damping", 10)
             assert rig.sim_status()["sim_time_s"] < start_s, "engaged only after pumping began"
+            # Issue 18 §1: the pump controller and the inclinometers reach the daemon over the
+            # bus; the telemetry says what they say.
+            rig.wait(lambda: rig.sim_status()["sim_time_s"] > start_s + 2.0, start_s + 15,
+                     "two seconds of pumping")
+            ctl = [f"{bin_dir}/boomdampctl", "--socket", os.path.join(rig.dir, "boomdampd.sock")]
+            lines = subprocess.run([*ctl, "watch", "--json", "--count", "3"], capture_output=True,
+                                   text=True, timeout=20).stdout.splitlines()
+            tel = [json.loads(x) for x in lines if '"telemetry"' in x][-1]
+            print("telemetry while pumping: pump %s, pose %s" % (tel["pump"], tel["pose"]))
+            assert tel["pump"]["state"] == "ok" and tel["pump"]["pumping"], tel["pump"]
+            assert tel["pump"]["strokes"] >= 1 and tel["pump"]["delivery_rate_m3_h"] > 0, tel
+            assert tel["pose"]["state"] == "ok", tel["pose"]
+            assert all(abs(a) < 3.0 for a in tel["pose"]["inclination_deg"]), tel["pose"]
             rig.wait(lambda: rig.sim_status()["sim_time_s"] > end_s + 0.5, end_s + 15,
                      "the end of the pumping")
             rows = rig.truth()

@@ -83,6 +83,31 @@ TEST(TelemetryJson, EveryKeyFromTheSampleAndTheContext) {
   }
 }
 
+// Issue 18 §1: what the pump controller and the inclinometers said, and whether it is usable.
+TEST(TelemetryJson, PumpAndPoseWithTheirState) {
+  TelemetrySample s;
+  auto j = telemetry_json(s, Kpi{}, TelemetryContext{});
+  EXPECT_EQ(j["pump"]["state"], "absent");
+  EXPECT_EQ(j["pose"]["state"], "absent");
+  EXPECT_EQ(j["pose"]["inclination_deg"].size(), 4U);
+  s.machine.pump = {.pumping = 1, .line_filled = 1, .stroke_count = 200,
+                    .delivery_rate_m3_per_h = 140.5, .concrete_pressure_Pa = 7.5e6};
+  s.machine.pump_heard = s.machine.pump_fresh = true;
+  s.machine.pose = {.inclination_a_deg = 45, .inclination_b_deg = 50, .inclination_c_deg = 60,
+                    .inclination_d_deg = 55};
+  s.machine.pose_heard = true;  // heard once, not fresh now
+  j = telemetry_json(s, Kpi{}, TelemetryContext{});
+  EXPECT_EQ(j["pump"]["state"], "ok");
+  EXPECT_EQ(j["pump"]["pumping"], true);
+  EXPECT_EQ(j["pump"]["line_filled"], true);
+  EXPECT_EQ(j["pump"]["strokes"], 200);
+  EXPECT_DOUBLE_EQ(j["pump"]["delivery_rate_m3_h"].get<double>(), 140.5);
+  EXPECT_DOUBLE_EQ(j["pump"]["concrete_pressure_Pa"].get<double>(), 7.5e6);
+  EXPECT_EQ(j["pose"]["state"], "lost");
+  EXPECT_EQ(j["pose"]["inclination_deg"][0], 45.0);
+  EXPECT_EQ(j["pose"]["inclination_deg"][3], 55.0);
+}
+
 TEST(TelemetryJson, KpiFiguresOnlyWhenValid) {
   TelemetrySample s;
   Kpi kpi;

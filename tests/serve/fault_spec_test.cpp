@@ -73,6 +73,10 @@ TEST(FaultSpec, SignalKindsResolveTheirSignal) {
       {"value:spool=0.5", FaultKind::kValue, TxMessage::kValveStatus, "SPOOL_POSITION"},
       {"raw:valve_state=5", FaultKind::kRaw, TxMessage::kValveStatus, "VALVE_STATE"},
       {"raw:fault_code=0x7F", FaultKind::kRaw, TxMessage::kValveStatus, "VALVE_FAULT_CODE"},
+      {"value:pumping=0", FaultKind::kValue, TxMessage::kPumpState, "PUMPING"},
+      {"freeze:delivery_rate", FaultKind::kFreeze, TxMessage::kPumpState, "DELIVERY_RATE"},
+      {"value:inclination_a=30", FaultKind::kValue, TxMessage::kBoomPose, "INCLINATION_A"},
+      {"noise:inclination_d=0.5", FaultKind::kNoise, TxMessage::kBoomPose, "INCLINATION_D"},
   };
   for (const Case& c : cases) {
     const Fault f = parse_ok(c.spec);

@@ -3,6 +3,7 @@
 // procedure does not - the plant file's valve, its modes, its best passive element.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "boomdamp/daemon/config.hpp"
@@ -95,6 +96,25 @@ TEST(CommissionLockstep, ALostSensorMidStepHoldsTheValveWithinItsDetectionTime) 
   EXPECT_GT(r.valve_run.hold_s, 8.0);
   EXPECT_LE(r.valve_run.hold_s - 8.0, 0.010 + 0.0045);
   EXPECT_FALSE(r.valve.ok);
+}
+
+// Issue 18 §1: the pump's and the pose's messages take nothing from the valve test, so losing
+// them (a warning) does not end it, where a lost sensor does (above).
+TEST(CommissionLockstep, ALostPoseOrPumpMessageDoesNotEndATest) {
+  CommissionOptions o;
+  o.config_path = kAssets + "/config/boomdampd.toml";
+  o.boom = false;
+  o.faults = {"drop:boom_pose@8", "bad_checksum:pump_state@8"};
+  const CommissionResult r = run_commission(load_plant(kAssets + "/plants/default.toml"), o);
+  EXPECT_EQ(r.valve_run.state, "done") << r.valve_run.abort_reason;
+  EXPECT_TRUE(r.valve.ok) << r.valve.reason;
+  EXPECT_NEAR(r.valve.dead_band, r.valve_dead_band_true, 0.005);
+  // ... and the warnings were there to be ignored.
+  const auto has = [&](const std::string& name) {
+    return std::find(r.faults.begin(), r.faults.end(), name) != r.faults.end();
+  };
+  EXPECT_TRUE(has("boom_pose_timeout"));
+  EXPECT_TRUE(has("pump_state_bad_checksum"));
 }
 
 TEST(CommissionLockstep, ReleasingTheHoldToRunControlHoldsTheValve) {
