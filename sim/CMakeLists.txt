@@ -34,7 +34,8 @@ target_compile_options(boomdamp_sim_node PRIVATE -O2)
 # The pumping envelope (`boomdamp-sim envelope`) draws its heatmap with libstb (stb_truetype,
 # stb_image_write: the HMI's image library) and DejaVu Sans.
 add_library(boomdamp_lockstep STATIC src/lockstep.cpp src/uncertainty.cpp src/commission.cpp
-            src/envelope.cpp)
+            src/envelope.cpp
+            src/schedule.cpp)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SIM_STB REQUIRED IMPORTED_TARGET GLOBAL stb)
 target_link_libraries(boomdamp_lockstep PUBLIC boomdamp_sim boomdamp_sim_node boomdamp_loop boomdamp_bus

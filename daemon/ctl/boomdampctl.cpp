@@ -655,13 +655,13 @@ int main(int argc, char** argv) try {
         if (type == ipc::msg::kTelemetry) {
           const json& k = (*m)["kpi"];
           std::printf(
-              "%9.3f %-8s F %9.0f N  y %.4f m  v_set %+.4f m/s  u %+.3f  amp %6.0f N  zeta %s%s%s\n",
+              "%9.3f %-8s F %9.0f N  y %.4f m  v_set %+.4f m/s  u %+.3f  amp %6.0f N  zeta "
+              "%s%s%s\n",
               m->value("t_s", 0.0), m->value("state", "?").c_str(), m->value("rod_force_N", 0.0),
               m->value("piston_position_m", 0.0), m->value("v_set_m_s", 0.0),
               m->value("valve_command", 0.0), k.value("amplitude_N", 0.0),
               num(k["damping_ratio"]).c_str(),
-              (*m)["store"].value("ok", true) ? "" : "  STORE FAILING",
-              machine_text(*m).c_str());
+              (*m)["store"].value("ok", true) ? "" : "  STORE FAILING", machine_text(*m).c_str());
           std::fflush(stdout);
           if (watch_count > 0 && ++lines >= watch_count) break;
         } else if (type == ipc::msg::kEvent) {

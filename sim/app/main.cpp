@@ -26,6 +26,7 @@
 #include "boomdamp/sim/envelope.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/sim/lockstep.hpp"
+#include "boomdamp/sim/schedule.hpp"
 #include "boomdamp/sim/uncertainty.hpp"
 #include "boomdamp/toml_reader.hpp"
 #include "serve/serve.hpp"
@@ -1004,6 +1005,21 @@ int main(int argc, char** argv) {
                    "boomdampd config (loop rate, filters) for the realised loop");
   tune->add_flag("--json", as_json, "Print JSON");
   tune->add_option("--pose", pose_arg, pose_help);
+  bool tune_schedule = false;
+  std::string schedule_grid_path;
+  int tune_jobs = 0;
+  tune->add_flag("--schedule", tune_schedule,
+                 "Pose-scheduled c, d: the realised optimum inside the config's [limits] at every "
+                 "pose and fill of --grid, printed as the config's [schedule] table");
+  tune->add_option("--grid", schedule_grid_path,
+                   "Envelope grid whose poses and line states the schedule covers (--schedule)");
+  tune->add_option("--jobs", tune_jobs, "Threads for --schedule (default: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  bool schedule_full_box = false;
+  tune->add_flag("--below-fixed-d", schedule_full_box,
+                 "--schedule: let d go down to [limits] d_min (default: not below the config's "
+                 "fixed d, which the uncertainty set's acceptance runs hold; below it the "
+                 "nonlinear loop limit-cycles although the linear one is stable)");
 
   std::string uncertainty_path;
   std::vector<std::string> corner_scenarios;
@@ -1157,6 +1173,49 @@ int main(int argc, char** argv) {
       copt.release_at_s = release_at_s;
       copt.csv_path = csv_path;
       out = commission_json(sim::run_commission(plant, copt));
+    } else if (tune->parsed() && tune_schedule) {
+      if (schedule_grid_path.empty()) throw std::invalid_argument("tune --schedule needs --grid");
+      const boomdamp::daemon::DaemonConfig dc = boomdamp::daemon::load_daemon_config(
+          config_path.empty() ? boomdamp::daemon::default_config_path() : config_path);
+      sim::ScheduleTuneOptions so;
+      so.loop.loop_rate_hz = dc.loop.rate_hz;
+      so.loop.force_filter_hz = dc.controller.force_filter_hz;
+      so.loop.integral_gain_1_per_s = dc.controller.integral_gain_1_per_s;
+      so.loop.lead_time_s = dc.controller.lead_time_s;
+      so.loop.integral_leak_s = dc.controller.integral_leak_s;
+      so.c_min_N_per_m = dc.controller.c_min_N_per_m;
+      so.c_max_N_per_m = dc.controller.c_max_N_per_m;
+      so.d_min_Ns_per_m = schedule_full_box
+                              ? dc.controller.d_min_Ns_per_m
+                              : std::max(dc.controller.d_min_Ns_per_m, dc.controller.d_Ns_per_m);
+      so.d_max_Ns_per_m = dc.controller.d_max_Ns_per_m;
+      so.fixed_c_N_per_m = dc.controller.c_N_per_m;
+      so.fixed_d_Ns_per_m = dc.controller.d_Ns_per_m;
+      so.jobs = tune_jobs > 0 ? tune_jobs
+                              : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+      const sim::EnvelopeGrid g = sim::load_envelope_grid(schedule_grid_path);
+      const std::vector<sim::SchedulePointResult> pts = sim::tune_schedule(plant, g, so);
+      const std::string how = "boomdamp-sim tune --schedule --plant " + plant_path + " --grid " +
+                              schedule_grid_path +
+                              (config_path.empty() ? std::string() : " --config " + config_path) +
+                              (schedule_full_box ? " --below-fixed-d" : "");
+      if (!as_json) {
+        std::fputs(sim::schedule_toml(pts, how).c_str(), stdout);
+        return 0;
+      }
+      json rows = json::array();
+      for (const sim::SchedulePointResult& p : pts) {
+        rows.push_back({{"pose", p.pose},
+                        {"filled", p.filled},
+                        {"inclination_deg", p.inclination_deg},
+                        {"first_mode_hz", p.first_mode_hz},
+                        {"c_N_per_m", p.c_N_per_m},
+                        {"d_Ns_per_m", p.d_Ns_per_m},
+                        {"settle_estimate_s", p.settle_estimate_s},
+                        {"fixed_settle_estimate_s", p.fixed_settle_estimate_s},
+                        {"fixed_stable", p.fixed_stable}});
+      }
+      out = json{{"points", rows}, {"toml", sim::schedule_toml(pts, how)}};
     } else if (tune->parsed()) {
       const sim::TuneResult t = sim::tune_spring_damper(plant);
       const sim::ModalResult blocked = sim::analyse_blocked(plant);

@@ -52,7 +52,13 @@ namespace boomdamp::sim::serve {
 
 // The messages the simulated machine sends (its sensors, its valve, and since issue 18 its pump
 // controller and the arms' inclinometers).
-enum class TxMessage : std::uint8_t { kCylState, kCylPressures, kValveStatus, kPumpState, kBoomPose };
+enum class TxMessage : std::uint8_t {
+  kCylState,
+  kCylPressures,
+  kValveStatus,
+  kPumpState,
+  kBoomPose
+};
 inline constexpr std::size_t kTxMessageCount = 5;
 
 enum class FaultKind : std::uint8_t {

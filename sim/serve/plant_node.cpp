@@ -52,8 +52,8 @@ PlantNode::PlantNode(const PlantConfig& config, const NodeOptions& options)
   every_[idx(TxMessage::kValveStatus)] =
       static_cast<std::uint32_t>(std::max(1.0, std::round(status_ticks)));
   for (const TxMessage m : {TxMessage::kPumpState, TxMessage::kBoomPose}) {
-    const double ticks = static_cast<double>(message_desc(m).period_ms) * 1e6 /
-                         static_cast<double>(opt_.period_ns);
+    const double ticks =
+        static_cast<double>(message_desc(m).period_ms) * 1e6 / static_cast<double>(opt_.period_ns);
     every_[idx(m)] = static_cast<std::uint32_t>(std::max(1.0, std::round(ticks)));
   }
   last_stroke_.assign(opt_.excitations.size(), -1);
@@ -257,17 +257,11 @@ void PlantNode::update_pump_and_pose(double t_s, double concrete_pressure_Pa) no
   // The inclinometers: each arm's rigid-body angle to the horizontal, the C-joint at its current
   // hinge angle. Not the elastic rotation at the sensor's mount (a real one sees that too, a few
   // hundredths of a degree at the amplitudes the watchdog allows).
-  double absolute_deg = 0;
-  const int cyl = cfg.cylinder_link();
-  double* const out[] = {&pose_.inclination_a_deg, &pose_.inclination_b_deg,
-                         &pose_.inclination_c_deg, &pose_.inclination_d_deg};
-  for (std::size_t i = 0; i < 4; ++i) {
-    if (i < cfg.links.size()) {
-      absolute_deg += static_cast<int>(i) == cyl ? truth_.hinge_angle_rad * 180.0 / std::numbers::pi
-                                                 : cfg.links[i].joint_angle_deg;
-    }
-    *out[i] = absolute_deg;
-  }
+  const std::array<double, 4> a = arm_inclinations_deg(cfg, truth_.hinge_angle_rad);
+  pose_.inclination_a_deg = a[0];
+  pose_.inclination_b_deg = a[1];
+  pose_.inclination_c_deg = a[2];
+  pose_.inclination_d_deg = a[3];
 }
 
 void PlantNode::tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept {

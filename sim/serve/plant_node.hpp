@@ -13,11 +13,11 @@
 #pragma once
 
 #include <array>
-#include <vector>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <optional>
+#include <vector>
 
 #include "boomdamp/can/codec.hpp"
 #include "boomdamp/can/rx_monitor.hpp"

@@ -97,8 +97,10 @@ EnvelopeGrid read_grid(const toml::table& root, const std::string& file) {
   return g;
 }
 
-PlantConfig plant_at(const PlantConfig& plant, const EnvelopeGrid& grid, const EnvelopePose& pose,
-                     bool filled) {
+}  // namespace
+
+PlantConfig envelope_plant(const PlantConfig& plant, const EnvelopeGrid& grid,
+                           const EnvelopePose& pose, bool filled) {
   PlantConfig p = plant;
   if (!p.pipeline) {
     throw std::invalid_argument("envelope: the plant " + plant.file +
@@ -108,8 +110,6 @@ PlantConfig plant_at(const PlantConfig& plant, const EnvelopeGrid& grid, const E
   if (!pose.pose.empty()) apply_pose(p, pose.pose, grid.file + " pose " + pose.name);
   return p;
 }
-
-}  // namespace
 
 EnvelopeGrid parse_envelope_grid(std::string_view text, const std::string& name) {
   return read_grid(TableReader::parse_text(text, name), name);
@@ -124,7 +124,8 @@ std::vector<EnvelopePoint> envelope_points(const PlantConfig& plant, const Envel
   const double shortest_stroke_s = grid.pump.switch_time_s + 2 * grid.pump.ramp_time_s;
   for (const EnvelopePose& pose : grid.poses) {
     for (const bool filled : grid.filled) {
-      const double f1 = analyse_blocked(plant_at(plant, grid, pose, filled)).frequencies_hz.at(0);
+      const double f1 =
+          analyse_blocked(envelope_plant(plant, grid, pose, filled)).frequencies_hz.at(0);
       for (const double k : grid.frequency_factors) {
         EnvelopePoint p;
         p.pose = pose.name;
@@ -232,7 +233,7 @@ EnvelopeResult run_envelope(const PlantConfig& plant, const EnvelopeGrid& grid,
       const EnvelopePoint& p = res.points[j.point];
       try {
         // The pose goes in through the scenario (as `run` takes it); the fill through the plant.
-        const PlantConfig filled = plant_at(plant, grid, EnvelopePose{}, p.filled);
+        const PlantConfig filled = envelope_plant(plant, grid, EnvelopePose{}, p.filled);
         RunOptions ro = opt.run;
         ro.damping = j.damping;
         ro.ideal = false;

@@ -69,14 +69,18 @@ ModalResult eigen_analysis(const Plant& plant, int n_states) {
   return r;
 }
 
-// Pattern search over log10(c), log10(d) maximising score.
+// Pattern search over log10(c), log10(d) maximising score, inside [lc_lo, lc_hi] x [ld_lo, ld_hi]
+// (the coarse grid's points clamped into the box, the refinement's steps too).
 template <class Score>
-std::pair<double, double> maximise(Score score) {
-  double best_lc = 6, best_ld = 6, best = -1e300;
+std::pair<double, double> maximise(Score score, double lc_lo = 4, double lc_hi = 8,
+                                   double ld_lo = 4, double ld_hi = 8) {
+  const auto clamp_c = [&](double v) { return std::clamp(v, lc_lo, lc_hi); };
+  const auto clamp_d = [&](double v) { return std::clamp(v, ld_lo, ld_hi); };
+  double best_lc = clamp_c(6), best_ld = clamp_d(6), best = -1e300;
   for (double lc = 4; lc <= 8.001; lc += 0.25) {
     for (double ld = 4; ld <= 8.001; ld += 0.25) {
-      const double s = score(lc, ld);
-      if (s > best) best = s, best_lc = lc, best_ld = ld;
+      const double s = score(clamp_c(lc), clamp_d(ld));
+      if (s > best) best = s, best_lc = clamp_c(lc), best_ld = clamp_d(ld);
     }
   }
   for (double step = 0.125; step > 0.002; step *= 0.5) {
@@ -84,9 +88,11 @@ std::pair<double, double> maximise(Score score) {
     while (improved) {
       improved = false;
       for (const auto& [dc, dd] : {std::pair{step, 0.0}, {-step, 0.0}, {0.0, step}, {0.0, -step}}) {
-        const double s = score(best_lc + dc, best_ld + dd);
+        const double lc = clamp_c(best_lc + dc), ld = clamp_d(best_ld + dd);
+        if (lc == best_lc && ld == best_ld) continue;
+        const double s = score(lc, ld);
         if (s > best + 1e-9) {
-          best = s, best_lc += dc, best_ld += dd;
+          best = s, best_lc = lc, best_ld = ld;
           improved = true;
         }
       }
@@ -226,10 +232,17 @@ ModalResult analyse_realised(const PlantConfig& config, double c, double d,
 }
 
 TuneResult tune_realised(const PlantConfig& config, const RealisationModel& loop) {
-  const auto [c, d] = maximise([&](double lc, double ld) {
-    const ModalResult m = analyse_realised(config, std::pow(10, lc), std::pow(10, ld), loop);
-    return m.max_real_part_1_s < 0 ? m.slowest_decay_rate_1_s : m.slowest_decay_rate_1_s - 1e3;
-  });
+  return tune_realised(config, loop, 1e4, 1e8, 1e4, 1e8);
+}
+
+TuneResult tune_realised(const PlantConfig& config, const RealisationModel& loop, double c_min,
+                         double c_max, double d_min, double d_max) {
+  const auto [c, d] = maximise(
+      [&](double lc, double ld) {
+        const ModalResult m = analyse_realised(config, std::pow(10, lc), std::pow(10, ld), loop);
+        return m.max_real_part_1_s < 0 ? m.slowest_decay_rate_1_s : m.slowest_decay_rate_1_s - 1e3;
+      },
+      std::log10(c_min), std::log10(c_max), std::log10(d_min), std::log10(d_max));
   TuneResult t;
   t.c_N_per_m = c;
   t.d_Ns_per_m = d;

@@ -18,6 +18,20 @@ int PlantConfig::cylinder_link() const {
   return -1;
 }
 
+std::array<double, 4> arm_inclinations_deg(const PlantConfig& plant, double hinge_angle_rad) {
+  std::array<double, 4> out{};
+  const int cyl = plant.cylinder_link();
+  double absolute_deg = 0;
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    if (i < plant.links.size()) {
+      absolute_deg += static_cast<int>(i) == cyl ? hinge_angle_rad * 180.0 / std::numbers::pi
+                                                 : plant.links[i].joint_angle_deg;
+    }
+    out[i] = absolute_deg;
+  }
+  return out;
+}
+
 double PipelineConfig::area_m2() const {
   return std::numbers::pi / 4 * inner_diameter_m * inner_diameter_m;
 }

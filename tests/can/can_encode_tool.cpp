@@ -70,25 +70,40 @@ void print_frames() {
   emit(DaemonHeartbeat{.daemon_state = 2, .daemon_fault_code = 42, .loop_overruns = 65535}, c);
 
   c = 14;
-  emit(PumpState{.pumping = 0, .line_filled = 0, .stroke_count = 0, .delivery_rate_m3_per_h = 0.0,
+  emit(PumpState{.pumping = 0,
+                 .line_filled = 0,
+                 .stroke_count = 0,
+                 .delivery_rate_m3_per_h = 0.0,
                  .concrete_pressure_Pa = 0.0},
        c);
-  emit(PumpState{.pumping = 1, .line_filled = 1, .stroke_count = 255,
-                 .delivery_rate_m3_per_h = 160.0, .concrete_pressure_Pa = 8.5e6},
+  emit(PumpState{.pumping = 1,
+                 .line_filled = 1,
+                 .stroke_count = 255,
+                 .delivery_rate_m3_per_h = 160.0,
+                 .concrete_pressure_Pa = 8.5e6},
        c);
-  emit(PumpState{.pumping = 1, .line_filled = 0, .stroke_count = 17,
-                 .delivery_rate_m3_per_h = 1000.0, .concrete_pressure_Pa = -1.0},  // saturate
+  emit(PumpState{.pumping = 1,
+                 .line_filled = 0,
+                 .stroke_count = 17,
+                 .delivery_rate_m3_per_h = 1000.0,
+                 .concrete_pressure_Pa = -1.0},  // saturate
        c);
 
   c = 14;
-  emit(BoomPose{.inclination_a_deg = 0.0, .inclination_b_deg = 0.0, .inclination_c_deg = 0.0,
+  emit(BoomPose{.inclination_a_deg = 0.0,
+                .inclination_b_deg = 0.0,
+                .inclination_c_deg = 0.0,
                 .inclination_d_deg = 0.0},
        c);
-  emit(BoomPose{.inclination_a_deg = 45.0, .inclination_b_deg = 12.35, .inclination_c_deg = -7.5,
+  emit(BoomPose{.inclination_a_deg = 45.0,
+                .inclination_b_deg = 12.35,
+                .inclination_c_deg = -7.5,
                 .inclination_d_deg = -90.0},
        c);
-  emit(BoomPose{.inclination_a_deg = 180.0, .inclination_b_deg = -180.0,
-                .inclination_c_deg = 300.0, .inclination_d_deg = -300.0},  // saturate
+  emit(BoomPose{.inclination_a_deg = 180.0,
+                .inclination_b_deg = -180.0,
+                .inclination_c_deg = 300.0,
+                .inclination_d_deg = -300.0},  // saturate
        c);
 }
 

@@ -257,13 +257,12 @@ double representable(const SignalDesc& s, double physical) {
 template <class Msg>
 class RoundTrip : public ::testing::Test {};
 
-using AllMessages =
-    ::testing::Types<CylState, CylPressures, ValveCmd, ValveStatus, DaemonHeartbeat, PumpState,
-                     BoomPose>;
+using AllMessages = ::testing::Types<CylState, CylPressures, ValveCmd, ValveStatus, DaemonHeartbeat,
+                                     PumpState, BoomPose>;
 static_assert(std::is_same_v<std::tuple<CylState, CylPressures, ValveCmd, ValveStatus,
                                         DaemonHeartbeat, PumpState, BoomPose>,
                              AllMessageTypes>,
-    "a message was added to the DBC: add it to AllMessages here");
+              "a message was added to the DBC: add it to AllMessages here");
 TYPED_TEST_SUITE(RoundTrip, AllMessages);
 
 enum class Pick { kMin, kMax, kZero, kRandom };

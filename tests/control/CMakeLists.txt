@@ -1,4 +1,5 @@
-add_executable(control_tests controller_test.cpp params_test.cpp valve_adaptation_test.cpp)
+add_executable(control_tests controller_test.cpp params_test.cpp schedule_test.cpp
+               valve_adaptation_test.cpp)
 target_link_libraries(control_tests PRIVATE boomdamp_control boomdamp_config GTest::gtest_main)
 target_compile_definitions(control_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 gtest_discover_tests(control_tests PROPERTIES LABELS control)

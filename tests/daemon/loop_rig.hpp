@@ -14,11 +14,13 @@ namespace boomdamp::test {
 
 class LoopRig {
  public:
-  explicit LoopRig(const std::string& name)
+  // `edit` changes the repository's config before the loop is built.
+  explicit LoopRig(const std::string& name, void (*edit)(daemon::DaemonConfig&) = nullptr)
       : cfg_(daemon::load_daemon_config(std::string(BOOMDAMP_ASSETS) + "/config/boomdampd.toml")),
         daemon_bus_(bus::open_bus("loopback:" + name)),
-        node_(bus::open_bus("loopback:" + name)),
-        loop_(std::make_unique<loop::DaemonLoop>(cfg_, *daemon_bus_, t_ns_)) {
+        node_(bus::open_bus("loopback:" + name)) {
+    if (edit != nullptr) edit(cfg_);
+    loop_ = std::make_unique<loop::DaemonLoop>(cfg_, *daemon_bus_, t_ns_);
     loop_->set_stamp_with_cycle_time(true);
   }
 

@@ -228,9 +228,14 @@ TEST(DaemonLoop, EventsAndTelemetryReachTheRings) {
 TEST(DaemonLoop, PumpAndPoseReachTelemetryAndTheirLossDoesNotStopDamping) {
   LoopRig r("pump-pose");
   r.pump_on = r.pose_on = true;
-  r.pump = {.pumping = 1, .line_filled = 1, .stroke_count = 7, .delivery_rate_m3_per_h = 120.0,
+  r.pump = {.pumping = 1,
+            .line_filled = 1,
+            .stroke_count = 7,
+            .delivery_rate_m3_per_h = 120.0,
             .concrete_pressure_Pa = 6e6};
-  r.pose = {.inclination_a_deg = 45.0, .inclination_b_deg = 30.0, .inclination_c_deg = 10.0,
+  r.pose = {.inclination_a_deg = 45.0,
+            .inclination_b_deg = 30.0,
+            .inclination_c_deg = 10.0,
             .inclination_d_deg = -5.0};
   r.ticks(20);
   r.loop().requests().damping_on.store(true);
@@ -262,6 +267,41 @@ TEST(DaemonLoop, PumpAndPoseReachTelemetryAndTheirLossDoesNotStopDamping) {
     }
   }
   EXPECT_EQ(active, safety::FaultSet{safety::Fault::kBoomPoseTimeout});
+}
+
+// Issue 18 §2 through the daemon's cycle: the shipped [schedule] switched on, the inclinometers
+// reporting the tower pose with the line full: c and d slew to that point's; the inclinometers
+// lost: back to the fixed c, d, damping on all along.
+TEST(DaemonLoop, TheScheduleFollowsTheReportedPoseAndFallsBackWithoutIt) {
+  LoopRig r("schedule", [](daemon::DaemonConfig& c) { c.controller.schedule_enabled = 1; });
+  const control::ControllerParams& p = r.config().controller;
+  ASSERT_GE(p.schedule.size, 2U);
+  const control::SchedulePoint& tower = p.schedule.points[p.schedule.size - 1];
+  ASSERT_EQ(tower.line_filled, 1);
+  r.pump_on = r.pose_on = true;
+  r.pump.line_filled = 1;
+  r.pose = {.inclination_a_deg = tower.inclination_deg[0],
+            .inclination_b_deg = tower.inclination_deg[1],
+            .inclination_c_deg = tower.inclination_deg[2],
+            .inclination_d_deg = tower.inclination_deg[3]};
+  r.ticks(20);
+  r.loop().requests().damping_on.store(true);
+  r.ticks(2000);  // 4 s: eight slew time constants
+  ASSERT_EQ(state(r), State::kDamping);
+  EXPECT_TRUE(r.loop().last_output().scheduled);
+  // The pose travels quantised to 0.05 deg: within a hair of the point.
+  EXPECT_NEAR(r.loop().last_output().c_N_per_m, tower.c_N_per_m, 0.01 * tower.c_N_per_m);
+  EXPECT_NEAR(r.loop().last_output().d_Ns_per_m, tower.d_Ns_per_m, 0.01 * tower.d_Ns_per_m);
+  loop::TelemetrySample s;
+  while (r.loop().telemetry().pop(s)) {
+  }
+  EXPECT_TRUE(s.scheduled);
+  r.pose_on = false;
+  r.ticks(2000);
+  EXPECT_EQ(state(r), State::kDamping);
+  EXPECT_FALSE(r.loop().last_output().scheduled);
+  EXPECT_NEAR(r.loop().last_output().c_N_per_m, p.c_N_per_m, 0.01 * p.c_N_per_m);
+  EXPECT_NEAR(r.loop().last_output().d_Ns_per_m, p.d_Ns_per_m, 0.01 * p.d_Ns_per_m);
 }
 
 // Requests with an id (the IPC server's path): each one taken gets its own outcome, the

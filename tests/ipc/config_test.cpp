@@ -228,3 +228,46 @@ TEST(WatchdogConfigKeys, AnErrorNamesTheRangeAndWhy) {
             std::string::npos);
   EXPECT_EQ(error_of("[watchdog]\nforce_frozen_frames = 0\n"), "") << "0 switches it off";
 }
+
+// Issue 18 §2: the shipped [schedule] (off, every point inside [limits], d not below the fixed
+// d), and a point's mistakes named.
+TEST(ScheduleConfig, TheShippedTableAndItsErrors) {
+  const auto cfg = load_daemon_config(kAssets + "/config/boomdampd.toml");
+  const auto& p = cfg.controller;
+  EXPECT_EQ(p.schedule_enabled, 0.0);
+  ASSERT_EQ(p.schedule.size, 12U);  // six poses of assets/envelope/default.toml, empty and full
+  for (std::size_t i = 0; i < p.schedule.size; ++i) {
+    const auto& q = p.schedule.points[i];
+    EXPECT_GE(q.c_N_per_m, p.c_min_N_per_m);
+    EXPECT_LE(q.c_N_per_m, p.c_max_N_per_m);
+    EXPECT_GE(q.d_Ns_per_m, p.d_Ns_per_m) << i;
+    EXPECT_LE(q.d_Ns_per_m, p.d_max_Ns_per_m);
+    EXPECT_NE(q.line_filled, -1) << i;
+  }
+  const std::string point = "[[schedule.point]]\nname = \"extra\"\n";
+  EXPECT_EQ(error_of(point + "inclination_deg = [0, 0, 0, 0]\nc_N_per_m = 1e6\nd_Ns_per_m = "
+                             "1.2e6\n"),
+            "");
+  EXPECT_NE(error_of(point + "inclination_deg = [0, 0, 0]\nc_N_per_m = 1e6\nd_Ns_per_m = 1.2e6\n")
+                .find("inclination_deg': needs the 4 arms"),
+            std::string::npos);
+  EXPECT_NE(error_of(point + "inclination_deg = [0, 0, 0, 0]\nline = \"wet\"\nc_N_per_m = "
+                             "1e6\nd_Ns_per_m = 1.2e6\n")
+                .find("must be \"full\", \"empty\" or \"any\""),
+            std::string::npos);
+  EXPECT_NE(error_of(point + "inclination_deg = [0, 0, 0, 0]\nc_N_per_m = 9e6\nd_Ns_per_m = "
+                             "1.2e6\n")
+                .find("c_N_per_m"),
+            std::string::npos);
+  EXPECT_NE(
+      error_of(point + "inclination_deg = [0, 0, 0, 0]\nd_Ns_per_m = 1.2e6\n").find("c_N_per_m"),
+      std::string::npos);
+  EXPECT_NE(error_of(point + "inclination_deg = [0, 0, 0, 0]\nc_N_per_m = 1e6\nd_Ns_per_m = "
+                             "1.2e6\ngain = 2\n")
+                .find("unknown key"),
+            std::string::npos);
+  EXPECT_NE(error_of(point + "inclination_deg = [0, 0, 0, 270]\nc_N_per_m = 1e6\nd_Ns_per_m = "
+                             "1.2e6\n")
+                .find("[-180, 180]"),
+            std::string::npos);
+}

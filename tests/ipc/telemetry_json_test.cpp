@@ -90,10 +90,15 @@ TEST(TelemetryJson, PumpAndPoseWithTheirState) {
   EXPECT_EQ(j["pump"]["state"], "absent");
   EXPECT_EQ(j["pose"]["state"], "absent");
   EXPECT_EQ(j["pose"]["inclination_deg"].size(), 4U);
-  s.machine.pump = {.pumping = 1, .line_filled = 1, .stroke_count = 200,
-                    .delivery_rate_m3_per_h = 140.5, .concrete_pressure_Pa = 7.5e6};
+  s.machine.pump = {.pumping = 1,
+                    .line_filled = 1,
+                    .stroke_count = 200,
+                    .delivery_rate_m3_per_h = 140.5,
+                    .concrete_pressure_Pa = 7.5e6};
   s.machine.pump_heard = s.machine.pump_fresh = true;
-  s.machine.pose = {.inclination_a_deg = 45, .inclination_b_deg = 50, .inclination_c_deg = 60,
+  s.machine.pose = {.inclination_a_deg = 45,
+                    .inclination_b_deg = 50,
+                    .inclination_c_deg = 60,
                     .inclination_d_deg = 55};
   s.machine.pose_heard = true;  // heard once, not fresh now
   j = telemetry_json(s, Kpi{}, TelemetryContext{});
@@ -106,6 +111,19 @@ TEST(TelemetryJson, PumpAndPoseWithTheirState) {
   EXPECT_EQ(j["pose"]["state"], "lost");
   EXPECT_EQ(j["pose"]["inclination_deg"][0], 45.0);
   EXPECT_EQ(j["pose"]["inclination_deg"][3], 55.0);
+  // The schedule: enabled by the parameters, active by the sample.
+  EXPECT_EQ(j["schedule"]["enabled"], false);
+  EXPECT_EQ(j["schedule"]["active"], false);
+  boomdamp::control::ControllerParams params = boomdamp::control::default_params();
+  params.schedule_enabled = 1;
+  params.schedule.size = 2;
+  TelemetryContext ctx;
+  ctx.params = &params;
+  s.scheduled = true;
+  j = telemetry_json(s, Kpi{}, ctx);
+  EXPECT_EQ(j["schedule"]["enabled"], true);
+  EXPECT_EQ(j["schedule"]["active"], true);
+  EXPECT_EQ(j["schedule"]["points"], 2);
 }
 
 TEST(TelemetryJson, KpiFiguresOnlyWhenValid) {

@@ -43,3 +43,7 @@ add_test(NAME sim_envelope_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/envelope_cli_test.sh $<TARGET_FILE:boomdamp-sim>
          ${BOOMDAMP_ASSETS_DIR})
 set_tests_properties(sim_envelope_cli PROPERTIES LABELS sim)
+add_test(NAME sim_schedule_cli
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/schedule_cli_test.sh $<TARGET_FILE:boomdamp-sim>
+         ${BOOMDAMP_ASSETS_DIR})
+set_tests_properties(sim_schedule_cli PROPERTIES LABELS sim)

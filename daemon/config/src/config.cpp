@@ -255,6 +255,43 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
     }
     cfg.controller.*(s.field) = it->second.get_double(s.key, s.default_value, s.min, s.max);
   }
+  // [[schedule.point]] (issue 18 §2), in the [schedule] table that also holds schedule.enabled.
+  if (auto it = sections.find("schedule"); it != sections.end()) {
+    control::Schedule& sc = cfg.controller.schedule;
+    std::vector<TableReader> points = it->second.get_table_array("point");
+    if (points.size() > control::kMaxSchedulePoints) {
+      it->second.fail("point", "at most " + std::to_string(control::kMaxSchedulePoints) +
+                                   " points, got " + std::to_string(points.size()));
+    }
+    sc.size = points.size();
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      TableReader& pt = points[i];
+      control::SchedulePoint& q = sc.points[i];
+      (void)pt.get_string("name", "");  // for the reader of the file
+      const std::vector<double> inc = pt.get_double_array("inclination_deg");
+      if (inc.size() != control::kPoseArms) {
+        pt.fail("inclination_deg", "needs the 4 arms' inclinations A, B, C, D (deg)");
+      }
+      for (std::size_t a = 0; a < control::kPoseArms; ++a) {
+        if (inc[a] < -180 || inc[a] > 180) pt.fail("inclination_deg", "must be in [-180, 180]");
+        q.inclination_deg[a] = inc[a];
+      }
+      const std::string line = pt.get_string("line", "any");
+      if (line == "full") {
+        q.line_filled = 1;
+      } else if (line == "empty") {
+        q.line_filled = 0;
+      } else if (line == "any") {
+        q.line_filled = -1;
+      } else {
+        pt.fail("line", "must be \"full\", \"empty\" or \"any\", got \"" + line + "\"");
+      }
+      const control::ControllerParams& cp = cfg.controller;
+      q.c_N_per_m = pt.require_double("c_N_per_m", cp.c_min_N_per_m, cp.c_max_N_per_m);
+      q.d_Ns_per_m = pt.require_double("d_Ns_per_m", cp.d_min_Ns_per_m, cp.d_max_Ns_per_m);
+      pt.finish();
+    }
+  }
   for (auto& [name, t] : sections) t.finish();
 
   if (auto vc = r.get_table("valve_curve")) {

@@ -238,6 +238,48 @@ Measurements degraded_measurements(const Measurements& m, Sensing sensing,
   return out;
 }
 
+bool schedule_gains(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
+                    double& d_Ns_per_m) noexcept {
+  const Schedule& sc = p.schedule;
+  if (p.schedule_enabled < 0.5 || sc.size == 0 || sc.size > kMaxSchedulePoints || !pose.valid) {
+    return false;
+  }
+  for (const double a : pose.inclination_deg) {
+    if (!std::isfinite(a)) return false;
+  }
+  // Inverse distance weighting (Shepard, power 2) of log c and log d: a point the pose sits on
+  // (within 1e-3 deg) is taken as it is.
+  double w_sum = 0, lc = 0, ld = 0;
+  bool exact = false;
+  for (std::size_t i = 0; i < sc.size; ++i) {
+    const SchedulePoint& q = sc.points[i];
+    double d2 = 0;
+    for (std::size_t a = 0; a < kPoseArms; ++a) {
+      const double e = pose.inclination_deg[a] - q.inclination_deg[a];
+      d2 += e * e;
+    }
+    if (pose.line_filled >= 0 && q.line_filled >= 0 && q.line_filled != pose.line_filled) {
+      d2 += kScheduleFillDistanceDeg * kScheduleFillDistanceDeg;
+    }
+    const bool here = d2 < 1e-6;
+    if (here && !exact) {  // the first exact point restarts the sums: only exact ones count
+      exact = true;
+      w_sum = lc = ld = 0;
+    }
+    if (exact && !here) continue;
+    const double w = here ? 1.0 : 1.0 / d2;
+    w_sum += w;
+    lc += w * std::log(q.c_N_per_m);
+    ld += w * std::log(q.d_Ns_per_m);
+  }
+  if (!(w_sum > 0)) return false;
+  const double c = std::exp(lc / w_sum), d = std::exp(ld / w_sum);
+  if (!std::isfinite(c) || !std::isfinite(d)) return false;
+  c_N_per_m = std::clamp(c, p.c_min_N_per_m, p.c_max_N_per_m);
+  d_Ns_per_m = std::clamp(d, p.d_min_Ns_per_m, p.d_max_Ns_per_m);
+  return true;
+}
+
 DampingController::DampingController(const ControllerParams& params) : p_(params) {
   c_ = p_.c_N_per_m;
   d_ = p_.d_Ns_per_m;
@@ -261,10 +303,10 @@ void DampingController::disengage() {
   jog_rate_ = 0;
 }
 
-void DampingController::engage(const Measurements& m) {
+void DampingController::engage(const Measurements& m, double c_N_per_m, double d_Ns_per_m) {
   active_ = true;
-  c_ = p_.c_N_per_m;
-  d_ = p_.d_Ns_per_m;
+  c_ = c_N_per_m;
+  d_ = d_Ns_per_m;
   // Bumpless: spring and preload carry exactly the present force, so v_set starts at 0.
   force_f_ = m.rod_force_N;
   // With the position hold the preload takes the static force and the spring starts relaxed: y0
@@ -323,15 +365,19 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
     out.c_N_per_m = c_, out.d_Ns_per_m = d_;
     return out;  // hold: valve disabled, spool to neutral
   }
-  if (!active_) engage(m);
+  // The set values: the schedule's at this pose, else the fixed ones.
+  double c_set = p_.c_N_per_m, d_set = p_.d_Ns_per_m;
+  out.scheduled = schedule_gains(p_, cmd.pose, c_set, d_set);
+  if (!active_) engage(m, c_set, d_set);
 
   // c and d blend towards their set values; a change of c re-bases y0 so that the spring force
-  // c*(y0 - y) is the same before and after the change.
+  // c*(y0 - y) is the same before and after the change. The same for the schedule's: a pose
+  // lost or regained, or the boom moving, slews c and d, never steps them.
   const double k = p_.parameter_slew_s > 0 ? std::min(1.0, dt / p_.parameter_slew_s) : 1.0;
-  const double c_new = c_ + k * (p_.c_N_per_m - c_);
+  const double c_new = c_ + k * (c_set - c_);
   y0_ = m.piston_position_m + c_ * (y0_ - m.piston_position_m) / c_new;
   c_ = c_new;
-  d_ += k * (p_.d_Ns_per_m - d_);
+  d_ += k * (d_set - d_);
 
   // Position hold (issue 16): the preload follows the filtered force with time constant T, so
   // eq. 10 sees F - preload. Mechanical impedance of the element, F = -Z(s) v:

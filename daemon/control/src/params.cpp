@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 36> kParamSpecs = {{
+const std::array<ParamSpec, 37> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -102,6 +102,10 @@ const std::array<ParamSpec, 36> kParamSpecs = {{
      "they are learned, shown and proposed as a config only (see the config's comment for why "
      "0 ships)",
      &P::valve_adapt_apply},
+    {"schedule", "enabled", 0, 0, 1, "", kTech,
+     "1: c and d follow the pose through the [schedule] points while the inclinometers are "
+     "heard (else the fixed c, d); 0: the fixed c, d always",
+     &P::schedule_enabled},
 }};
 
 ControllerParams default_params() {
@@ -163,6 +167,24 @@ const char* first_problem(const ControllerParams& p, const ParamSpec** out_of_ra
   }
   if (!has_negative || !has_positive) {
     return "valve_curve must reach negative and positive openings";
+  }
+  const Schedule& sc = p.schedule;
+  if (sc.size > kMaxSchedulePoints) return "schedule has too many points";
+  for (std::size_t i = 0; i < sc.size; ++i) {
+    const SchedulePoint& q = sc.points[i];
+    for (const double a : q.inclination_deg) {
+      if (!std::isfinite(a) || a < -180 || a > 180) {
+        return "schedule.point.inclination_deg must be in [-180, 180]";
+      }
+    }
+    if (q.line_filled < -1 || q.line_filled > 1) return "schedule.point.line_filled is invalid";
+    if (!(std::isfinite(q.c_N_per_m) && q.c_N_per_m > 0 && std::isfinite(q.d_Ns_per_m) &&
+          q.d_Ns_per_m > 0)) {
+      return "schedule.point c_N_per_m and d_Ns_per_m must be > 0";
+    }
+  }
+  if (p.schedule_enabled >= 0.5 && sc.size == 0) {
+    return "schedule.enabled needs at least one [[schedule.point]]";
   }
   return nullptr;
 }

@@ -127,6 +127,8 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
                  {"inclination_deg",
                   {m.pose.inclination_a_deg, m.pose.inclination_b_deg, m.pose.inclination_c_deg,
                    m.pose.inclination_d_deg}}};
+  out["schedule"] = {
+      {"enabled", p.schedule_enabled >= 0.5}, {"active", s.scheduled}, {"points", p.schedule.size}};
   if (ctx.commissioning != nullptr) out["commissioning"] = *ctx.commissioning;
   return out;
 }

@@ -157,6 +157,12 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   } else if (supervisor_.output().lost == safety::SensorGroup::kPressures) {
     sensing = control::Sensing::kNoPressures;
   }
+  // The schedule's input: the pose while the inclinometers are fresh (as of the last watchdog
+  // update), the line's fill while the pump controller is.
+  cmd.pose.valid = watchdog_.pose_fresh();
+  cmd.pose.inclination_deg = {machine_.pose.inclination_a_deg, machine_.pose.inclination_b_deg,
+                              machine_.pose.inclination_c_deg, machine_.pose.inclination_d_deg};
+  cmd.pose.line_filled = watchdog_.pump_fresh() ? machine_.pump.line_filled : -1;
   const control::Measurements used = control::degraded_measurements(
       meas_, sensing, params_, last_output_.v_est_m_s, trusted_pressures_);
   const control::Output out = controller_.step(used, cmd, period_s_);
@@ -322,6 +328,7 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
     s.machine = machine_;
     s.machine.pump_fresh = watchdog_.pump_fresh();
     s.machine.pose_fresh = watchdog_.pose_fresh();
+    s.scheduled = out.scheduled;
     telemetry_.push(s);
   }
 

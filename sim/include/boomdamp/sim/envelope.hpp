@@ -80,6 +80,11 @@ struct EnvelopeOptions {
   int jobs = 1;    // threads (run_lockstep is reentrant)
 };
 
+// The plant at one of the grid's poses with the line empty or full (throws std::invalid_argument
+// for a plant without a [pipeline], ConfigError for a pose it cannot take).
+PlantConfig envelope_plant(const PlantConfig& plant, const EnvelopeGrid& grid,
+                           const EnvelopePose& pose, bool filled);
+
 // The point grid: poses x filled x factors, in that nesting order; first modes resolved.
 std::vector<EnvelopePoint> envelope_points(const PlantConfig& plant, const EnvelopeGrid& grid);
 // The pumping scenario of one point (what both of its runs play).

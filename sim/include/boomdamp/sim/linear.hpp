@@ -61,5 +61,8 @@ struct TuneResult {
 TuneResult tune_spring_damper(const PlantConfig& plant);
 // The same for the realised loop: what this valve and this loop rate can reach.
 TuneResult tune_realised(const PlantConfig& plant, const RealisationModel& loop);
+// ... with (c, d) inside a box (the config's [limits]: what the daemon would allow).
+TuneResult tune_realised(const PlantConfig& plant, const RealisationModel& loop, double c_min,
+                         double c_max, double d_min, double d_max);
 
 }  // namespace boomdamp::sim

@@ -2,6 +2,7 @@
 // (assets/plants/default.toml documents each value and its source).
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -199,6 +200,10 @@ Pose merge_pose(Pose base, const Pose& over);
 void apply_pose(PlantConfig& plant, const Pose& pose, const std::string& source);
 // Pin-to-pin stroke of the cylinder (0 = retracted) at a relative hinge angle: the linkage alone.
 double cylinder_stroke_m(const CylinderConfig& c, double hinge_angle_rad);
+// What the boom's inclinometers read (BOOM_POSE, issue 18): the first four links' rigid-body
+// angles to the horizontal, degrees, the cylinder's joint at `hinge_angle_rad` (the others at
+// their joint_angle_deg); 0 for links the plant does not have.
+std::array<double, 4> arm_inclinations_deg(const PlantConfig& plant, double hinge_angle_rad);
 
 // Throws boomdamp::ConfigError with one clear line naming the key.
 PlantConfig load_plant(const std::string& path);

@@ -4,6 +4,7 @@
 // code.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -36,6 +37,23 @@ struct Measurements {
   double pressure_B_Pa = 0;
 };
 
+// The boom's pose this cycle (issue 18), for the schedule: from BOOM_POSE and PUMP_STATE.
+struct PoseInput {
+  bool valid = false;                               // inclinations heard and fresh
+  std::array<double, kPoseArms> inclination_deg{};  // arms A-D to the horizontal
+  int line_filled = -1;                             // 1 full, 0 empty, -1 unknown (no pump state)
+};
+
+// The schedule's (c, d) at `pose` (ControllerParams::schedule), clamped to the limits. Inverse
+// distance weighting over the points, in log c and log d: distance = the arms' inclination
+// differences (degrees, Euclidean) and, when the fill is known, kScheduleFillDistanceDeg to a
+// point of the other fill. Continuous in the pose (so a moving boom changes c and d smoothly),
+// exact at a point, never outside the points' range. false (c, d untouched) when the schedule
+// is off or empty or the pose not valid.
+inline constexpr double kScheduleFillDistanceDeg = 30.0;
+bool schedule_gains(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
+                    double& d_Ns_per_m) noexcept;
+
 // Operator intents for this cycle.
 struct Commands {
   bool damping_on = false;
@@ -44,6 +62,7 @@ struct Commands {
   // stands still in this cycle, not at the end of the jog_accel_m_s2 ramp a released jog takes.
   // y0 stays continuous, so v_set does too; only its slope changes (by c/d * rate).
   bool stop_motion = false;
+  PoseInput pose{};  // the schedule's input
 };
 
 // Why a cycle's output was not the law's.
@@ -126,6 +145,7 @@ struct Output {
   double spring_force_N = 0;             // c * (y0 - y)
   double preload_N = 0;                  // the spring's preload: the static-force estimate
   double c_N_per_m = 0, d_Ns_per_m = 0;  // in effect this cycle (after slewing)
+  bool scheduled = false;                // c, d slew towards the schedule's (not the fixed)
   bool active = false;
   uint32_t events = kEventNone;
   double valve_null_shift = 0;       // the adaptation's estimate (command units)
@@ -153,7 +173,7 @@ class DampingController {
   void set_adaptation(const ValveAdaptation& learned);
 
  private:
-  void engage(const Measurements& m);
+  void engage(const Measurements& m, double c_N_per_m, double d_Ns_per_m);
   double limit_velocity(double v, double y, uint32_t& events) const;
 
   ControllerParams p_;

@@ -24,6 +24,22 @@ struct ValveCurve {
   std::size_t size = 0;
 };
 
+// Pose-scheduled c and d (issue 18 §2): the element's (c, d) at a few poses of the boom, each
+// pose the four arms' inclinations (A-D, degrees to the horizontal, what BOOM_POSE carries) and
+// the delivery line's fill. In between, inverse-distance weighting (schedule_gains() in
+// controller.hpp). Fixed size, so the RT thread copies it with the parameters.
+inline constexpr std::size_t kMaxSchedulePoints = 32;
+inline constexpr std::size_t kPoseArms = 4;
+struct SchedulePoint {
+  std::array<double, kPoseArms> inclination_deg{};
+  int line_filled = -1;  // 1: line full, 0: empty, -1: either
+  double c_N_per_m = 0, d_Ns_per_m = 0;
+};
+struct Schedule {
+  std::array<SchedulePoint, kMaxSchedulePoints> points{};
+  std::size_t size = 0;
+};
+
 struct ControllerParams {
   // Virtual spring-damper (seed eq. 10).
   double c_N_per_m;
@@ -72,7 +88,11 @@ struct ControllerParams {
   double valve_adapt_max_speed_m_s;  // nor above this: far from the edges the gains count
   double valve_adapt_apply;          // 1: the learned edges replace the config's; 0: learned,
                                      // shown and proposed only
+  // Pose-scheduled c and d: 1 uses `schedule` while the pose is known (c, d above are then the
+  // fallback), 0 the fixed c, d always.
+  double schedule_enabled;
   ValveCurve valve_curve;
+  Schedule schedule;
 };
 
 enum class Access { kOperator, kTechnician };
@@ -88,7 +108,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 36> kParamSpecs;
+extern const std::array<ParamSpec, 37> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();

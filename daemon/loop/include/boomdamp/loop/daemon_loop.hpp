@@ -90,6 +90,7 @@ struct TelemetrySample {
   // raised or cleared event lost from a ring cannot leave a client's fault list wrong.
   std::array<std::uint64_t, 4> faults{};
   MachineState machine;
+  bool scheduled = false;  // c, d follow the pose schedule (else the fixed c, d)
 };
 
 struct LoggedEvent {

@@ -420,9 +420,9 @@ class FaultSet {
 // The conditions of the schedule's inputs (PUMP_STATE, BOOM_POSE): they take away nothing the
 // valve loop or a commissioning test uses, so neither stops for them.
 inline constexpr FaultSet kScheduleInputFaults{
-    Fault::kPumpStateTimeout,     Fault::kPumpStateBadChecksum, Fault::kPumpStateBadCounter,
+    Fault::kPumpStateTimeout,     Fault::kPumpStateBadChecksum,  Fault::kPumpStateBadCounter,
     Fault::kPumpStateWrongLength, Fault::kPumpStatePeriodJitter, Fault::kBoomPoseTimeout,
-    Fault::kBoomPoseBadChecksum,  Fault::kBoomPoseBadCounter,   Fault::kBoomPoseWrongLength,
+    Fault::kBoomPoseBadChecksum,  Fault::kBoomPoseBadCounter,    Fault::kBoomPoseWrongLength,
     Fault::kBoomPosePeriodJitter};
 
 }  // namespace boomdamp::safety

@@ -122,7 +122,10 @@
 //  "store":{"ok":bool,"error":"..."},
 //  "pump":{"state":"absent"|"ok"|"lost","pumping":bool,"line_filled":bool,"strokes":n,
 //          "delivery_rate_m3_h":x,"concrete_pressure_Pa":x},
-//  "pose":{"state":"absent"|"ok"|"lost","inclination_deg":[A,B,C,D]},"skipped":n}
+//  "pose":{"state":"absent"|"ok"|"lost","inclination_deg":[A,B,C,D]},
+//  "schedule":{"enabled":bool,"active":bool,"points":n},"skipped":n}
+//   schedule (issue 18 §2): active = c_N_per_m and d_Ns_per_m slew towards the [schedule]'s
+//   values at this pose (enabled, the pose ok); otherwise towards the fixed c, d.
 //   pump, pose (issue 18): the pump controller's PUMP_STATE and the inclinometers' BOOM_POSE as
 //   last accepted. absent: never heard (a machine without them; the values are zeros); ok: fresh
 //   and clean; lost: heard once, now silent or failing its checks (a warning is active, the values

@@ -1,0 +1,91 @@
+#include "boomdamp/sim/schedule.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <thread>
+
+#include "boomdamp/sim/plant.hpp"
+
+namespace boomdamp::sim {
+
+std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const EnvelopeGrid& grid,
+                                               const ScheduleTuneOptions& opt) {
+  struct Job {
+    const EnvelopePose* pose;
+    bool filled;
+  };
+  std::vector<Job> jobs;
+  for (const EnvelopePose& pose : grid.poses) {
+    for (const bool filled : grid.filled) jobs.push_back({&pose, filled});
+  }
+  std::vector<SchedulePointResult> out(jobs.size());
+  std::vector<std::exception_ptr> errors(jobs.size());
+  std::atomic<std::size_t> next{0};
+  const auto worker = [&] {
+    for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
+      try {
+        const PlantConfig p = envelope_plant(plant, grid, *jobs[i].pose, jobs[i].filled);
+        SchedulePointResult& r = out[i];
+        r.pose = jobs[i].pose->name;
+        r.filled = jobs[i].filled;
+        // Held by the oil columns at the pose: where the inclinometers read it.
+        const Plant held(p);
+        r.inclination_deg = arm_inclinations_deg(p, held.truth().hinge_angle_rad);
+        r.first_mode_hz = analyse_blocked(p).frequencies_hz.at(0);
+        const TuneResult t = tune_realised(p, opt.loop, opt.c_min_N_per_m, opt.c_max_N_per_m,
+                                           opt.d_min_Ns_per_m, opt.d_max_Ns_per_m);
+        r.c_N_per_m = t.c_N_per_m;
+        r.d_Ns_per_m = t.d_Ns_per_m;
+        r.settle_estimate_s = t.settle_time_estimate_s;
+        const ModalResult fixed =
+            analyse_realised(p, opt.fixed_c_N_per_m, opt.fixed_d_Ns_per_m, opt.loop);
+        r.fixed_stable = fixed.max_real_part_1_s < 0;
+        r.fixed_settle_estimate_s = 3.0 / fixed.slowest_decay_rate_1_s;
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
+  };
+  const int threads = std::max(1, std::min<int>(opt.jobs, static_cast<int>(jobs.size())));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  for (const std::exception_ptr& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+  return out;
+}
+
+std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how) {
+  std::string s;
+  char buf[256];
+  s += "# Pose-scheduled c and d (issue 18 §2), made on the model by\n#   " + how + "\n";
+  s += "# At each pose and fill: the realised loop's best (c, d) inside [limits] (the box the\n"
+       "# stability analysis over the uncertainty set allows), d not below the fixed d unless\n"
+       "# --below-fixed-d. Between the points the daemon weighs them by inverse distance in the\n"
+       "# arms' inclinations; without BOOM_POSE it uses the fixed c, d of [spring_damper].\n";
+  s += "[schedule]\nenabled = 1\n";
+  for (const SchedulePointResult& p : points) {
+    std::snprintf(buf, sizeof buf,
+                  "\n[[schedule.point]]\nname = \"%s, line %s\"  # f1 %.3f Hz, model settle %.2f s "
+                  "(fixed c, d: %.2f s)\n",
+                  p.pose.c_str(), p.filled ? "full" : "empty", p.first_mode_hz, p.settle_estimate_s,
+                  p.fixed_settle_estimate_s);
+    s += buf;
+    std::snprintf(buf, sizeof buf, "inclination_deg = [%.2f, %.2f, %.2f, %.2f]\n",
+                  p.inclination_deg[0], p.inclination_deg[1], p.inclination_deg[2],
+                  p.inclination_deg[3]);
+    s += buf;
+    s += std::string("line = \"") + (p.filled ? "full" : "empty") + "\"\n";
+    std::snprintf(buf, sizeof buf, "c_N_per_m = %.4g\nd_Ns_per_m = %.4g\n", p.c_N_per_m,
+                  p.d_Ns_per_m);
+    s += buf;
+  }
+  return s;
+}
+
+}  // namespace boomdamp::sim
