@@ -155,6 +155,36 @@ Telemetry ParseTelemetry(const json& m) {
     }
     t.commissioning = ci;
   }
+  const auto pump = m.find("pump");
+  const auto pose = m.find("pose");
+  if ((pump != m.end() && pump->is_object()) || (pose != m.end() && pose->is_object())) {
+    MachineInfo mi;
+    const auto flag = [](const json& j, const char* k) {
+      const auto f = j.find(k);
+      return f != j.end() && f->is_boolean() && f->get<bool>();
+    };
+    if (pump != m.end() && pump->is_object()) {
+      if (const std::string st = Str(*pump, "state"); !st.empty()) mi.pump_state = st;
+      mi.pumping = flag(*pump, "pumping");
+      mi.line_filled = flag(*pump, "line_filled");
+      mi.strokes = Num(*pump, "strokes").value_or(0.0);
+      mi.delivery_rate_m3_h = Num(*pump, "delivery_rate_m3_h").value_or(0.0);
+    }
+    if (pose != m.end() && pose->is_object()) {
+      if (const std::string st = Str(*pose, "state"); !st.empty()) mi.pose_state = st;
+      if (const auto a = pose->find("inclination_deg");
+          a != pose->end() && a->is_array() && a->size() == mi.inclination_deg.size()) {
+        for (std::size_t i = 0; i < mi.inclination_deg.size(); ++i) {
+          mi.inclination_deg[i] = (*a)[i].is_number() ? (*a)[i].get<double>() : 0.0;
+        }
+      }
+    }
+    if (const auto sc = m.find("schedule"); sc != m.end() && sc->is_object()) {
+      mi.schedule_enabled = flag(*sc, "enabled");
+      mi.schedule_active = flag(*sc, "active");
+    }
+    t.machine = mi;
+  }
   return t;
 }
 

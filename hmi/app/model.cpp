@@ -194,6 +194,7 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   if (t.loop_period_max_ms) loop_period_max_ms_ = *t.loop_period_max_ms;
   if (t.valve_adaptation) valve_adaptation_ = t.valve_adaptation;
   if (t.commissioning) commissioning_ = t.commissioning;
+  if (t.machine) machine_ = *t.machine;
   Touch();
 }
 

@@ -4,6 +4,7 @@
 // tests and snapshots advance time by hand.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <map>
@@ -109,6 +110,17 @@ struct CommissioningInfo {
   std::optional<double> suggested_c_N_per_m, suggested_d_Ns_per_m, predicted_settle_s;
 };
 
+// The machine's work around the C-joint (issue 18), as telemetry's `pump`, `pose` and `schedule`
+// say. States: "absent" (never heard: a machine without them), "ok", "lost" (heard, now not).
+struct MachineInfo {
+  std::string pump_state = "absent";
+  bool pumping = false, line_filled = false;
+  double strokes = 0, delivery_rate_m3_h = 0;
+  std::string pose_state = "absent";
+  std::array<double, 4> inclination_deg{};  // arms A-D to the horizontal
+  bool schedule_enabled = false, schedule_active = false;
+};
+
 // empty and leaves the model's value as it was.
 struct Telemetry {
   std::optional<double> rod_force_N;
@@ -134,6 +146,7 @@ struct Telemetry {
   std::optional<double> loop_period_max_ms;
   std::optional<ValveAdaptationInfo> valve_adaptation;  // absent from an older daemon
   std::optional<CommissioningInfo> commissioning;       // absent from an older daemon
+  std::optional<MachineInfo> machine;                   // absent from an older daemon
 };
 
 struct Alarm {
@@ -272,6 +285,7 @@ class AppModel {
   double loop_period_max_ms() const { return loop_period_max_ms_; }
   const std::optional<ValveAdaptationInfo>& valve_adaptation() const { return valve_adaptation_; }
   const std::optional<CommissioningInfo>& commissioning() const { return commissioning_; }
+  const MachineInfo& machine() const { return machine_; }
   // A commissioning test's hold-to-run control (technicians): called every frame the control is
   // held. The first call starts the test ("valve" or "boom"); then a hold goes out every 100 ms,
   // which keeps the daemon's test running. Released (CommissionRelease) or not called for 300 ms
@@ -384,6 +398,7 @@ class AppModel {
   double loop_overruns_ = kNaN;
   std::optional<ValveAdaptationInfo> valve_adaptation_;
   std::optional<CommissioningInfo> commissioning_;
+  MachineInfo machine_;
   std::string commission_held_;  // the test whose control is held ("" = none)
   double commission_hold_sent_s_ = -1e9;
   double loop_period_max_ms_ = kNaN;

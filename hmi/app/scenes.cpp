@@ -70,6 +70,10 @@ struct FeedOptions {
   std::string degraded;  // from t_fault_s on DEGRADED without this sensor, damping going on
   Kpis kpi;
   std::optional<CommissioningInfo> commissioning;  // what the daemon's telemetry says of it
+  std::optional<MachineInfo> machine;  // pump and pose (issue 18), if the machine has them
+  // Active all along, outside a fault: warnings, which change no state.
+  std::vector<std::string> warnings;
+  std::vector<FaultDetail> warning_details;
 };
 
 void Feed(AppModel* m, const FeedOptions& o) {
@@ -101,11 +105,9 @@ void Feed(AppModel* m, const FeedOptions& o) {
     tm.sensor_lost = degraded ? o.degraded : "";
     tm.hold_cause = faulted && o.hold && !o.faults.empty() ? o.faults.front() : "";
     const bool second = faulted && t >= o.t_second_s;
-    tm.faults = second ? o.second_faults : faulted ? o.faults : std::vector<std::string>{};
-    if (!o.fault_details.empty() || !o.second_details.empty()) {
-      tm.fault_details = second    ? o.second_details
-                         : faulted ? o.fault_details
-                                   : std::vector<FaultDetail>{};
+    tm.faults = second ? o.second_faults : faulted ? o.faults : o.warnings;
+    if (!o.fault_details.empty() || !o.second_details.empty() || !o.warning_details.empty()) {
+      tm.fault_details = second ? o.second_details : faulted ? o.fault_details : o.warning_details;
     }
     tm.first_fault = faulted && !o.hold ? o.first_fault : "";
     tm.fault_action = faulted ? o.fault_action : "";
@@ -125,6 +127,7 @@ void Feed(AppModel* m, const FeedOptions& o) {
     // null +0.0055, dead band +0.0022 against the bench curve).
     tm.valve_adaptation = ValveAdaptationInfo{true, false, 0.0055, 0.0022, 340};
     tm.commissioning = o.commissioning;
+    tm.machine = o.machine;
     m->OnTelemetry(tm, t);
   }
 }
@@ -253,6 +256,14 @@ const std::vector<SceneSpec>& Scenes() {
       {"compact_tech_sessions", "800x480 technician: the sessions page, a session loaded", 800, 480,
        false, Role::kTechnician},
       {"compact_damping", "800x480: damping engaged", 800, 480, false, Role::kOperator},
+      {"pumping",
+       "damping while pumping 160 m3/h through a 45 deg boom, the line full: the pump's state and "
+       "the boom's pose beside the piston",
+       1280, 800, false, Role::kOperator},
+      {"compact_pumping",
+       "800x480: the same with the inclinometers lost: a warning, damping goes on (the small "
+       "screen has no piston panel)",
+       800, 480, false, Role::kOperator},
       {"compact_fault", "800x480: sensor timeout fault", 800, 480, false, Role::kOperator},
       {"night_damping", "night theme: damping engaged", 1280, 800, true, Role::kOperator},
       {"trend",
@@ -284,6 +295,26 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     o.swing = {kNow - 80, 9e3, INFINITY};
     // What the daemon says of it by now: a swing of 0.3 kN, under the 3 kN worth measuring.
     o.kpi = {340, NAN, NAN, false, "calm"};
+    Feed(m, o);
+  } else if (name == "pumping" || name == "compact_pumping") {
+    // The 45 deg pose of assets/envelope/default.toml, what its inclinometers read.
+    o.swing = {kNow - 29, 30e3, kNow - 17};
+    o.kpi = damped;
+    MachineInfo mi;
+    mi.pump_state = "ok";
+    mi.pumping = true;
+    mi.line_filled = true;
+    mi.strokes = 118;
+    mi.delivery_rate_m3_h = 160.2;
+    mi.pose_state = name == "pumping" ? "ok" : "lost";
+    mi.inclination_deg = {45.0, 15.0, 0.3, -30.0};
+    o.machine = mi;
+    if (name == "compact_pumping") {
+      o.warnings = {"boom_pose_timeout"};
+      o.warning_details = {{"boom_pose_timeout", "warning",
+                            "Inclination sensors silent: damping goes on with the fixed c and d. "
+                            "Check their cable."}};
+    }
     Feed(m, o);
   } else if (name == "damping" || name == "compact_damping" || name == "night_damping") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

@@ -2,13 +2,54 @@
 // changes: the piston follows the spring base), and how fast it moves against the velocity the
 // controller asks for (v vs v_set over the last 10 s).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
+#include <string>
 
 #include "views.hpp"
 #include "widgets.hpp"
 
 namespace boomdamp::hmi {
+namespace {
+
+// The boom as its inclinometers report it (issue 18): four arms from the turret, each at its
+// angle to the horizontal, in the proportions of a 35 m four-arm boom (the HMI knows no plant).
+// Fitted into `box`, the turret at the box's left and the scale fixed, so a folded boom looks
+// folded and a tower tall. Greyed when the pose is lost (the last one drawn).
+void DrawBoomSilhouette(ImDrawList* dl, const ViewContext& ctx, const MachineInfo& mi,
+                        ImVec2 box_min, ImVec2 box_max, ImU32 col) {
+  constexpr std::array<double, 4> kArmShare{0.27, 0.26, 0.25, 0.22};
+  // The arm points in boom lengths, the turret at (0, 0), y up.
+  std::array<double, 5> x{}, y{};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double a = mi.inclination_deg[i] * std::numbers::pi / 180.0;
+    x[i + 1] = x[i] + kArmShare[i] * std::cos(a);
+    y[i + 1] = y[i] + kArmShare[i] * std::sin(a);
+  }
+  const double x_lo = std::min(0.0, *std::min_element(x.begin(), x.end()));
+  const double x_hi = std::max(0.2, *std::max_element(x.begin(), x.end()));
+  const double y_lo = std::min(-0.1, *std::min_element(y.begin(), y.end()));
+  const double y_hi = std::max(0.1, *std::max_element(y.begin(), y.end()));
+  const double sx = (box_max.x - box_min.x) / (x_hi - x_lo);
+  const double sy = (box_max.y - box_min.y) / (y_hi - y_lo);
+  const double k = std::min(sx, sy);
+  const auto at = [&](std::size_t i) {
+    return ImVec2(box_min.x + static_cast<float>((x[i] - x_lo) * k),
+                  box_max.y - static_cast<float>((y[i] - y_lo) * k));
+  };
+  const ImVec2 base = at(0);
+  dl->AddRectFilled(ImVec2(base.x - ctx.Px(6), base.y),
+                    ImVec2(base.x + ctx.Px(6), base.y + ctx.Px(6)), col);
+  for (std::size_t i = 0; i < 4; ++i) {
+    // C, the damped joint, marked: the arm it drives (index 2) starts there.
+    dl->AddLine(at(i), at(i + 1), col, ctx.Px(i == 2 ? 4.0f : 3.0f));
+    dl->AddCircleFilled(at(i), ctx.Px(i == 2 ? 4.5f : 3.0f), col);
+  }
+}
+
+}  // namespace
 
 void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const Palette& p = *ctx.pal;
@@ -53,6 +94,43 @@ void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
   x += TextSize(ctx.fonts.bold, buf).x + ctx.Px(8);
   TextAt(dl, ctx.fonts.small, ImVec2(x, y + ctx.Px(3)), p.text_dim, "mm/s");
   y += ctx.fonts.bold->FontSize + ctx.Px(8);
+
+  // Issue 18: the pump and the pose, on a machine that reports them (nothing drawn otherwise).
+  const MachineInfo& mi = m.machine();
+  if (mi.pump_state != "absent" || mi.pose_state != "absent") {
+    // Short enough for the narrowest panel (266 px at 1280x800): the pump and the line. Whether
+    // the schedule sets c and d is the technician's (telemetry's `schedule`).
+    std::string line;
+    if (mi.pump_state == "ok") {
+      if (mi.pumping) {
+        std::snprintf(buf, sizeof buf, "PUMPING %s m\xC2\xB3/h",
+                      Fmt(mi.delivery_rate_m3_h, 0).c_str());
+        line = buf;
+      } else {
+        line = "pump idle";
+      }
+      line += mi.line_filled ? " \xC2\xB7 full" : " \xC2\xB7 empty";
+    } else if (mi.pump_state == "lost") {
+      line = "pump: no signal";
+    }
+    TextAt(dl, ctx.fonts.small, ImVec2(c.x, y), ctx.live ? p.text : p.stale, line.c_str());
+    y += ctx.fonts.small->FontSize + ctx.Px(6);
+    if (mi.pose_state == "lost") {
+      // The last pose, greyed below, and why.
+      TextAt(dl, ctx.fonts.small, ImVec2(c.x, y), p.warning, "pose: no signal (last shown)");
+      y += ctx.fonts.small->FontSize + ctx.Px(4);
+    }
+    if (mi.pose_state != "absent") {
+      // Under the text, before the plot: a band as wide as the panel, at most 70 px high.
+      const float bottom = r.pos.y + r.size.y - ctx.Px(10);
+      const float h = std::min(ctx.Px(70), bottom - y);
+      if (h > ctx.Px(30)) {
+        DrawBoomSilhouette(dl, ctx, mi, ImVec2(c.x + ctx.Px(8), y), ImVec2(right, y + h),
+                           ctx.live && mi.pose_state == "ok" ? p.text_dim : p.stale);
+        y += h + ctx.Px(6);
+      }
+    }
+  }
 
   // v and v_set over the last seconds, if there is room for a readable plot.
   const float plot_bottom = r.pos.y + r.size.y - ctx.fonts.small->FontSize - ctx.Px(10);

@@ -382,5 +382,31 @@ TEST(IpcMessages, CommissioningReachesTheTelemetry) {
   EXPECT_FALSE(ParseTelemetry(json::parse(R"({"v": 1, "type": "telemetry"})")).commissioning);
 }
 
+// Telemetry's `pump`, `pose` and `schedule` (issue 18), as daemon/ipc/src/telemetry_json.cpp
+// writes them (tests/ipc: TelemetryJson.PumpAndPoseWithTheirState).
+TEST(IpcMessages, PumpPoseAndScheduleReachTheModel) {
+  const json msg = json::parse(R"({"v": 1, "type": "telemetry", "t_s": 3.0,
+      "pump": {"state": "ok", "pumping": true, "line_filled": true, "strokes": 17,
+               "delivery_rate_m3_h": 140.5, "concrete_pressure_Pa": 6.5e6},
+      "pose": {"state": "lost", "inclination_deg": [45, 15, 0, -30]},
+      "schedule": {"enabled": true, "active": false, "points": 12}})");
+  const Telemetry t = ParseTelemetry(msg);
+  ASSERT_TRUE(t.machine);
+  EXPECT_EQ(t.machine->pump_state, "ok");
+  EXPECT_TRUE(t.machine->pumping);
+  EXPECT_TRUE(t.machine->line_filled);
+  EXPECT_DOUBLE_EQ(t.machine->strokes, 17);
+  EXPECT_DOUBLE_EQ(t.machine->delivery_rate_m3_h, 140.5);
+  EXPECT_EQ(t.machine->pose_state, "lost");
+  EXPECT_DOUBLE_EQ(t.machine->inclination_deg[3], -30);
+  EXPECT_TRUE(t.machine->schedule_enabled);
+  EXPECT_FALSE(t.machine->schedule_active);
+  // An older daemon says nothing of them: the model keeps "absent".
+  EXPECT_FALSE(ParseTelemetry(json::parse(R"({"v": 1, "type": "telemetry"})")).machine);
+  AppModel m;
+  m.OnTelemetry(t, 3.0);
+  EXPECT_EQ(m.machine().pose_state, "lost");
+}
+
 }  // namespace
 }  // namespace boomdamp::hmi

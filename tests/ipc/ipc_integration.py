@@ -408,8 +408,8 @@ def case_session(bin_dir, assets):
         welcome = sub.hello("it-subscriber")
         check(welcome["type"] == "welcome" and welcome["role"] == "technician", "welcome %r" % welcome)
         names = [p["name"] for p in welcome["params"]]
-        check(len(names) == 36 and "limits.c_max_N_per_m" in names
-              and "valve_adaptation.time_constant_s" in names
+        check(len(names) == 37 and "limits.c_max_N_per_m" in names
+              and "valve_adaptation.time_constant_s" in names and "schedule.enabled" in names
               and "spring_damper.position_hold_s" in names, "params table %r" % names)
         cmax = [p for p in welcome["params"] if p["name"] == "limits.c_max_N_per_m"][0]
         check(cmax["access"] == "technician" and cmax["value"] == 6e6 and cmax["min"] == 1e4 and

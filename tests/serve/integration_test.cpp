@@ -329,7 +329,8 @@ TEST(ServeProcess, FramesHaveTheirIdsPeriodsCountersAndCrc) {
   const std::vector<TimedFrame> frames = capture(*s.listener, 1.0);
   std::set<std::uint32_t> ids;
   for (const TimedFrame& f : frames) ids.insert(f.frame.id);
-  EXPECT_EQ(ids, (std::set<std::uint32_t>{kCylState, kCylPressures, kValveStatus}));
+  EXPECT_EQ(ids, (std::set<std::uint32_t>{kCylState, kCylPressures, kValveStatus,
+                                          can::kPumpStateDesc.id, can::kBoomPoseDesc.id}));
 
   struct Expect {
     std::uint32_t id;
@@ -338,7 +339,9 @@ TEST(ServeProcess, FramesHaveTheirIdsPeriodsCountersAndCrc) {
   };
   for (const Expect& e : {Expect{kCylState, &can::kCylStateDesc, 2.0},
                           Expect{kCylPressures, &can::kCylPressuresDesc, 2.0},
-                          Expect{kValveStatus, &can::kValveStatusDesc, 10.0}}) {
+                          Expect{kValveStatus, &can::kValveStatusDesc, 10.0},
+                          Expect{can::kPumpStateDesc.id, &can::kPumpStateDesc, 20.0},
+                          Expect{can::kBoomPoseDesc.id, &can::kBoomPoseDesc, 20.0}}) {
     const std::vector<TimedFrame> f = only(frames, e.id);
     const double nominal = 1000.0 / e.period_ms;
     ASSERT_GT(f.size(), 0.8 * nominal) << std::hex << e.id;

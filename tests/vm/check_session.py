@@ -51,8 +51,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from check_with_canmatrix import bus_crc, crc8_j1850  # noqa: E402 - the CRC from its definition
 
 CYL_STATE, CYL_PRESSURES, VALVE_CMD, VALVE_STATUS, HEARTBEAT = 0x100, 0x101, 0x080, 0x180, 0x700
+PUMP_STATE, BOOM_POSE = 0x200, 0x210  # issue 18: the pump controller, the inclinometers
 MARKER = 0x7F0  # guest/session.sh: one frame before every action, data = step code
-SENSOR_IDS = (CYL_STATE, CYL_PRESSURES, VALVE_STATUS)
+# What the simulated machine sends (and stops sending when the sim is stopped).
+SENSOR_IDS = (CYL_STATE, CYL_PRESSURES, VALVE_STATUS, PUMP_STATE, BOOM_POSE)
 MARKS = [0x01, 0x10, 0x11, 0x20, 0x21, 0x30, 0x31, 0x40, 0x41, 0x50, 0x51, 0x60, 0x61, 0x70, 0x7F]
 OPERATOR_MARKS = [0x20, 0x21, 0x40, 0x41, 0x60, 0x61]  # SIGUSR1 right after each of these
 LOOP_PERIOD_S = 0.002  # assets/config/boomdampd.toml, loop.rate_hz = 500

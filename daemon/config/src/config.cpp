@@ -286,9 +286,9 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
       } else {
         pt.fail("line", "must be \"full\", \"empty\" or \"any\", got \"" + line + "\"");
       }
-      const control::ControllerParams& cp = cfg.controller;
-      q.c_N_per_m = pt.require_double("c_N_per_m", cp.c_min_N_per_m, cp.c_max_N_per_m);
-      q.d_Ns_per_m = pt.require_double("d_Ns_per_m", cp.d_min_Ns_per_m, cp.d_max_Ns_per_m);
+      // Against [limits] once those are known to be valid (below): a crossed box is its own error.
+      q.c_N_per_m = pt.require_double("c_N_per_m", 1e3, 1e9);
+      q.d_Ns_per_m = pt.require_double("d_Ns_per_m", 1e3, 1e9);
       pt.finish();
     }
   }
@@ -308,6 +308,20 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
   }
   const std::string err = control::validate(cfg.controller);
   if (!err.empty()) throw ConfigError(path + ": " + err);
+  for (std::size_t i = 0; i < cfg.controller.schedule.size; ++i) {
+    const control::ControllerParams& cp = cfg.controller;
+    const control::SchedulePoint& q = cp.schedule.points[i];
+    const auto outside = [&](const char* key, double v, double lo, double hi) {
+      if (v >= lo && v <= hi) return;
+      char msg[160];
+      std::snprintf(msg, sizeof msg,
+                    ": key 'schedule.point[%zu].%s': must be within [limits] [%g, %g], got %g", i,
+                    key, lo, hi, v);
+      throw ConfigError(path + msg);
+    };
+    outside("c_N_per_m", q.c_N_per_m, cp.c_min_N_per_m, cp.c_max_N_per_m);
+    outside("d_Ns_per_m", q.d_Ns_per_m, cp.d_min_Ns_per_m, cp.d_max_Ns_per_m);
+  }
 
   cfg.watchdog = safety::with_controller_geometry(cfg.watchdog, cfg.controller);
   if (auto wd = r.get_table("watchdog")) {
