@@ -337,14 +337,15 @@ def check_decisions(frames, marks, events, dbc, stale, injected_crc, status, t0,
                         for e, (_, _, _, lo, hi) in zip(changes, expected)
                         if not lo <= log_t(e) <= hi))
 
-    # Faults raised: exactly the named ones in each phase, none anywhere else.
+    # Faults raised: exactly the named ones in each phase, none anywhere else. A silent bus
+    # silences the pump controller and the inclinometers too (issue 18): their warnings.
+    silent = {"cyl_state_timeout", "cyl_pressures_timeout", "valve_status_timeout",
+              "pump_state_timeout", "boom_pose_timeout"}
     phases = [
         ("CRC injection", marks[0x10], marks[0x20], {"cyl_state_bad_checksum"}),
         ("stale counters", marks[0x30], marks[0x40], {"cyl_state_bad_counter"}),
-        ("vcan0 down", marks[0x50], marks[0x60],
-         {"cyl_state_timeout", "cyl_pressures_timeout", "valve_status_timeout"}),
-        ("sim stopped", marks[0x70], float("inf"),
-         {"cyl_state_timeout", "cyl_pressures_timeout", "valve_status_timeout"}),
+        ("vcan0 down", marks[0x50], marks[0x60], silent),
+        ("sim stopped", marks[0x70], float("inf"), silent),
     ]
     raised = [(log_t(e), e["fault"]) for e in events if e["kind"] == "fault_raised"]
     for name, lo, hi, want_set in phases:
