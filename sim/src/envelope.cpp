@@ -17,7 +17,6 @@
 #include <stb/stb_truetype.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -25,11 +24,11 @@
 #include <iterator>
 #include <limits>
 #include <stdexcept>
-#include <thread>
 
 #include "boomdamp/envelope_colour.hpp"
 #include "boomdamp/sim/linear.hpp"
 #include "boomdamp/toml_reader.hpp"
+#include "parallel.hpp"
 
 namespace boomdamp::sim {
 
@@ -226,28 +225,20 @@ EnvelopeResult run_envelope(const PlantConfig& plant, const EnvelopeGrid& grid,
   std::vector<std::string> errors(results.size());
   const auto slot = [](const Job& j) { return j.point * 2 + (j.damping ? 1 : 0); };
 
-  std::atomic<std::size_t> next{0};
-  const auto worker = [&] {
-    for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
-      const Job& j = jobs[i];
-      const EnvelopePoint& p = res.points[j.point];
-      try {
-        // The pose goes in through the scenario (as `run` takes it); the fill through the plant.
-        const PlantConfig filled = envelope_plant(plant, grid, EnvelopePose{}, p.filled);
-        RunOptions ro = opt.run;
-        ro.damping = j.damping;
-        ro.ideal = false;
-        results[slot(j)] = run_lockstep(filled, envelope_scenario(grid, p), ro);
-      } catch (const std::exception& e) {
-        errors[slot(j)] = e.what();
-      }
+  parallel_for(jobs.size(), opt.jobs, [&](std::size_t i) {
+    const Job& j = jobs[i];
+    const EnvelopePoint& p = res.points[j.point];
+    try {
+      // The pose goes in through the scenario (as `run` takes it); the fill through the plant.
+      const PlantConfig filled = envelope_plant(plant, grid, EnvelopePose{}, p.filled);
+      RunOptions ro = opt.run;
+      ro.damping = j.damping;
+      ro.ideal = false;
+      results[slot(j)] = run_lockstep(filled, envelope_scenario(grid, p), ro);
+    } catch (const std::exception& e) {
+      errors[slot(j)] = e.what();
     }
-  };
-  const int threads = std::max(1, std::min<int>(opt.jobs, static_cast<int>(jobs.size())));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+  });
 
   for (std::size_t i = 0; i < res.points.size(); ++i) {
     EnvelopePoint& p = res.points[i];

@@ -1,13 +1,12 @@
 #include "boomdamp/sim/schedule.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <exception>
-#include <thread>
 
 #include "boomdamp/sim/plant.hpp"
+#include "parallel.hpp"
 
 namespace boomdamp::sim {
 
@@ -23,37 +22,29 @@ std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const E
   }
   std::vector<SchedulePointResult> out(jobs.size());
   std::vector<std::exception_ptr> errors(jobs.size());
-  std::atomic<std::size_t> next{0};
-  const auto worker = [&] {
-    for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
-      try {
-        const PlantConfig p = envelope_plant(plant, grid, *jobs[i].pose, jobs[i].filled);
-        SchedulePointResult& r = out[i];
-        r.pose = jobs[i].pose->name;
-        r.filled = jobs[i].filled;
-        // Held by the oil columns at the pose: where the inclinometers read it.
-        const Plant held(p);
-        r.inclination_deg = arm_inclinations_deg(p, held.truth().hinge_angle_rad);
-        r.first_mode_hz = analyse_blocked(p).frequencies_hz.at(0);
-        const TuneResult t = tune_realised(p, opt.loop, opt.c_min_N_per_m, opt.c_max_N_per_m,
-                                           opt.d_min_Ns_per_m, opt.d_max_Ns_per_m);
-        r.c_N_per_m = t.c_N_per_m;
-        r.d_Ns_per_m = t.d_Ns_per_m;
-        r.settle_estimate_s = t.settle_time_estimate_s;
-        const ModalResult fixed =
-            analyse_realised(p, opt.fixed_c_N_per_m, opt.fixed_d_Ns_per_m, opt.loop);
-        r.fixed_stable = fixed.max_real_part_1_s < 0;
-        r.fixed_settle_estimate_s = 3.0 / fixed.slowest_decay_rate_1_s;
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
+  parallel_for(jobs.size(), opt.jobs, [&](std::size_t i) {
+    try {
+      const PlantConfig p = envelope_plant(plant, grid, *jobs[i].pose, jobs[i].filled);
+      SchedulePointResult& r = out[i];
+      r.pose = jobs[i].pose->name;
+      r.filled = jobs[i].filled;
+      // Held by the oil columns at the pose: where the inclinometers read it.
+      const Plant held(p);
+      r.inclination_deg = arm_inclinations_deg(p, held.truth().hinge_angle_rad);
+      r.first_mode_hz = analyse_blocked(p).frequencies_hz.at(0);
+      const TuneResult t = tune_realised(p, opt.loop, opt.c_min_N_per_m, opt.c_max_N_per_m,
+                                         opt.d_min_Ns_per_m, opt.d_max_Ns_per_m);
+      r.c_N_per_m = t.c_N_per_m;
+      r.d_Ns_per_m = t.d_Ns_per_m;
+      r.settle_estimate_s = t.settle_time_estimate_s;
+      const ModalResult fixed =
+          analyse_realised(p, opt.fixed_c_N_per_m, opt.fixed_d_Ns_per_m, opt.loop);
+      r.fixed_stable = fixed.max_real_part_1_s < 0;
+      r.fixed_settle_estimate_s = 3.0 / fixed.slowest_decay_rate_1_s;
+    } catch (...) {
+      errors[i] = std::current_exception();
     }
-  };
-  const int threads = std::max(1, std::min<int>(opt.jobs, static_cast<int>(jobs.size())));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+  });
   for (const std::exception_ptr& e : errors) {
     if (e) std::rethrow_exception(e);
   }

@@ -32,12 +32,11 @@
 // from the file), DaemonLoop and its own in-process loopback bus (named from the pid and an atomic
 // counter; the loopback registry is behind a mutex). sim/, the CAN node, the daemon's loop and the
 // bus hold no other mutable static or global state (checked: no function-local statics but
-// const tables and that counter). So the runs go to a pool of std::threads pulling from one atomic
-// index; each writes only its own slot of the result vector.
+// const tables and that counter). So the runs go to parallel_for (parallel.hpp): threads pulling
+// from one atomic index; each writes only its own slot of the result vector.
 #include "boomdamp/sim/uncertainty.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -46,9 +45,9 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include "boomdamp/toml_reader.hpp"
+#include "parallel.hpp"
 
 namespace boomdamp::sim {
 
@@ -422,29 +421,21 @@ std::vector<CornerResult> run_corners(const PlantConfig& nominal, const Uncertai
   std::vector<bool> done(results.size(), false);
   for (const Job& j : jobs) done[slot(j)] = true;
 
-  std::atomic<std::size_t> next{0};
-  const auto worker = [&] {
-    for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
-      const Job& j = jobs[i];
-      try {
-        PlantConfig plant = nominal;
-        RunOptions ro;
-        ro.config_path = opt.config_path;
-        apply_corner(set, corners[j.corner], plant, ro);
-        ro.damping = j.mode != kOff;
-        ro.ideal = j.mode == kIdeal;
-        if (j.mode == kOn) ro.faults = opt.faults;
-        results[slot(j)] = run_lockstep(plant, scenarios[j.scenario], ro);
-      } catch (const std::exception& e) {
-        errors[slot(j)] = e.what();
-      }
+  parallel_for(jobs.size(), opt.jobs, [&](std::size_t i) {
+    const Job& j = jobs[i];
+    try {
+      PlantConfig plant = nominal;
+      RunOptions ro;
+      ro.config_path = opt.config_path;
+      apply_corner(set, corners[j.corner], plant, ro);
+      ro.damping = j.mode != kOff;
+      ro.ideal = j.mode == kIdeal;
+      if (j.mode == kOn) ro.faults = opt.faults;
+      results[slot(j)] = run_lockstep(plant, scenarios[j.scenario], ro);
+    } catch (const std::exception& e) {
+      errors[slot(j)] = e.what();
     }
-  };
-  const int threads = std::max(1, std::min<int>(opt.jobs, static_cast<int>(jobs.size())));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+  });
 
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   std::vector<CornerResult> out;

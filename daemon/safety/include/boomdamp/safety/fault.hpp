@@ -348,7 +348,9 @@ class FaultSet {
   }
 
   constexpr void set(Fault f, bool on = true) noexcept {
-    if (fault_info(f) == nullptr) return;
+    // By the index, not fault_info() == nullptr: comparing a table entry's address is no
+    // constant expression under -fsanitize=address, and kScheduleInputFaults is constexpr.
+    if (detail::kFaultIndex[fault_code(f)] == detail::kNoEntry) return;
     const std::uint8_t c = fault_code(f);
     const std::uint64_t bit = std::uint64_t{1} << (c % 64);
     if (on) {
