@@ -12,9 +12,11 @@ add_subdirectory(safety)
 # (off the RT thread, Eigen).
 add_library(boomdamp_commission STATIC
   commission/src/test_signal.cpp
-  commission/src/analysis.cpp)
+  commission/src/analysis.cpp
+  commission/src/record.cpp)
 target_include_directories(boomdamp_commission PUBLIC commission/include)
-target_link_libraries(boomdamp_commission PUBLIC boomdamp_control PRIVATE Eigen3::Eigen)
+target_link_libraries(boomdamp_commission PUBLIC boomdamp_control nlohmann_json::nlohmann_json
+                      PRIVATE Eigen3::Eigen)
 target_compile_options(boomdamp_commission PRIVATE -O2)
 
 add_library(boomdamp_config STATIC config/src/config.cpp)

@@ -22,7 +22,8 @@ add_library(boomdamp_hmi_app STATIC
   app/script.cpp
   app/ipc_client.cpp
   app/session_store.cpp
-  app/envelope_data.cpp)
+  app/envelope_data.cpp
+  app/commissioning_data.cpp)
 target_include_directories(boomdamp_hmi_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(boomdamp_hmi_app PUBLIC boomdamp_ipc nlohmann_json::nlohmann_json
                       Threads::Threads PRIVATE SQLite::SQLite3)
@@ -45,7 +46,8 @@ add_library(boomdamp_hmi_views STATIC
   views/sessions_view.cpp
   views/session_plot_view.cpp
   views/report_view.cpp
-  views/envelope_view.cpp)
+  views/envelope_view.cpp
+  views/commissioning_report_view.cpp)
 # boomdamp_shared for the envelope colour scale the simulator draws with too.
 target_link_libraries(boomdamp_hmi_views PUBLIC boomdamp_hmi_app PkgConfig::IMGUI PRIVATE boomdamp_shared)
 

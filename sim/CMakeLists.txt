@@ -46,7 +46,8 @@ add_executable(boomdamp-sim app/main.cpp)
 set(BOOMDAMP_SIM_FONT_DIR /usr/share/fonts/truetype/dejavu CACHE PATH
     "Where boomdamp-sim envelope --png finds DejaVuSans.ttf (fonts-dejavu-core)")
 target_compile_definitions(boomdamp-sim PRIVATE BOOMDAMP_FONT_DIR="${BOOMDAMP_SIM_FONT_DIR}")
-target_link_libraries(boomdamp-sim PRIVATE boomdamp_lockstep CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(boomdamp-sim PRIVATE boomdamp_lockstep boomdamp_store CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
 
 # `boomdamp-sim serve`: the plant in real time as a CAN node with fault injection (sim/serve/).
 add_library(boomdamp_sim_serve STATIC

@@ -6,6 +6,8 @@
 //   boomdamp-hmi report --db FILE --session N --out F.png     a session's report page
 //   boomdamp-hmi report --db FILE --session N --json F.json   its figures (- for stdout)
 //   boomdamp-hmi report --envelope F.json --out F.png      the pumping envelope's page
+//   boomdamp-hmi report --db FILE --session N --commissioning --out F.png [--json F.json]
+//                                                          the session's commissioning page
 //
 // One binary; the backend is chosen at start. Time is the monotonic clock when live and fixed in
 // scenes (with a fixed frame delta), so that snapshots are reproducible.
@@ -24,6 +26,7 @@
 #include <optional>
 #include <thread>
 
+#include "app/commissioning_data.hpp"
 #include "app/ipc_client.hpp"
 #include "app/model.hpp"
 #include "app/scenes.hpp"
@@ -73,6 +76,7 @@ struct Options {
   std::string db;
   long long session = -1;
   std::string envelope;
+  bool commissioning = false;
   std::string out;
   std::string json_out;
 };
@@ -253,6 +257,100 @@ int RunEnvelopeReport(const Options& o) {
   if (!Snapshot(*backend, o.out)) return 1;
   if (!o.targets.empty() && !WriteTargets(o.targets, ui.drawn())) return 1;
   std::printf("envelope page (%zu points) written to %s\n", envelope.cells.size(), o.out.c_str());
+  return 0;
+}
+
+// The commissioning page's figures as JSON, for scripts and tests: what the page shows, from the
+// same reader. NaN is null.
+nlohmann::json CommissioningReportJson(const CommissioningData& c) {
+  const auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
+  const auto test = [&](const CommissioningTest& t) {
+    if (!t.present) return nlohmann::json();
+    return nlohmann::json{{"t_s", num(t.t_s)},
+                          {"outcome", t.outcome},
+                          {"reason", t.reason},
+                          {"who", t.who},
+                          {"duration_s", num(t.duration_s)},
+                          {"piston_travel_max_m", num(t.piston_travel_max_m)},
+                          {"piston_speed_max_m_s", num(t.piston_speed_max_m_s)},
+                          {"record_samples", t.record_samples}};
+  };
+  const ValvePicture& v = c.valve;
+  const BoomPicture& b = c.boom;
+  std::size_t used = 0;
+  for (bool u : v.used) used += u ? 1 : 0;
+  return {{"session", c.session},
+          {"rows", c.rows},
+          {"valve_test", test(c.valve_test)},
+          {"valve",
+           {{"ok", v.ok},
+            {"valve_dead_band", num(v.dead_band)},
+            {"valve_offset", num(v.offset)},
+            {"valve_hysteresis", num(v.hysteresis)},
+            {"valve_gain_positive", num(v.gain_positive)},
+            {"valve_gain_negative", num(v.gain_negative)},
+            {"steps", v.command.size()},
+            {"steps_fitted", used},
+            {"edge_positive", num(v.edge_positive)},
+            {"edge_negative", num(v.edge_negative)}}},
+          {"boom_test", test(c.boom_test)},
+          {"boom",
+           {{"ok", b.ok},
+            {"identified_frequencies_hz", b.frequencies_hz},
+            {"identified_damping_ratios", b.damping_ratios},
+            {"fit_quality", num(b.fit_quality)},
+            {"model_fit_quality", num(b.model_fit_quality)},
+            {"ringdown_samples", b.t_s.size()},
+            {"suggested_c_N_per_m", num(b.c_N_per_m)},
+            {"suggested_d_Ns_per_m", num(b.d_Ns_per_m)},
+            {"predicted_settle_s", num(b.predicted_settle_s)}}},
+          {"applied", c.applied},
+          {"applied_c_N_per_m", num(c.applied_c_N_per_m)},
+          {"applied_d_Ns_per_m", num(c.applied_d_Ns_per_m)}};
+}
+
+int RunCommissioningReport(const Options& o) {
+  int w = 1600, h = 1000;
+  if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
+    std::fprintf(stderr, "boomdamp-hmi report: --size must be WxH\n");
+    return 2;
+  }
+  CommissioningData data;
+  std::string error;
+  if (!ReadCommissioningFromDb(o.db, o.session, &data, &error)) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  if (!o.json_out.empty()) {
+    const nlohmann::json j = CommissioningReportJson(data);
+    if (o.json_out == "-") {
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      std::ofstream f(o.json_out);
+      f << j.dump(2) << "\n";
+      if (!f) {
+        std::fprintf(stderr, "boomdamp-hmi report: cannot write %s\n", o.json_out.c_str());
+        return 1;
+      }
+    }
+  }
+  if (o.out.empty()) return 0;
+  Ui ui;
+  ui.RecordTexts(!o.targets.empty());
+  if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  std::unique_ptr<Backend> backend = MakeBackend(true, w, h, &error);
+  if (!backend) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  for (int i = 0; i < 2; ++i) ui.CommissioningFrame(*backend, data, kSceneFrameDelta_s);
+  if (!Snapshot(*backend, o.out)) return 1;
+  if (!o.targets.empty() && !WriteTargets(o.targets, ui.drawn())) return 1;
+  std::printf("commissioning page of session %lld (%d records) written to %s\n", o.session,
+              data.rows, o.out.c_str());
   return 0;
 }
 
@@ -483,6 +581,12 @@ int main(int argc, char** argv) {
                    "The pumping envelope page instead, from `boomdamp-sim envelope --json` output")
       ->excludes(db_opt)
       ->excludes(session_opt);
+  report
+      ->add_flag("--commissioning", o.commissioning,
+                 "The session's commissioning page instead: the measured valve curve and the "
+                 "identified against the measured ringdown")
+      ->needs(db_opt)
+      ->needs(session_opt);
   report->add_option("--out", o.out, "Output PNG");
   report->add_option("--json", o.json_out, "Write the report's figures as JSON (- for stdout)");
   report->add_option("--size", o.size, "Page size WxH (default 1600x1000)");
@@ -519,7 +623,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "boomdamp-hmi report: --out F.png and/or --json F.json is required\n");
       return 2;
     }
-    return RunReport(o);
+    return o.commissioning ? RunCommissioningReport(o) : RunReport(o);
   }
   if (o.headless && o.scene.empty() && o.snapshot.empty() && o.script.empty() && o.frames == 0 &&
       o.duration_s == 0) {

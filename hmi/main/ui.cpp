@@ -118,4 +118,12 @@ void Ui::EnvelopeFrame(Backend& backend, const EnvelopeData& envelope, double dt
   EndFrame(backend);
 }
 
+void Ui::CommissioningFrame(Backend& backend, const CommissioningData& c, double dt_s) {
+  BeginFrame(backend, dt_s, nullptr);
+  ViewContext ctx = Context(0);
+  ctx.live = ctx.link_live = true;
+  DrawCommissioningReport(c, ctx, ImGui::GetIO().DisplaySize);
+  EndFrame(backend);
+}
+
 }  // namespace boomdamp::hmi

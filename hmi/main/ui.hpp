@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "app/commissioning_data.hpp"
 #include "app/envelope_data.hpp"
 #include "app/model.hpp"
 #include "backend/backend.hpp"
@@ -41,6 +42,7 @@ class Ui {
   // One frame of the session report.
   void ReportFrame(Backend& backend, const SessionData& session, double dt_s);
   void EnvelopeFrame(Backend& backend, const EnvelopeData& envelope, double dt_s);
+  void CommissioningFrame(Backend& backend, const CommissioningData& c, double dt_s);
 
   const DrawnFrame& drawn() const { return drawn_; }
   // Every drawn text with its box (DrawnFrame::drawn_texts), for --targets and the layout check.

@@ -49,4 +49,9 @@ void DrawReport(const SessionData& session, ViewContext& ctx, ImVec2 display_siz
 struct EnvelopeData;
 void DrawEnvelopeReport(const EnvelopeData& envelope, ViewContext& ctx, ImVec2 display_size);
 
+// `boomdamp-hmi report --commissioning`: a session's valve curve and ringdown, measured against
+// what the analysis made of them (commissioning_report_view.cpp).
+struct CommissioningData;
+void DrawCommissioningReport(const CommissioningData& c, ViewContext& ctx, ImVec2 display_size);
+
 }  // namespace boomdamp::hmi

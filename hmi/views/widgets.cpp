@@ -235,10 +235,9 @@ ImVec2 TimePlot::Map(double t_s, double y) const {
                 static_cast<float>(p1_.y - fy * (p1_.y - p0_.y)));
 }
 
-void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
+void TimePlot::YTicks() {
   ImFont* f = ctx_.fonts.small;
   const float thick = std::max(1.0f, ctx_.Px(1.5f));
-  // y ticks
   double lo = y_lo_, hi = y_hi_;
   const double y_step =
       NiceRange(&lo, &hi, std::max(2, static_cast<int>((p1_.y - p0_.y) / ctx_.Px(55))));
@@ -252,6 +251,20 @@ void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
     TextAt(dl_, f, ImVec2(p0_.x - ts.x - ctx_.Px(6), a.y - ts.y * 0.5f), ctx_.pal->text_dim,
            label.c_str());
   }
+}
+
+void TimePlot::Frame(const char* y_unit) {
+  if (y_unit != nullptr) {
+    TextAt(dl_, ctx_.fonts.small, ImVec2(p0_.x + ctx_.Px(6), p0_.y + ctx_.Px(2)),
+           ctx_.pal->text_dim, y_unit);
+  }
+  dl_->AddRect(p0_, p1_, ctx_.pal->panel_border, 0, 0, std::max(1.0f, ctx_.Px(1.5f)));
+}
+
+void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
+  ImFont* f = ctx_.fonts.small;
+  const float thick = std::max(1.0f, ctx_.Px(1.5f));
+  YTicks();
   // t ticks
   // In minutes from 5 minutes of span on: "-10 min" reads better than "-600 s".
   const double unit_s = t1_ - t0_ >= 300 ? 60 : 1;
@@ -274,10 +287,28 @@ void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
     const float x = std::clamp(a.x - ts.x * 0.5f, p0_.x, p1_.x - ts.x);
     TextAt(dl_, f, ImVec2(x, p1_.y + ctx_.Px(3)), ctx_.pal->text_dim, buf);
   }
-  if (y_unit != nullptr) {
-    TextAt(dl_, f, ImVec2(p0_.x + ctx_.Px(6), p0_.y + ctx_.Px(2)), ctx_.pal->text_dim, y_unit);
+  Frame(y_unit);
+}
+
+void TimePlot::XyAxes(const char* y_unit, const char* x_unit) {
+  ImFont* f = ctx_.fonts.small;
+  const float thick = std::max(1.0f, ctx_.Px(1.5f));
+  YTicks();
+  double x_lo = t0_, x_hi = t1_;
+  const double x_step =
+      NiceRange(&x_lo, &x_hi, std::max(2, static_cast<int>((p1_.x - p0_.x) / ctx_.Px(90))));
+  const int x_decimals = x_step >= 1 ? 0 : (x_step >= 0.1 ? 1 : (x_step >= 0.01 ? 2 : 3));
+  for (double x = x_lo; x <= x_hi + x_step * 0.01; x += x_step) {
+    if (x < t0_ - 1e-9 || x > t1_ + 1e-9) continue;
+    const ImVec2 a = Map(x, y_lo_);
+    dl_->AddLine(ImVec2(a.x, p0_.y), ImVec2(a.x, p1_.y), ctx_.pal->grid, thick);
+    std::string label = Fmt(std::abs(x) < x_step * 1e-6 ? 0.0 : x, x_decimals);
+    if (x_unit != nullptr && *x_unit != '\0') label += std::string(" ") + x_unit;
+    const ImVec2 ts = TextSize(f, label.c_str());
+    const float lx = std::clamp(a.x - ts.x * 0.5f, p0_.x, p1_.x - ts.x);
+    TextAt(dl_, f, ImVec2(lx, p1_.y + ctx_.Px(3)), ctx_.pal->text_dim, label.c_str());
   }
-  dl_->AddRect(p0_, p1_, ctx_.pal->panel_border, 0, 0, thick);
+  Frame(y_unit);
 }
 
 namespace {

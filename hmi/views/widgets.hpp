@@ -58,6 +58,9 @@ class TimePlot {
            double y_hi);
   // Grid and tick labels; t labels relative to t_ref_s ("-30 s" ... "0 s" when t_ref = t1).
   void Axes(const char* y_unit, double t_ref_s, bool relative_time = true);
+  // The same frame for a plot whose x is not time (a valve's command): plain x tick labels,
+  // x_unit (may be "") after them, no "now" and no minutes.
+  void XyAxes(const char* y_unit, const char* x_unit);
   // A gap of more than max_gap_s between two samples (a link outage) is drawn as a gap, not as a
   // straight line across it.
   void Series(const TimeSeries& s, double scale, ImU32 colour, float thickness_px,
@@ -72,6 +75,8 @@ class TimePlot {
   ImVec2 p1() const { return p1_; }
 
  private:
+  void YTicks();                   // y grid and labels
+  void Frame(const char* y_unit);  // the unit and the border
   const ViewContext& ctx_;
   ImDrawList* dl_;
   ImVec2 p0_, p1_;

@@ -28,6 +28,7 @@
 #include "boomdamp/sim/lockstep.hpp"
 #include "boomdamp/sim/schedule.hpp"
 #include "boomdamp/sim/uncertainty.hpp"
+#include "boomdamp/store/store.hpp"
 #include "boomdamp/toml_reader.hpp"
 #include "serve/serve.hpp"
 
@@ -228,6 +229,42 @@ std::string scenario_path_for(const std::string& arg, const std::string& plant_p
   return (std::filesystem::path(plant_path).parent_path() / ".." / "scenarios" / (arg + ".toml"))
       .lexically_normal()
       .string();
+}
+
+// `commission --db`: the tests as boomdampd's store keeps them, in a session of their own, so
+// that `boomdamp-hmi report --commissioning` draws a simulated commissioning exactly as a real
+// one. Times are the lockstep's (the session starts at the Unix epoch: a simulation has no
+// wall clock, and a report made from it is the same on every run).
+void write_commission_db(const std::string& path, const std::string& plant_path,
+                         const std::string& config_path, const sim::CommissionResult& r) {
+  boomdamp::store::SessionMeta meta;
+  meta.daemon_version = "boomdamp-sim commission";
+  meta.config_file = config_path.empty() ? boomdamp::daemon::default_config_path() : config_path;
+  meta.config_hash = "";
+  meta.machine_id = "sim:" + plant_path;
+  meta.t0_mono_ns = 0;
+  meta.t0_unix_s = 0;
+  std::vector<boomdamp::store::CommissioningRow> rows;
+  for (const sim::TestRun* run : {&r.valve_run, &r.boom_run}) {
+    if (!run->kept) continue;
+    boomdamp::store::CommissioningRow row;
+    row.t_ns = static_cast<std::uint64_t>(std::llround(run->end_s * 1e9));
+    row.kind = run->kept->kind;
+    row.outcome = run->kept->outcome;
+    row.reason = run->kept->reason;
+    row.who.present = true;
+    row.who.role = boomdamp::ipc::Role::kTechnician;
+    boomdamp::store::copy_text(row.who.client, "boomdamp-sim commission");
+    row.result_json = run->kept->result.dump();
+    if (!run->kept->record.empty()) {
+      row.record_format = commission::kRecordFormat;
+      row.record = run->kept->record;
+    }
+    rows.push_back(std::move(row));
+  }
+  const std::int64_t id = boomdamp::store::write_commissioning_session(path, meta, rows);
+  std::fprintf(stderr, "boomdamp-sim commission: session %lld with %zu tests written to %s\n",
+               static_cast<long long>(id), rows.size(), path.c_str());
 }
 
 // `commission --uncertainty`: the procedure on every corner of the set, and what its suggestion
@@ -1093,6 +1130,10 @@ int main(int argc, char** argv) {
   commission->add_option("--jobs", jobs, "Corners in parallel (threads; default: all cores)")
       ->check(CLI::NonNegativeNumber);
   commission->add_option("--csv", csv_path, "Write every cycle of the tests to this CSV file");
+  std::string commission_db;
+  commission->add_option("--db", commission_db,
+                         "Append the tests to this session store as the daemon keeps them (one "
+                         "session; `boomdamp-hmi report --commissioning` draws it)");
   commission->add_flag("--json", as_json, "Print JSON");
 
   std::string grid_path, png_path, corner_name;
@@ -1172,7 +1213,9 @@ int main(int argc, char** argv) {
       copt.faults = commission_faults;
       copt.release_at_s = release_at_s;
       copt.csv_path = csv_path;
-      out = commission_json(sim::run_commission(plant, copt));
+      const sim::CommissionResult res = sim::run_commission(plant, copt);
+      if (!commission_db.empty()) write_commission_db(commission_db, plant_path, config_path, res);
+      out = commission_json(res);
     } else if (tune->parsed() && tune_schedule) {
       if (schedule_grid_path.empty()) throw std::invalid_argument("tune --schedule needs --grid");
       const boomdamp::daemon::DaemonConfig dc = boomdamp::daemon::load_daemon_config(

@@ -163,6 +163,9 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
       res.valve.reason = "the valve test was aborted: " + res.valve_run.abort_reason;
     }
     res.piston_speed_max_m_s = std::max(res.piston_speed_max_m_s, ts.max_speed_m_s());
+    res.valve_run.kept =
+        commission::keep_test(ts, ts.state() == commission::TestState::kDone ? &res.valve : nullptr,
+                              nullptr, nullptr, params.valve_curve);
     for (double w = 0; w < kPause_s; w += dt) period(false);
   }
   if (opt.boom) {
@@ -181,6 +184,9 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
       res.suggestion.reason = res.boom.reason;
     }
     res.piston_speed_max_m_s = std::max(res.piston_speed_max_m_s, ts.max_speed_m_s());
+    const bool done = ts.state() == commission::TestState::kDone;
+    res.boom_run.kept = commission::keep_test(ts, nullptr, done ? &res.boom : nullptr,
+                                              done ? &res.suggestion : nullptr, params.valve_curve);
   }
   res.duration_s = t - procedure_start;
   res.piston_travel_max_m = track.travel;

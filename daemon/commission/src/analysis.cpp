@@ -19,16 +19,19 @@ constexpr double kPi = std::numbers::pi;
 // the encoder's 10 um make their speed a guess.
 constexpr double kFitMinSpeed_m_s = 0.001;
 
-EdgeLine fit_edge(std::span<const StepResult> steps, int sweep,
-                  const control::ControllerParams& p) {
+EdgeLine fit_edge(std::span<const StepResult> steps, int sweep, const control::ControllerParams& p,
+                  std::vector<ValvePoint>& points) {
   const double sign = (sweep == 0 || sweep == 3) ? 1.0 : -1.0;
   const bool rising = sweep <= 1;
   // The steps of the sweep in order; the fit takes the run of moving steps at its open end: a
   // rising sweep's after its last still step, a falling sweep's before its first. A step that
   // moved inside the dead band (the boom still swinging from the sweep before) is not the valve.
   std::vector<const StepResult*> sw;
-  for (const StepResult& r : steps) {
-    if (r.sweep == sweep) sw.push_back(&r);
+  std::vector<std::size_t> at;  // each one's index in `points`
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    if (steps[i].sweep != sweep) continue;
+    sw.push_back(&steps[i]);
+    at.push_back(i);
   }
   std::size_t lo = 0, hi = sw.size();
   for (std::size_t i = 0; i < sw.size(); ++i) {
@@ -64,6 +67,7 @@ EdgeLine fit_edge(std::span<const StepResult> steps, int sweep,
     m.pressure_B_Pa = r.pressure_B_Pa;
     const double o = control::opening_for_velocity(p, r.velocity_m_s, m);
     if (!std::isfinite(o)) continue;
+    points[at[i]].used = true;
     n += 1;
     su += r.command;
     so += o;
@@ -156,7 +160,16 @@ std::vector<Block> decimate(std::span<const RecordSample> rec, std::size_t D) {
 
 ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerParams& p) {
   ValveFit f;
-  for (int s = 0; s < 4; ++s) f.lines[s] = fit_edge(steps, s, p);
+  f.points.reserve(steps.size());
+  for (const StepResult& r : steps) {
+    control::Measurements m;
+    m.supply_pressure_Pa = r.supply_pressure_Pa;
+    m.pressure_A_Pa = r.pressure_A_Pa;
+    m.pressure_B_Pa = r.pressure_B_Pa;
+    const double o = control::opening_for_velocity(p, r.velocity_m_s, m);
+    f.points.push_back({r.command, std::isfinite(o) ? o : 0.0, r.velocity_m_s, r.sweep, false});
+  }
+  for (int s = 0; s < 4; ++s) f.lines[s] = fit_edge(steps, s, p, f.points);
   static const char* const kSweep[4] = {"+ rising", "- rising", "- falling", "+ falling"};
   for (int s = 0; s < 4; ++s) {
     if (!f.lines[s].ok) {

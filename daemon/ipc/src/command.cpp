@@ -251,7 +251,10 @@ class Decider {
       const auto [c, d] = *ctx_.commission_suggestion;
       const ParamChange changes[] = {{control::find_param(ipc::param::kC), c},
                                      {control::find_param(ipc::param::kD), d}};
-      return apply(changes, ipc::make_reply(d_.id, {{"c_N_per_m", c}, {"d_Ns_per_m", d}}));
+      CommandDecision out =
+          apply(changes, ipc::make_reply(d_.id, {{"c_N_per_m", c}, {"d_Ns_per_m", d}}));
+      out.commission_apply = out.action == Action::kParams;
+      return out;
     } else {
       return refuse(ipc::code::kInvalid,
                     "commission needs \"action\": valve, boom, hold, stop, show or apply");

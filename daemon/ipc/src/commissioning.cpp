@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <span>
 
+#include "boomdamp/commission/record.hpp"
+
 namespace boomdamp::server {
 
 using nlohmann::json;
@@ -42,18 +44,42 @@ std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
   return detail;
 }
 
-namespace {
-
-json curve_json(const control::ValveCurve& v) {
-  json cmd = json::array(), open = json::array();
-  for (std::size_t i = 0; i < v.size; ++i) {
-    cmd.push_back(v.command[i]);
-    open.push_back(v.opening[i]);
+store::CommissioningRow commissioning_row(const Commissioning& c, const commission::TestSignal& t,
+                                          const control::ControllerParams& p) {
+  const bool done = t.state() == commission::TestState::kDone;
+  const bool valve = t.kind() == commission::TestKind::kValve;
+  commission::KeptTest k = commission::keep_test(
+      t, done && valve && c.valve ? &*c.valve : nullptr,
+      done && !valve && c.boom ? &*c.boom : nullptr,
+      done && !valve && c.suggestion ? &*c.suggestion : nullptr, p.valve_curve);
+  store::CommissioningRow row;
+  row.kind = std::move(k.kind);
+  row.outcome = std::move(k.outcome);
+  row.reason = std::move(k.reason);
+  row.who = c.who;
+  row.result_json = k.result.dump();
+  if (!k.record.empty()) {
+    row.record_format = commission::kRecordFormat;
+    row.record = std::move(k.record);
   }
-  return {{"command", cmd}, {"opening", open}};
+  return row;
 }
 
-}  // namespace
+store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who, double c_N_per_m,
+                                  double d_Ns_per_m) {
+  store::CommissioningRow row;
+  row.kind = "apply";
+  row.outcome = "applied";
+  row.who = who;
+  json r{{"kind", "apply"},
+         {"outcome", "applied"},
+         {"c_N_per_m", c_N_per_m},
+         {"d_Ns_per_m", d_Ns_per_m},
+         {"suggestion", c.suggestion ? commission::suggestion_json(*c.suggestion) : json(nullptr)},
+         {"boom", c.boom ? commission::boom_json(*c.boom) : json(nullptr)}};
+  row.result_json = r.dump();
+  return row;
+}
 
 json commission_json(const Commissioning& c, const loop::LoopStatus& s) {
   const auto state =
@@ -69,39 +95,9 @@ json commission_json(const Commissioning& c, const loop::LoopStatus& s) {
            {"valve", nullptr},
            {"boom", nullptr},
            {"suggestion", nullptr}};
-  if (c.valve) {
-    const commission::ValveFit& v = *c.valve;
-    out["valve"] = {{"ok", v.ok},
-                    {"reason", v.reason},
-                    {"valve_dead_band", v.dead_band},
-                    {"valve_offset", v.offset},
-                    {"valve_gain_positive", v.gain_positive},
-                    {"valve_gain_negative", v.gain_negative},
-                    {"valve_hysteresis", v.hysteresis},
-                    {"proposed_valve_curve", v.ok ? curve_json(v.curve) : json(nullptr)}};
-  }
-  if (c.boom) {
-    const commission::BoomFit& b = *c.boom;
-    out["boom"] = {{"ok", b.ok},
-                   {"reason", b.reason},
-                   {"identified_frequencies_hz", b.frequencies_hz},
-                   {"identified_damping_ratios", b.damping_ratios},
-                   {"fit_quality", b.fit_quality},
-                   {"force_swing_N", b.force_swing_N},
-                   {"noise_N", b.noise_N},
-                   {"oil_stiffness_N_per_m", b.oil_stiffness_N_per_m}};
-  }
-  if (c.suggestion) {
-    const commission::Suggestion& g = *c.suggestion;
-    out["suggestion"] = {{"ok", g.ok},
-                         {"reason", g.reason},
-                         {"suggested_c_N_per_m", g.c_N_per_m},
-                         {"suggested_d_Ns_per_m", g.d_Ns_per_m},
-                         {"predicted_settle_s", g.predicted_settle_s},
-                         {"decay_rate_1_s", g.decay_rate_1_s},
-                         {"current_decay_rate_1_s", g.current_decay_rate_1_s},
-                         {"on_limit", g.on_limit}};
-  }
+  if (c.valve) out["valve"] = commission::valve_json(*c.valve);
+  if (c.boom) out["boom"] = commission::boom_json(*c.boom);
+  if (c.suggestion) out["suggestion"] = commission::suggestion_json(*c.suggestion);
   return out;
 }
 

@@ -472,6 +472,10 @@ void IpcServer::run() {
         const AuditSeq seq = audit_rows();
         im.params = d.params;
         write_params();
+        if (d.commission_apply) {
+          store_.push_commissioning(std::make_unique<store::CommissioningRow>(
+              apply_row(im.commissioning, who, d.params.c_N_per_m, d.params.d_Ns_per_m)));
+        }
         im.pending.add_params(c.id, d.id, d.cmd, who, std::move(d.reply),
                               im.params_written_gen + (im.params_dirty ? 1 : 0), seq, mono_ns());
         return;
@@ -984,8 +988,13 @@ void IpcServer::run() {
       if ((word >> 8) >= im.commissioning.expect_starts &&
           (st == commission::TestState::kDone || st == commission::TestState::kAborted)) {
         const char* kind = commission::kind_name(im.commissioning.running);
+        const store::Who who = im.commissioning.who;
         const std::string detail = analyse_test(im.commissioning, loop_.test_signal(), im.params);
-        audit_event("commissioning", im.commissioning.who, kind,
+        auto row = std::make_unique<store::CommissioningRow>(
+            commissioning_row(im.commissioning, loop_.test_signal(), im.params));
+        row->t_ns = mono_ns();
+        store_.push_commissioning(std::move(row));
+        audit_event("commissioning", who, kind,
                     st == commission::TestState::kDone ? "done" : "aborted", detail);
       }
     }

@@ -76,6 +76,27 @@ CREATE TABLE kpis(
 );
 CREATE INDEX kpis_by_session ON kpis(session);
 )sql",
+    // 1 -> 2: commissioning records (issue 17).
+    R"sql(
+CREATE TABLE commissioning(
+  id INTEGER PRIMARY KEY,
+  session INTEGER NOT NULL REFERENCES sessions(id),
+  t_s REAL NOT NULL,
+  wall_unix_s REAL NOT NULL,
+  kind TEXT NOT NULL CHECK(kind IN ('valve', 'boom', 'apply')),
+  outcome TEXT NOT NULL CHECK(outcome IN ('done', 'aborted', 'applied')),
+  reason TEXT,
+  who_uid INTEGER,
+  who_gid INTEGER,
+  who_pid INTEGER,
+  who_role TEXT,
+  who_client TEXT,
+  result_json TEXT NOT NULL,
+  record_format TEXT,
+  record BLOB
+);
+CREATE INDEX commissioning_by_session ON commissioning(session, t_s);
+)sql",
 };
 static_assert(std::size(kMigrations) == kSchemaVersion);
 
@@ -98,6 +119,12 @@ Stmt& Stmt::bind(int i, std::int64_t v) {
 Stmt& Stmt::bind_text(int i, std::string_view v) {
   if (sqlite3_bind_text(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT) !=
       SQLITE_OK) {
+    fail(db_, "bind");
+  }
+  return *this;
+}
+Stmt& Stmt::bind_blob(int i, std::span<const std::uint8_t> v) {
+  if (sqlite3_bind_blob64(s_, i, v.data(), v.size(), SQLITE_TRANSIENT) != SQLITE_OK) {
     fail(db_, "bind");
   }
   return *this;

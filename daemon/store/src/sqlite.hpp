@@ -5,6 +5,7 @@
 #include <sqlite3.h>
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -37,6 +38,8 @@ class Stmt {
   Stmt& bind(int i, int v) { return bind(i, static_cast<std::int64_t>(v)); }
   Stmt& bind_text(int i, std::string_view v);
   Stmt& bind_null(int i);
+  // A zero-length blob binds as an empty BLOB, not NULL.
+  Stmt& bind_blob(int i, std::span<const std::uint8_t> v);
   // Binds NULL for a non-finite double (SQLite has no NaN: it would store NULL anyway).
   Stmt& bind_real_or_null(int i, double v);
   Stmt& bind_text_or_null(int i, std::string_view v);

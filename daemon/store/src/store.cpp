@@ -55,19 +55,78 @@ const char* state_text(int s) {
   return s < 0 ? nullptr : safety::state_name(static_cast<safety::State>(s));
 }
 
+constexpr const char* kInsertCommissioning =
+    "INSERT INTO commissioning(session, t_s, wall_unix_s, kind, outcome, reason, who_uid, "
+    "who_gid, who_pid, who_role, who_client, result_json, record_format, record) "
+    "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)";
+
+void write_commissioning_row(sql::Stmt& s, std::int64_t session, double t_s, double wall_unix_s,
+                             const CommissioningRow& r) {
+  s.bind(1, session).bind(2, t_s).bind(3, wall_unix_s).bind_text(4, r.kind);
+  s.bind_text(5, r.outcome).bind_text_or_null(6, r.reason);
+  if (r.who.present) {
+    if (r.who.uid >= 0) s.bind(7, r.who.uid);
+    if (r.who.gid >= 0) s.bind(8, r.who.gid);
+    if (r.who.pid >= 0) s.bind(9, r.who.pid);
+    s.bind_text(10, ipc::role_name(r.who.role)).bind_text_or_null(11, r.who.client);
+  }
+  s.bind_text(12, r.result_json.empty() ? std::string_view("{}") : r.result_json);
+  if (!r.record_format.empty()) s.bind_text(13, r.record_format).bind_blob(14, r.record);
+  s.run();
+}
+
 }  // namespace
 
 void migrate_file(const std::string& path) { open_writer(path, 1000); }
 
+std::int64_t write_commissioning_session(const std::string& path, const SessionMeta& meta,
+                                         const std::vector<CommissioningRow>& rows) {
+  sql::Db db = open_writer(path, 1000);
+  db.exec("BEGIN IMMEDIATE");
+  try {
+    double end_s = meta.t0_unix_s;
+    for (const CommissioningRow& r : rows) {
+      end_s = std::max(
+          end_s, meta.t0_unix_s +
+                     (static_cast<double>(r.t_ns) - static_cast<double>(meta.t0_mono_ns)) * 1e-9);
+    }
+    sql::Stmt ins = db.prepare(
+        "INSERT INTO sessions(started_unix_s, ended_unix_s, end_reason, daemon_version, "
+        "config_file, config_hash, machine_id, last_seen_unix_s) "
+        "VALUES (?, ?, 'clean', ?, ?, ?, ?, ?)");
+    ins.bind(1, meta.t0_unix_s)
+        .bind(2, end_s)
+        .bind_text(3, meta.daemon_version)
+        .bind_text(4, meta.config_file)
+        .bind_text(5, meta.config_hash)
+        .bind_text(6, meta.machine_id)
+        .bind(7, end_s);
+    ins.run();
+    const std::int64_t session = db.last_insert_rowid();
+    sql::Stmt s = db.prepare(kInsertCommissioning);
+    for (const CommissioningRow& r : rows) {
+      const double t_s =
+          (static_cast<double>(r.t_ns) - static_cast<double>(meta.t0_mono_ns)) * 1e-9;
+      write_commissioning_row(s, session, t_s, meta.t0_unix_s + t_s, r);
+    }
+    db.exec("COMMIT");
+    return session;
+  } catch (const StoreError&) {
+    db.exec("ROLLBACK");
+    throw;
+  }
+}
+
 // The writer thread's state: the connection, its statements and the rows not yet committed.
 struct SessionStore::Impl {
   sql::Db db;
-  sql::Stmt insert_event, insert_telemetry, insert_kpi, update_seen;
+  sql::Stmt insert_event, insert_telemetry, insert_kpi, insert_commissioning, update_seen;
   std::int64_t session = 0;
   std::int64_t telemetry_seq = 0;
   std::deque<EventRow> events;
   std::deque<TelemetryRow> telemetry;
   std::deque<KpiRow> kpis;
+  std::deque<std::unique_ptr<CommissioningRow>> commissioning;
   std::uint64_t popped_hub = 0, popped_ipc = 0;
   std::uint64_t overflow_dropped = 0;
   std::uint64_t rows_written = 0;
@@ -85,7 +144,12 @@ SessionStore::SessionStore(const daemon::StoreConfig& config, SessionMeta meta)
   health_.path = config_.path;
 }
 
-SessionStore::~SessionStore() { stop(); }
+SessionStore::~SessionStore() {
+  stop();
+  // Rows pushed after the writer's last drain (or with no writer at all) are still ours.
+  CommissioningRow* row = nullptr;
+  while (commissioning_.pop(row)) delete row;
+}
 
 void SessionStore::start() {
   if (!config_.enabled || thread_.joinable()) return;
@@ -112,6 +176,12 @@ bool SessionStore::push_telemetry(const TelemetryRow& t) noexcept {
 bool SessionStore::push_kpi(const KpiRow& k) noexcept {
   return config_.enabled && kpis_.push(k).has_value();
 }
+bool SessionStore::push_commissioning(std::unique_ptr<CommissioningRow> row) noexcept {
+  if (!config_.enabled || !row) return false;
+  if (!commissioning_.push(row.get())) return false;
+  row.release();  // the writer's now
+  return true;
+}
 std::optional<std::uint64_t> SessionStore::push_ipc_event(const EventRow& e) noexcept {
   if (!config_.enabled) return std::nullopt;
   return ipc_events_.push(e);
@@ -128,8 +198,8 @@ StoreHealth SessionStore::health() const {
   StoreHealth h = health_;
   h.ok = ok_.load();
   h.session_id = session_id_.load();
-  h.dropped +=
-      hub_events_.dropped() + ipc_events_.dropped() + telemetry_.dropped() + kpis_.dropped();
+  h.dropped += hub_events_.dropped() + ipc_events_.dropped() + telemetry_.dropped() +
+               kpis_.dropped() + commissioning_.dropped();
   h.queue_high_water = std::max({hub_events_.high_water(), ipc_events_.high_water(),
                                  telemetry_.high_water(), kpis_.high_water()});
   h.telemetry_ring_high_water = telemetry_.high_water();
@@ -210,6 +280,7 @@ void SessionStore::run() {
       im.insert_kpi = im.db.prepare(
           "INSERT INTO kpis(session, start_t_s, end_t_s, amplitude_start_N, amplitude_max_N, "
           "amplitude_end_N, decay_time_s, damping_ratio, estimates) VALUES (?,?,?,?,?,?,?,?,?)");
+      im.insert_commissioning = im.db.prepare(kInsertCommissioning);
       im.update_seen = im.db.prepare("UPDATE sessions SET last_seen_unix_s = ? WHERE id = ?");
       session_id_.store(im.session);
       health_gen_.fetch_add(1);
@@ -242,14 +313,26 @@ void SessionStore::run() {
     for (std::size_t n = 0; n < kTelemetryRing && telemetry_.pop(t); ++n) im.telemetry.push_back(t);
     KpiRow k;
     for (std::size_t n = 0; n < kKpiRing && kpis_.pop(k); ++n) im.kpis.push_back(k);
-    // Bounded memory while the file fails: telemetry goes first, the audit log last.
-    while (im.events.size() + im.telemetry.size() + im.kpis.size() > config_.max_backlog_rows) {
+    CommissioningRow* row = nullptr;
+    for (std::size_t n = 0; n < kCommissioningRing && commissioning_.pop(row); ++n)
+      im.commissioning.emplace_back(row);
+    // Bounded memory while the file fails: telemetry goes first, the audit log last. A
+    // commissioning record is a technician's minutes of work: it goes only when nothing else is
+    // left to go, and at most kCommissioningRing of them are kept (a boom test's is ~1 MB).
+    while (im.commissioning.size() > kCommissioningRing) {
+      im.commissioning.pop_front();
+      ++im.overflow_dropped;
+    }
+    while (im.events.size() + im.telemetry.size() + im.kpis.size() + im.commissioning.size() >
+           config_.max_backlog_rows) {
       if (!im.telemetry.empty()) {
         im.telemetry.pop_front();
       } else if (!im.events.empty()) {
         im.events.pop_front();
-      } else {
+      } else if (!im.kpis.empty()) {
         im.kpis.pop_front();
+      } else {
+        im.commissioning.pop_front();
       }
       ++im.overflow_dropped;
     }
@@ -312,6 +395,10 @@ void SessionStore::run() {
             .bind(9, static_cast<std::int64_t>(k.estimates));
         s.run();
       }
+      for (const auto& r : im.commissioning) {
+        write_commissioning_row(im.insert_commissioning, im.session, t_s_of(r->t_ns),
+                                wall_of(r->t_ns), *r);
+      }
       im.update_seen.bind(1, unix_now_s()).bind(2, im.session);
       im.update_seen.run();
       im.db.exec("COMMIT");
@@ -331,10 +418,12 @@ void SessionStore::run() {
       return;
     }
     im.telemetry_seq = seq;
-    im.rows_written += im.events.size() + im.telemetry.size() + im.kpis.size();
+    im.rows_written +=
+        im.events.size() + im.telemetry.size() + im.kpis.size() + im.commissioning.size();
     im.events.clear();
     im.telemetry.clear();
     im.kpis.clear();
+    im.commissioning.clear();
     committed_hub_.store(im.popped_hub);
     committed_ipc_.store(im.popped_ipc);
     ++im.commits;
@@ -387,12 +476,13 @@ void SessionStore::run() {
     }
     drain();
     if (im.db.is_open() && (!im.events.empty() || !im.telemetry.empty() || !im.kpis.empty() ||
-                            (stopping && !im.failing))) {
+                            !im.commissioning.empty() || (stopping && !im.failing))) {
       commit();
     }
     if (im.failing || !im.db.is_open()) {
       std::lock_guard lock(health_mutex_);
-      health_.backlog = im.events.size() + im.telemetry.size() + im.kpis.size();
+      health_.backlog =
+          im.events.size() + im.telemetry.size() + im.kpis.size() + im.commissioning.size();
       health_.dropped = im.overflow_dropped;
     }
     next_batch = mono_ns() + batch_ns;
@@ -414,6 +504,7 @@ void SessionStore::run() {
   im.insert_event = {};
   im.insert_telemetry = {};
   im.insert_kpi = {};
+  im.insert_commissioning = {};
   im.update_seen = {};
   im.db.close();
 }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "boomdamp/commission/analysis.hpp"
+#include "boomdamp/commission/record.hpp"
 #include "boomdamp/sim/plant_config.hpp"
 
 namespace boomdamp::sim {
@@ -30,6 +31,9 @@ struct CommissionOptions {
 };
 
 struct TestRun {
+  // The test as the daemon keeps it in its session store (commission/record.hpp), for
+  // `boomdamp-sim commission --db`: the same figures, drawing and raw record.
+  std::optional<commission::KeptTest> kept;
   std::string state;              // done | aborted (commission::state_name)
   std::string abort_reason;       // commission::abort_name
   double start_s = 0, end_s = 0;  // run time

@@ -22,6 +22,7 @@
 // `boomdamp-sim tune` does on a plant file.
 #pragma once
 
+#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
@@ -38,6 +39,14 @@ struct EdgeLine {
   bool ok = false;
 };
 
+// One valve-test step as the fit saw it: the opening eqs. 14-17 compute from its speed and
+// pressures (the config's flow coefficient), and whether it was on its sweep's edge line.
+struct ValvePoint {
+  double command = 0, opening = 0, velocity_m_s = 0;
+  std::uint8_t sweep = 0;
+  bool used = false;
+};
+
 struct ValveFit {
   bool ok = false;
   std::string reason;  // why not (empty when ok)
@@ -50,6 +59,8 @@ struct ValveFit {
   EdgeLine lines[4];
   // The config's curve with its edges where they were measured: the proposed [valve_curve].
   control::ValveCurve curve{};
+  // Every step (for the report's picture of the measured curve), also when the fit failed.
+  std::vector<ValvePoint> points;
 };
 
 ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerParams& p);

@@ -80,6 +80,7 @@ struct CommandDecision {
   enum class CommissionOp : std::uint8_t { kStart, kHold, kStop, kShow };
   CommissionOp commission_op = CommissionOp::kShow;                    // kCommission
   commission::TestKind commission_kind = commission::TestKind::kNone;  // kStart
+  bool commission_apply = false;  // kParams: `commission apply` (a commissioning row besides)
 };
 
 // `message` is a decoded frame of type "command" (ipc::FrameDecoder checked the envelope).

@@ -29,6 +29,13 @@ struct Commissioning {
 std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
                          const control::ControllerParams& p);
 
+// The store's row of the test analyse_test() has just analysed (figures, drawing, raw record),
+// and of the technician applying the suggestion (c, d and the fit it came from).
+store::CommissioningRow commissioning_row(const Commissioning& c, const commission::TestSignal& t,
+                                          const control::ControllerParams& p);
+store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who, double c_N_per_m,
+                                  double d_Ns_per_m);
+
 nlohmann::json commission_json(const Commissioning& c, const loop::LoopStatus& s);
 // The few figures telemetry carries for the technician's screen (~250 bytes): the test's state
 // and progress, and the last valve's edges, modes and suggestion when there are some.

@@ -13,7 +13,9 @@
 #include <cstdint>
 #include <cstring>
 #include <nlohmann/json.hpp>
+#include <string>
 #include <string_view>
+#include <vector>
 
 #include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/safety/supervisor.hpp"
@@ -65,6 +67,21 @@ struct KpiRow {
   double amplitude_start_N = NAN, amplitude_max_N = NAN, amplitude_end_N = NAN;
   double decay_time_s = NAN, damping_ratio = NAN;
   std::uint32_t estimates = 0;  // decrement estimates the medians come from
+};
+
+// A commissioning test's end, or the technician applying its suggestion: a row of table
+// commissioning (issue 17). Unlike the rows above it is not fixed-size - a boom test's raw record
+// is ~1 MB - so it travels as an owned pointer (SessionStore::push_commissioning), allocated by
+// the IPC thread, which is not real-time; the writer frees it once committed.
+struct CommissioningRow {
+  std::uint64_t t_ns = 0;  // CLOCK_MONOTONIC: the test's end (or the apply)
+  std::string kind;        // valve | boom | apply
+  std::string outcome;     // done | aborted | applied
+  std::string reason;      // why aborted, or why the analysis refused (empty otherwise)
+  Who who;
+  std::string result_json;    // commission/record.hpp: figures, fit, suggestion, drawing
+  std::string record_format;  // commission::kRecordFormat ("" when there is no record)
+  std::vector<std::uint8_t> record;
 };
 
 // The supervisor's event at t_ns as a row (kind names as in boomdampd's --events JSON lines).

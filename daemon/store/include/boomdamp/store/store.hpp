@@ -31,16 +31,21 @@
 //             valve_command, valve_enable, spring_base_m, state)
 //   kpis(id, session, start_t_s, end_t_s, amplitude_start_N, amplitude_max_N, amplitude_end_N,
 //        decay_time_s, damping_ratio, estimates)
+//   commissioning(id, session, t_s, wall_unix_s, kind, outcome, reason, who_uid, who_gid,
+//                 who_pid, who_role, who_client, result_json, record_format, record BLOB)
+//                 (schema 2: issue 17's record - figures, fit, suggestion, raw samples, who)
 // t_s: seconds since the daemon started (CLOCK_MONOTONIC), the clock of the IPC telemetry.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/rt/spsc_ring.hpp"
@@ -48,7 +53,7 @@
 
 namespace boomdamp::store {
 
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 class StoreError : public std::runtime_error {
  public:
@@ -106,6 +111,7 @@ class SessionStore {
   static constexpr std::size_t kTelemetryRing = 8192;  // 80 s at 100 Hz
   static constexpr std::size_t kEventRing = 2048;
   static constexpr std::size_t kKpiRing = 64;
+  static constexpr std::size_t kCommissioningRing = 16;
 
   SessionStore(const daemon::StoreConfig& config, SessionMeta meta);
   ~SessionStore();
@@ -126,6 +132,9 @@ class SessionStore {
   std::uint64_t hub_events_pushed() const noexcept { return hub_events_.pushed(); }
   // IPC thread only.
   std::optional<std::uint64_t> push_ipc_event(const EventRow& e) noexcept;
+  // IPC thread only: the row is the writer's from here (false: the ring was full, it is
+  // dropped and counted like any other row).
+  bool push_commissioning(std::unique_ptr<CommissioningRow> row) noexcept;
   // Any thread: commit what is queued now instead of at the next batch interval.
   void flush_soon() noexcept;
 
@@ -153,6 +162,7 @@ class SessionStore {
   SeqRing<EventRow, kEventRing> ipc_events_;
   SeqRing<TelemetryRow, kTelemetryRing> telemetry_;
   SeqRing<KpiRow, kKpiRing> kpis_;
+  SeqRing<CommissioningRow*, kCommissioningRing> commissioning_;
   std::atomic<std::uint64_t> committed_hub_{0}, committed_ipc_{0};
   std::atomic<std::uint64_t> health_gen_{0};
   std::atomic<bool> ok_{true};
@@ -168,5 +178,11 @@ class SessionStore {
 // Opens (creating if needed, with its directory 0750) and migrates a store file, then closes it.
 // For tools and tests; the writer does the same on start. Throws StoreError.
 void migrate_file(const std::string& path);
+
+// For tools that are not the daemon (`boomdamp-sim commission --db`): appends one ended session
+// with these commissioning rows (t_ns counted from meta.t0_mono_ns) in one transaction, through
+// the writer's own statement. Returns the session's id. Throws StoreError.
+std::int64_t write_commissioning_session(const std::string& path, const SessionMeta& meta,
+                                         const std::vector<CommissioningRow>& rows);
 
 }  // namespace boomdamp::store
