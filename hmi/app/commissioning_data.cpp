@@ -201,11 +201,18 @@ bool ReadCommissioningFromDb(const std::string& path, std::int64_t id, Commissio
     t.record_samples =
         static_cast<std::size_t>(sqlite3_column_int64(st.get(), 8)) / kRecordSampleBytes;
     ReadTest(result, &t);
-    if (kind == "valve") {
-      out->valve_test = t;
+    const bool valve = kind == "valve";
+    if (!valve && kind != "boom") continue;
+    CommissioningTest& shown = valve ? out->valve_test : out->boom_test;
+    if (t.outcome != "done" && shown.present && shown.outcome == "done") {
+      ++shown.aborted_after;  // a good measurement stays on the page
+      shown.last_abort_reason = t.reason;
+      continue;
+    }
+    shown = t;
+    if (valve) {
       ReadValve(result, &out->valve);
-    } else if (kind == "boom") {
-      out->boom_test = t;
+    } else {
       out->applied = false;  // an apply counts only after the test it applies
       ReadBoom(result, &out->boom);
     }

@@ -1,8 +1,9 @@
 // A session's commissioning (issue 17) as the daemon's store keeps it (table commissioning,
 // daemon/store), for the report page `boomdamp-hmi report --commissioning`: the session's last
-// valve test and last boom test with what the analysis drew from them, and the suggestion's
-// apply if there was one. Read-only, no daemon needed, no ImGui. The figures come from the
-// rows' result_json (daemon/commission/include/boomdamp/commission/record.hpp).
+// valve test and last boom test that were done (else the last aborted one, which says why) with
+// what the analysis drew from them, and the suggestion's apply if there was one. Read-only, no
+// daemon needed, no ImGui. The figures come from the rows' result_json
+// (daemon/commission/include/boomdamp/commission/record.hpp).
 #pragma once
 
 #include <cstdint>
@@ -24,6 +25,10 @@ struct CommissioningTest {
   double duration_s = kNoValue, piston_travel_max_m = kNoValue, piston_speed_max_m_s = kNoValue;
   double travel_bound_m = kNoValue, speed_bound_m_s = kNoValue;
   std::size_t record_samples = 0;  // the raw record's samples (BLOB)
+  // Attempts of the same kind that were aborted after this one (the page shows the last test
+  // that was done: a later aborted try does not hide a good measurement), and the last's reason.
+  int aborted_after = 0;
+  std::string last_abort_reason;
 };
 
 struct ValvePicture {

@@ -273,7 +273,8 @@ nlohmann::json CommissioningReportJson(const CommissioningData& c) {
                           {"duration_s", num(t.duration_s)},
                           {"piston_travel_max_m", num(t.piston_travel_max_m)},
                           {"piston_speed_max_m_s", num(t.piston_speed_max_m_s)},
-                          {"record_samples", t.record_samples}};
+                          {"record_samples", t.record_samples},
+                          {"aborted_after", t.aborted_after}};
   };
   const ValvePicture& v = c.valve;
   const BoomPicture& b = c.boom;

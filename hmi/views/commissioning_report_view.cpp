@@ -27,6 +27,10 @@ std::string TestLine(const CommissioningTest& t, const char* what) {
   if (!t.reason.empty()) s += ": " + t.reason;
   s += "  \xC2\xB7  ended at " + Fmt(t.t_s, 1) + " s";
   if (!t.who.empty()) s += " by " + t.who;
+  if (t.aborted_after > 0) {
+    s += "  \xC2\xB7  " + std::to_string(t.aborted_after) + " later attempt" +
+         (t.aborted_after > 1 ? "s" : "") + " aborted (" + t.last_abort_reason + ")";
+  }
   return s;
 }
 

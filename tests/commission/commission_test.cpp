@@ -4,11 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <random>
 #include <vector>
 
 #include "boomdamp/commission/analysis.hpp"
+#include "boomdamp/commission/record.hpp"
 #include "boomdamp/commission/test_signal.hpp"
 #include "boomdamp/daemon/config.hpp"
 
@@ -258,6 +260,93 @@ TEST(CommissionSuggest, TheClosedLoopOfAMassIsTheTextbooks) {
   EXPECT_NEAR(s.d_Ns_per_m, 2 * std::sqrt(m * p.c_max_N_per_m),
               0.05 * 2 * std::sqrt(m * p.c_max_N_per_m));
   EXPECT_NEAR(s.predicted_settle_s, 3 / s.decay_rate_1_s, 1e-9);
+}
+
+// ---- What is kept of a test (commission/record.hpp) ----
+
+TEST(CommissionRecord, TheRawRecordRoundTripsThroughItsBlob) {
+  std::vector<RecordSample> rec(3);
+  for (std::size_t i = 0; i < rec.size(); ++i) {
+    rec[i].t_s = 0.002 * static_cast<double>(i);
+    rec[i].command = -0.0123 * static_cast<double>(i);
+    rec[i].position_m = 0.75 + 1e-7 * static_cast<double>(i);
+    rec[i].force_N = 170512.25;
+    rec[i].supply_pressure_Pa = 2.1e7;
+    rec[i].pressure_A_Pa = 1.3e7;
+    rec[i].pressure_B_Pa = 4.5e5;
+    rec[i].phase = static_cast<std::uint8_t>(Phase::kRingdown);
+    rec[i].enable = i % 2;
+  }
+  const std::vector<std::uint8_t> blob = pack_record(rec);
+  ASSERT_EQ(blob.size(), rec.size() * kRecordColumns * sizeof(double));
+  const std::vector<RecordSample> back = unpack_record(blob);
+  ASSERT_EQ(back.size(), rec.size());
+  for (std::size_t i = 0; i < rec.size(); ++i) {
+    EXPECT_EQ(back[i].t_s, rec[i].t_s);
+    EXPECT_EQ(back[i].command, rec[i].command);
+    EXPECT_EQ(back[i].position_m, rec[i].position_m);
+    EXPECT_EQ(back[i].force_N, rec[i].force_N);
+    EXPECT_EQ(back[i].pressure_B_Pa, rec[i].pressure_B_Pa);
+    EXPECT_EQ(back[i].phase, rec[i].phase);
+    EXPECT_EQ(back[i].enable, rec[i].enable);
+  }
+  // The first column is time, little-endian float64 (what numpy.frombuffer('<f8') reads).
+  double t1 = 0;
+  std::memcpy(&t1, blob.data() + kRecordColumns * sizeof(double), sizeof t1);
+  EXPECT_EQ(t1, 0.002);
+  const std::vector<std::uint8_t> cut(blob.begin(), blob.end() - 1);
+  EXPECT_THROW(unpack_record(cut), std::invalid_argument);
+}
+
+TEST(CommissionRecord, AValveTestIsKeptWithItsFiguresDrawingAndRecord) {
+  const control::ControllerParams p = config_params();
+  SyntheticValve v;
+  v.p = p;
+  v.play = 0.01;
+  TestSignal t;
+  ASSERT_TRUE(t.start(TestPlan{}, v.m()));
+  for (int i = 0; i < 100'000 && t.running(); ++i) v.step(t.step(v.m(), 0.002), 0.002);
+  ASSERT_EQ(t.state(), TestState::kDone);
+  const ValveFit f = fit_valve(std::span(&t.step_result(0), t.step_count()), p);
+  ASSERT_TRUE(f.ok) << f.reason;
+  // Every step is a point; the ones on the edge lines are marked, as many as the lines took.
+  ASSERT_EQ(f.points.size(), t.step_count());
+  int used = 0, line_points = 0;
+  for (const ValvePoint& pt : f.points) used += pt.used ? 1 : 0;
+  for (const EdgeLine& l : f.lines) line_points += l.points;
+  EXPECT_EQ(used, line_points);
+  const KeptTest k = keep_test(t, &f, nullptr, nullptr, p.valve_curve);
+  EXPECT_EQ(k.kind, "valve");
+  EXPECT_EQ(k.outcome, "done");
+  EXPECT_TRUE(k.reason.empty());
+  EXPECT_EQ(k.result["valve"]["valve_dead_band"].get<double>(), f.dead_band);
+  EXPECT_EQ(k.result["plan"]["piston_travel_max_m"].get<double>(), 0.02);
+  EXPECT_EQ(k.result["drawing"]["valve"]["steps"]["command"].size(), t.step_count());
+  EXPECT_EQ(k.result["drawing"]["valve"]["lines"].size(), 4u);
+  EXPECT_NEAR(k.result["drawing"]["valve"]["config_edge_positive"].get<double>(),
+              control::invert_valve_curve(p.valve_curve, 1e-9, 0), 1e-12);
+  EXPECT_EQ(k.record.size(), t.sample_count() * kRecordColumns * sizeof(double));
+  EXPECT_EQ(unpack_record(k.record).back().t_s, t.sample(t.sample_count() - 1).t_s);
+}
+
+TEST(CommissionRecord, AnAbortedTestIsKeptWithItsReasonAndNoAnalysis) {
+  TestSignal t;
+  TestPlan plan;
+  plan.kind = TestKind::kBoom;
+  SyntheticValve v;
+  v.p = config_params();
+  ASSERT_TRUE(t.start(plan, v.m()));
+  for (int i = 0; i < 100; ++i) v.step(t.step(v.m(), 0.002), 0.002);
+  t.abort(AbortReason::kReleased);
+  const KeptTest k = keep_test(t, nullptr, nullptr, nullptr, config_params().valve_curve);
+  EXPECT_EQ(k.kind, "boom");
+  EXPECT_EQ(k.outcome, "aborted");
+  EXPECT_EQ(k.reason, "hold_to_run_released");
+  EXPECT_EQ(k.result["abort_reason"], "hold_to_run_released");
+  EXPECT_TRUE(k.result["boom"].is_null());
+  EXPECT_TRUE(k.result["suggestion"].is_null());
+  EXPECT_FALSE(k.result["drawing"].contains("boom"));
+  EXPECT_EQ(k.record.size(), t.sample_count() * kRecordColumns * sizeof(double));
 }
 
 }  // namespace

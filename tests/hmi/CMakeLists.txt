@@ -4,6 +4,7 @@
 set(HMI_RENDER_ENV GALLIUM_DRIVER=llvmpipe LIBGL_ALWAYS_SOFTWARE=1 MESA_LOADER_DRIVER_OVERRIDE=swrast
     EGL_PLATFORM=surfaceless LP_NUM_THREADS=1)
 find_package(SQLite3 REQUIRED)
+find_program(BOOMDAMP_PYTHON3_HMI python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
 set(HMI_GOLDENS ${BOOMDAMP_ASSETS_DIR}/goldens)
 
 add_executable(hmi_tests model_test.cpp ipc_client_test.cpp)
@@ -52,6 +53,16 @@ foreach(scene IN LISTS HMI_SCENES)
                        ENVIRONMENT "${HMI_RENDER_ENV}")
 endforeach()
 
+# The commissioning report page (issue 17) from a lockstep commissioning kept as the daemon keeps
+# it: its figures and its golden. Named hmi.golden.* so that scripts/update-goldens rewrites it too.
+add_test(NAME hmi.golden.commissioning_report
+         COMMAND ${BOOMDAMP_PYTHON3_HMI} ${CMAKE_CURRENT_SOURCE_DIR}/commissioning_report_test.py
+                 $<TARGET_FILE:boomdamp-sim> $<TARGET_FILE:boomdamp-hmi>
+                 $<TARGET_FILE:hmi_golden_check> ${HMI_GOLDENS}/commissioning_report.png
+                 ${CMAKE_CURRENT_BINARY_DIR}/commissioning_report ${BOOMDAMP_ASSETS_DIR})
+set_tests_properties(hmi.golden.commissioning_report PROPERTIES LABELS hmi
+                     ENVIRONMENT "${HMI_RENDER_ENV}" TIMEOUT 120)
+
 # A real window under Xvfb (GLFW + GLX on llvmpipe), read back and screenshotted.
 add_test(NAME hmi.window_xvfb
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/window_test.sh $<TARGET_FILE:boomdamp-hmi>
@@ -66,7 +77,6 @@ set_tests_properties(hmi.bench_smoke PROPERTIES LABELS hmi ENVIRONMENT "${HMI_RE
 
 # Live: boomdamp-sim serve + boomdampd + boomdamp-hmi off-screen; the HMI's scripted tap engages
 # damping, killing the daemon greys the HMI within 1 s. Real processes and timing: run alone.
-find_program(BOOMDAMP_PYTHON3_HMI python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
 add_test(NAME hmi.live
          COMMAND ${BOOMDAMP_PYTHON3_HMI} ${CMAKE_CURRENT_SOURCE_DIR}/live_test.py
                  ${CMAKE_BINARY_DIR}/bin ${BOOMDAMP_ASSETS_DIR} ${CMAKE_CURRENT_BINARY_DIR}/live)

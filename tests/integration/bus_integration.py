@@ -204,6 +204,48 @@ def test_valve_adaptation(bin_dir, assets, _):
         shutil.rmtree(directory, ignore_errors=True)
 
 
+def check_commissioning_records(bin_dir, store, expected, valve, boom, suggestion):
+    """Issue 17's commissioning record: each test's end and the apply as a row of table
+    commissioning, with who, the figures `commission show` gave, and the raw record (a float64
+    BLOB of 9 columns); `boomdamp-hmi report --commissioning` reads the same figures back."""
+    import sqlite3
+    db = sqlite3.connect(f"file:{store}?mode=ro", uri=True)
+    try:
+        recs = db.execute("SELECT session, kind, outcome, reason, who_role, who_uid, result_json, "
+                          "record_format, length(record) FROM commissioning ORDER BY id").fetchall()
+    finally:
+        db.close()
+    print("commissioning records: %s" % [(r[1], r[2], r[3], r[8]) for r in recs])
+    assert [r[1:3] for r in recs] == expected, (recs, expected)
+    for session, kind, outcome, reason, role, uid, result, fmt, size in recs:
+        assert role == "technician" and uid == os.getuid(), (kind, role, uid)
+        r = json.loads(result)
+        if kind == "apply":
+            assert abs(r["c_N_per_m"] / suggestion["suggested_c_N_per_m"] - 1) < 1e-9, r
+            continue
+        assert fmt.startswith("f64le t_s command"), fmt
+        assert size and size % (9 * 8) == 0, (kind, size)
+        if outcome == "aborted":
+            assert reason and r["abort_reason"] == reason, (reason, r)
+    done_valve = [json.loads(r[6]) for r in recs if r[1:3] == ("valve", "done")][-1]
+    done_boom = [json.loads(r[6]) for r in recs if r[1:3] == ("boom", "done")][-1]
+    assert done_valve["valve"]["valve_dead_band"] == valve["valve_dead_band"], done_valve["valve"]
+    assert done_boom["boom"]["identified_frequencies_hz"] == boom["identified_frequencies_hz"]
+    assert len(done_boom["drawing"]["boom"]["t_s"]) > 100, done_boom["drawing"]["boom"].keys()
+    page = json.loads(subprocess.check_output(
+        [f"{bin_dir}/boomdamp-hmi", "report", "--db", store, "--session", str(recs[0][0]),
+         "--commissioning", "--json", "-"]))
+    print("report page: dead band %.4f, modes %s, applied %s" %
+          (page["valve"]["valve_dead_band"], page["boom"]["identified_frequencies_hz"][:2],
+           page["applied"]))
+    assert page["valve"]["ok"] and page["boom"]["ok"], page
+    assert abs(page["valve"]["valve_dead_band"] - valve["valve_dead_band"]) < 1e-12, page
+    assert page["boom"]["identified_frequencies_hz"] == boom["identified_frequencies_hz"], page
+    # The report shows the last tests that were done; the killed valve test after them is counted.
+    assert page["valve_test"]["outcome"] == "done", page["valve_test"]
+    assert page["valve_test"]["aborted_after"] >= 1 and page["applied"], page
+
+
 def test_commission(bin_dir, assets, _):
     """Issue 17 through the real processes: a technician's `boomdampctl commission valve`, `boom`
     and `apply` against the simulated machine on the bus, in real time. The valve's dead band and
@@ -268,6 +310,7 @@ def test_commission(bin_dir, assets, _):
         out = subprocess.run([*ctl, "commission", "apply"], capture_output=True, text=True,
                              timeout=20)
         assert out.returncode == 0, (out.stdout, out.stderr)
+        applied_at = len(expected_rows)  # the commissioning records: an apply row here
         params = json.loads(subprocess.check_output([*ctl, "status", "--json"]))["params"]
         assert abs(params["spring_damper.c_N_per_m"] / g["suggested_c_N_per_m"] - 1) < 1e-9, params
         assert abs(params["spring_damper.d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-9, params
@@ -298,6 +341,8 @@ def test_commission(bin_dir, assets, _):
         expected_rows.append(("valve", "aborted"))  # the killed boomdampctl
         assert [r[:2] for r in rows] == expected_rows, (rows, expected_rows)
         assert applied, "the applied c is not audited"
+        check_commissioning_records(bin_dir, store, expected_rows[:applied_at] +
+                                    [("apply", "applied")] + expected_rows[applied_at:], v, b, g)
     finally:
         rig.close()
         shutil.rmtree(directory, ignore_errors=True)

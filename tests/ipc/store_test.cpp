@@ -108,7 +108,7 @@ TEST(Store, CreatesTheSchemaInWalMode) {
   Sql s(db);
   EXPECT_EQ(s.num("PRAGMA user_version"), kSchemaVersion);
   EXPECT_EQ(s.text("PRAGMA journal_mode"), "wal");
-  for (const char* t : {"sessions", "events", "telemetry", "kpis"}) {
+  for (const char* t : {"sessions", "events", "telemetry", "kpis", "commissioning"}) {
     EXPECT_EQ(
         s.num(std::string("SELECT COUNT(*) FROM sqlite_master WHERE type='table' AND name='") + t +
               "'"),
@@ -119,6 +119,107 @@ TEST(Store, CreatesTheSchemaInWalMode) {
             std::filesystem::perms(0750));
   migrate_file(db);  // idempotent
   EXPECT_EQ(s.num("PRAGMA user_version"), kSchemaVersion);
+}
+
+TEST(Store, AFileOfSchemaOneGetsTheCommissioningTableAndKeepsItsRows) {
+  TempDir d;
+  const std::string db = d.file("s.db");
+  migrate_file(db);
+  {
+    // What the first daemon left: schema 1, a session, no commissioning table.
+    Sql s(db);
+    ASSERT_EQ(s.exec("DROP TABLE commissioning; PRAGMA user_version = 1; INSERT INTO "
+                     "sessions(started_unix_s, daemon_version, config_file, config_hash, "
+                     "machine_id) VALUES (1.7e9, '0.1', 'c.toml', 'h', 'pump-1')"),
+              SQLITE_OK);
+  }
+  migrate_file(db);
+  Sql s(db);
+  EXPECT_EQ(s.num("PRAGMA user_version"), 2);
+  EXPECT_EQ(s.num("SELECT COUNT(*) FROM sessions WHERE machine_id = 'pump-1'"), 1);
+  EXPECT_EQ(s.num("SELECT COUNT(*) FROM commissioning"), 0);
+}
+
+static CommissioningRow commissioning_row(const char* kind, const char* outcome, std::uint64_t t_ns,
+                                          std::size_t record_bytes) {
+  CommissioningRow r;
+  r.t_ns = t_ns;
+  r.kind = kind;
+  r.outcome = outcome;
+  r.who.present = true;
+  r.who.uid = 1000;
+  r.who.role = boomdamp::ipc::Role::kTechnician;
+  copy_text(r.who.client, "boomdampctl");
+  r.result_json = std::string(R"({"kind":")") + kind + R"("})";
+  if (record_bytes > 0) {
+    r.record_format = "f64le t_s";
+    r.record.resize(record_bytes);
+    for (std::size_t i = 0; i < record_bytes; ++i) r.record[i] = static_cast<std::uint8_t>(i);
+  }
+  return r;
+}
+
+TEST(Store, CommissioningRecordsAreStoredWholeWithWhoAndTheirRawRecord) {
+  TempDir d;
+  const std::string db = d.file("s.db");
+  const SessionMeta m = meta();
+  {
+    SessionStore st(config(db), m);
+    st.start();
+    ASSERT_TRUE(eventually([&] { return st.session_id() > 0; }));
+    // A boom test's record is ~1 MB: it goes through as one row, byte for byte.
+    ASSERT_TRUE(st.push_commissioning(std::make_unique<CommissioningRow>(
+        commissioning_row("boom", "done", m.t0_mono_ns + 3'000'000'000ULL, 1'000'008))));
+    CommissioningRow aborted =
+        commissioning_row("valve", "aborted", m.t0_mono_ns + 1'000'000'000ULL, 72);
+    aborted.reason = "hold_to_run_released";
+    ASSERT_TRUE(st.push_commissioning(std::make_unique<CommissioningRow>(aborted)));
+    ASSERT_TRUE(st.push_commissioning(std::make_unique<CommissioningRow>(
+        commissioning_row("apply", "applied", m.t0_mono_ns + 4'000'000'000ULL, 0))));
+    ASSERT_FALSE(st.push_commissioning(nullptr));
+    ASSERT_TRUE(eventually([&] { return st.health().rows_written >= 3; }));
+    st.stop();
+  }
+  Sql s(db);
+  EXPECT_EQ(s.num("SELECT COUNT(*) FROM commissioning"), 3);
+  EXPECT_EQ(s.text("SELECT group_concat(kind || ':' || outcome, ',') FROM (SELECT kind, outcome "
+                   "FROM commissioning ORDER BY t_s)"),
+            "valve:aborted,boom:done,apply:applied");
+  EXPECT_EQ(s.num("SELECT length(record) FROM commissioning WHERE kind = 'boom'"), 1'000'008);
+  // Byte for byte: byte 1,000,000 (0-based) is 1,000,000 mod 256.
+  EXPECT_EQ(s.text("SELECT hex(substr(record, 1000001, 1)) FROM commissioning WHERE kind = 'boom'"),
+            "40");  // 1'000'000 % 256 = 64
+  EXPECT_EQ(s.text("SELECT reason FROM commissioning WHERE kind = 'valve'"),
+            "hold_to_run_released");
+  EXPECT_EQ(s.text("SELECT who_role || ' ' || who_uid || ' ' || who_client FROM commissioning "
+                   "WHERE kind = 'boom'"),
+            "technician 1000 boomdampctl");
+  EXPECT_EQ(s.text("SELECT record IS NULL AND record_format IS NULL FROM commissioning WHERE "
+                   "kind = 'apply'"),
+            "1");
+  EXPECT_NEAR(std::atof(s.text("SELECT t_s FROM commissioning WHERE kind = 'boom'").c_str()), 3.0,
+              1e-6);
+  EXPECT_EQ(s.text("SELECT result_json FROM commissioning WHERE kind = 'boom'"),
+            R"({"kind":"boom"})");
+}
+
+TEST(Store, ACommissioningSessionWrittenByATool) {
+  TempDir d;
+  const std::string db = d.file("s.db");
+  SessionMeta m = meta("sim:default.toml");
+  m.t0_mono_ns = 0;
+  m.t0_unix_s = 0;
+  const std::vector<CommissioningRow> rows = {
+      commissioning_row("valve", "done", 26'000'000'000ULL, 144),
+      commissioning_row("boom", "done", 55'000'000'000ULL, 72)};
+  const std::int64_t id = write_commissioning_session(db, m, rows);
+  EXPECT_EQ(id, 1);
+  EXPECT_EQ(write_commissioning_session(db, m, rows), 2);  // appends
+  Sql s(db);
+  EXPECT_EQ(s.num("SELECT COUNT(*) FROM commissioning WHERE session = 1"), 2);
+  EXPECT_EQ(s.text("SELECT end_reason || ' ' || ended_unix_s FROM sessions WHERE id = 1"),
+            "clean 55.0");
+  EXPECT_EQ(s.text("SELECT machine_id FROM sessions WHERE id = 2"), "sim:default.toml");
 }
 
 TEST(Store, RefusesAFileFromANewerDaemon) {

@@ -473,8 +473,10 @@ void IpcServer::run() {
         im.params = d.params;
         write_params();
         if (d.commission_apply) {
-          store_.push_commissioning(std::make_unique<store::CommissioningRow>(
-              apply_row(im.commissioning, who, d.params.c_N_per_m, d.params.d_Ns_per_m)));
+          auto row = std::make_unique<store::CommissioningRow>(
+              apply_row(im.commissioning, who, d.params.c_N_per_m, d.params.d_Ns_per_m));
+          row->t_ns = mono_ns();
+          store_.push_commissioning(std::move(row));
         }
         im.pending.add_params(c.id, d.id, d.cmd, who, std::move(d.reply),
                               im.params_written_gen + (im.params_dirty ? 1 : 0), seq, mono_ns());
