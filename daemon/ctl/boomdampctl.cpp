@@ -318,9 +318,11 @@ void print_commission(const json& c, const std::string& action) {
 }
 
 int commission_main(ipc::Connection& conn, const std::string& action, bool as_json) {
-  if (action == "stop") {
-    const json r = conn.command(ipc::cmd::kCommission, {{"action", "stop"}});
-    return r.value("ok", false) ? 0 : refused(r);
+  if (action == "stop" || action == "discard") {
+    const json r = conn.command(ipc::cmd::kCommission, {{"action", action}});
+    if (!r.value("ok", false)) return refused(r);
+    if (action == "discard") std::printf("discarded: the results are forgotten, apply refused\n");
+    return 0;
   }
   if (action == "apply") {
     const json r = conn.command(ipc::cmd::kCommission, {{"action", "apply"}});
@@ -445,11 +447,12 @@ int main(int argc, char** argv) try {
       "commission",
       "Commissioning (technicians): valve | boom run a test while this holds its hold-to-run "
       "control (Ctrl-C stops it, valve held); show | suggest print the results; apply sets the "
-      "suggested c, d; stop ends a test");
+      "suggested c, d; discard forgets the results; stop ends a test");
   commission
-      ->add_option("action", commission_action, "valve | boom | show | suggest | apply | stop")
+      ->add_option("action", commission_action,
+                   "valve | boom | show | suggest | apply | discard | stop")
       ->required()
-      ->check(CLI::IsMember({"valve", "boom", "show", "suggest", "apply", "stop"}));
+      ->check(CLI::IsMember({"valve", "boom", "show", "suggest", "apply", "discard", "stop"}));
   commission->add_flag("--json", commission_json_out, "Print the results as JSON");
 
   int sessions_limit = 50;

@@ -184,6 +184,12 @@ bool ReadCommissioningFromDb(const std::string& path, std::int64_t id, Commissio
     static const json kNone = json::object();
     const json r = json::parse(Text(st.get(), 7), nullptr, false);
     const json& result = r.is_object() ? r : kNone;
+    if (kind == "discard") {
+      out->discarded = out->valve_test.present || out->boom_test.present;
+      out->discarded_t_s = t_s;
+      out->discarded_who = who;
+      continue;
+    }
     if (kind == "apply") {
       out->applied = out->boom_test.present;
       out->applied_t_s = t_s;
@@ -210,6 +216,7 @@ bool ReadCommissioningFromDb(const std::string& path, std::int64_t id, Commissio
       continue;
     }
     shown = t;
+    out->discarded = false;  // a discard counts only after the tests it discards
     if (valve) {
       ReadValve(result, &out->valve);
     } else {

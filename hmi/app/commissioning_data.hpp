@@ -73,6 +73,11 @@ struct CommissioningData {
   bool applied = false;  // the last boom test's suggestion applied after it
   double applied_t_s = kNoValue, applied_c_N_per_m = kNoValue, applied_d_Ns_per_m = kNoValue;
   std::string applied_who;
+  // The technician discarded the results after the tests shown (boomdampctl commission discard,
+  // the wizard's DISCARD).
+  bool discarded = false;
+  double discarded_t_s = kNoValue;
+  std::string discarded_who;
 };
 
 // False with *error when the file or the session is not there, or the file is older than the

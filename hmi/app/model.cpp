@@ -193,7 +193,11 @@ void AppModel::OnTelemetry(const Telemetry& t, double now_s) {
   if (t.loop_overruns) loop_overruns_ = *t.loop_overruns;
   if (t.loop_period_max_ms) loop_period_max_ms_ = *t.loop_period_max_ms;
   if (t.valve_adaptation) valve_adaptation_ = t.valve_adaptation;
-  if (t.commissioning) commissioning_ = t.commissioning;
+  if (t.commissioning) {
+    commissioning_ = t.commissioning;
+    if (commissioning_->running == "valve") wizard_step_ = WizardStep::kValve;
+    if (commissioning_->running == "boom") wizard_step_ = WizardStep::kBoom;
+  }
   if (t.machine) machine_ = *t.machine;
   Touch();
 }
@@ -513,6 +517,13 @@ void AppModel::CommissionApply(double now_s) {
   Command c{Command::Kind::kCommission};
   c.name = "apply";
   Send(c, "commission_apply", now_s);
+}
+
+void AppModel::CommissionDiscard(double now_s) {
+  Command c{Command::Kind::kCommission};
+  c.name = "discard";
+  Send(c, "commission_discard", now_s);
+  wizard_step_ = WizardStep::kValve;
 }
 
 void AppModel::RequestSessions(double now_s) {

@@ -110,6 +110,10 @@ struct CommissioningInfo {
   std::optional<double> suggested_c_N_per_m, suggested_d_Ns_per_m, predicted_settle_s;
 };
 
+// The technician's commissioning wizard (issue 17): the step the panel shows. UI state only: the
+// daemon knows the tests and their results, not which step a display is on.
+enum class WizardStep : std::uint8_t { kValve = 0, kBoom = 1, kSuggest = 2 };
+
 // The machine's work around the C-joint (issue 18), as telemetry's `pump`, `pose` and `schedule`
 // say. States: "absent" (never heard: a machine without them), "ok", "lost" (heard, now not).
 struct MachineInfo {
@@ -171,7 +175,7 @@ struct Command {
     kAck,
     kSessions,
     kSession,     // session_id
-    kCommission,  // name = "valve" | "boom" | "hold" | "stop" | "apply"
+    kCommission,  // name = "valve" | "boom" | "hold" | "stop" | "apply" | "discard"
   };
   Command() = default;
   explicit Command(Kind k) : kind(k) {}
@@ -293,7 +297,14 @@ class AppModel {
   void CommissionHeld(const std::string& test, double now_s);
   void CommissionRelease(double now_s);
   void CommissionApply(double now_s);
+  // Forgets the daemon's results (it refuses apply until the next boom test; the store keeps
+  // them, with the discard and who); the wizard starts again at its first step.
+  void CommissionDiscard(double now_s);
   bool CommissionHolding() const { return !commission_held_.empty(); }
+  // The wizard's step. It follows a test the daemon runs (started here or by boomdampctl), so
+  // that the panel always shows the test that moves the boom.
+  WizardStep wizard_step() const { return wizard_step_; }
+  void WizardGo(WizardStep s) { wizard_step_ = s; }
 
   const std::vector<ParamEntry>& params() const { return params_; }
   const ParamEntry* FindParam(const std::string& name) const;
@@ -400,6 +411,7 @@ class AppModel {
   std::optional<CommissioningInfo> commissioning_;
   MachineInfo machine_;
   std::string commission_held_;  // the test whose control is held ("" = none)
+  WizardStep wizard_step_ = WizardStep::kValve;
   double commission_hold_sent_s_ = -1e9;
   double loop_period_max_ms_ = kNaN;
 

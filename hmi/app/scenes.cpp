@@ -248,8 +248,12 @@ const std::vector<SceneSpec>& Scenes() {
        "tuning, sessions",
        1280, 800, false, Role::kTechnician},
       {"commissioning",
-       "technician screen without a plant file: the valve measured, a boom test running, "
-       "the suggestion of an earlier boom test",
+       "technician screen without a plant file: the commissioning wizard's step 2, the valve "
+       "measured, a boom test running",
+       1280, 800, false, Role::kTechnician},
+      {"commissioning_suggest",
+       "the commissioning wizard's last step: the suggestion beside the c, d in use, DISCARD and "
+       "APPLY",
        1280, 800, false, Role::kTechnician},
       {"compact_technician", "800x480 technician: the settings page, the same refusal", 800, 480,
        false, Role::kTechnician},
@@ -450,14 +454,15 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     f.first_fault = "valve_fault";
     f.fault_action = f.fault_details[0].action;
     Feed(m, f);
-  } else if (name == "commissioning") {
+  } else if (name == "commissioning" || name == "commissioning_suggest") {
     // The boom at rest, damping off: what `integration.commission` measured on the default
-    // plant, the boom test 40 % through.
+    // plant, the boom test 40 % through; or both tests done, on the wizard's last step.
+    const bool suggest = name == "commissioning_suggest";
     CommissioningInfo ci;
-    ci.running = "boom";
-    ci.state = "running";
-    ci.progress = 0.4;
-    ci.last = "valve done";
+    ci.running = suggest ? "none" : "boom";
+    ci.state = suggest ? "done" : "running";
+    ci.progress = suggest ? 1.0 : 0.4;
+    ci.last = suggest ? "boom done" : "valve done";
     ci.dead_band = 0.0392;
     ci.offset = 0.0108;
     ci.hysteresis = 0.0088;
@@ -465,10 +470,12 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     ci.suggested_c_N_per_m = 9.88e5;
     ci.suggested_d_Ns_per_m = 1.02e6;
     ci.predicted_settle_s = 0.98;
+    if (suggest) ci.modes_hz.push_back(7.58);
     o.commissioning = ci;
     o.swing = {kNow + 10, 0, INFINITY};
     Feed(m, o);
     m->screen = Screen::kTechnician;
+    if (suggest) m->WizardGo(WizardStep::kSuggest);
   } else if (name == "technician" || name == "compact_technician" ||
              name == "compact_tech_sessions") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

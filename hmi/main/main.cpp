@@ -306,6 +306,7 @@ nlohmann::json CommissioningReportJson(const CommissioningData& c) {
             {"suggested_d_Ns_per_m", num(b.d_Ns_per_m)},
             {"predicted_settle_s", num(b.predicted_settle_s)}}},
           {"applied", c.applied},
+          {"discarded", c.discarded},
           {"applied_c_N_per_m", num(c.applied_c_N_per_m)},
           {"applied_d_Ns_per_m", num(c.applied_d_Ns_per_m)}};
 }

@@ -256,6 +256,9 @@ void DrawBoom(const CommissioningData& c, ViewContext& ctx, ImVec2 p0, ImVec2 p1
     suggestion += " " + b.suggestion_reason;
   }
   std::string applied = "no";
+  if (c.discarded) {
+    applied = "no: discarded at " + Fmt(c.discarded_t_s, 1) + " s by " + c.discarded_who;
+  }
   if (c.applied) {
     applied = "at " + Fmt(c.applied_t_s, 1) + " s by " + c.applied_who + ": c " +
               Fmt(c.applied_c_N_per_m, 0, 1e3) + ", d " + Fmt(c.applied_d_Ns_per_m, 0, 1e3);

@@ -97,7 +97,9 @@ void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
   DrawSettingsPanel(m, ctx,
                     {ImVec2(g, top.y + limits_h + g), ImVec2(left_w, avail_h - limits_h - g)});
   const float rx = g + left_w + g;
-  const float tune_h = ctx.Px(210);
+  // The commissioning wizard says what each step will do before it moves the boom: more lines.
+  const bool wizard = m.tune().state == TuneState::kNone && m.commissioning().has_value();
+  const float tune_h = ctx.Px(wizard ? 300 : 210);
   const float sessions_h = (avail_h - tune_h - 2 * g) * 0.42f;
   DrawTuningPanel(m, ctx, {ImVec2(rx, top.y), ImVec2(right_w, tune_h)});
   DrawSessionsPanel(m, ctx, {ImVec2(rx, top.y + tune_h + g), ImVec2(right_w, sessions_h)});

@@ -72,6 +72,7 @@ def ipc():
         ("session", {"id": 1, "telemetry": True, "max_rows": 1000}),
         ("commission", {"action": "valve"}), ("commission", {"action": "hold"}),
         ("commission", {"action": "show"}), ("commission", {"action": "apply"}),
+        ("commission", {"action": "discard"}),
         ("commission", {"action": "stop"}),
     ]
     def server_side(name, data):

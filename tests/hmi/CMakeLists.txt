@@ -27,7 +27,8 @@ target_link_libraries(hmi_golden_check PRIVATE boomdamp_hmi_backend nlohmann_jso
 set(HMI_SCENES
   standby damping hold_sensor_timeout compact_hold fault_sensor_timeout degraded_gauges
   fault_valve fault_superseded stale_link refused technician compact_damping compact_fault
-  night_damping compact_technician compact_tech_sessions trend commissioning pumping
+  night_damping compact_technician compact_tech_sessions trend commissioning commissioning_suggest
+  pumping
   compact_pumping)
 list(JOIN HMI_SCENES "," HMI_SCENES_CSV)
 add_test(NAME hmi.golden.every_scene_tested

@@ -179,6 +179,35 @@ TEST(Model, ACommissioningTestStartsOnPressHoldsWhileHeldAndStopsOnRelease) {
   EXPECT_EQ(m.commissioning()->suggested_c_N_per_m, 9.9e5);
 }
 
+TEST(Model, TheWizardFollowsTheRunningTestAndStartsAgainAfterADiscard) {
+  AppModel m = Connected(0);
+  m.OnWelcome(Role::kTechnician, FixtureParams(), 0);
+  EXPECT_EQ(m.wizard_step(), WizardStep::kValve);
+  m.WizardGo(WizardStep::kSuggest);
+  // A boom test started elsewhere (boomdampctl): the panel shows the test that moves the boom.
+  Telemetry tm = Sample(170e3);
+  CommissioningInfo ci;
+  ci.running = "boom";
+  tm.commissioning = ci;
+  m.OnTelemetry(tm, 0.1);
+  EXPECT_EQ(m.wizard_step(), WizardStep::kBoom);
+  // Done: the technician moves on; the daemon's telemetry no longer moves the wizard.
+  ci.running = "none";
+  ci.suggested_c_N_per_m = 9.9e5;
+  tm.commissioning = ci;
+  m.WizardGo(WizardStep::kSuggest);
+  m.OnTelemetry(tm, 0.2);
+  EXPECT_EQ(m.wizard_step(), WizardStep::kSuggest);
+  m.TakeOutbox();
+  m.CommissionDiscard(0.3);
+  const auto out = m.TakeOutbox();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].kind, Command::Kind::kCommission);
+  EXPECT_EQ(out[0].name, "discard");
+  EXPECT_TRUE(m.Pending("commission_discard"));
+  EXPECT_EQ(m.wizard_step(), WizardStep::kValve);
+}
+
 TEST(Model, JogLostLinkNeedsAReleaseBeforeItMovesAgain) {
   AppModel m = Connected(0);
   m.SetJogInput(-1, 0);

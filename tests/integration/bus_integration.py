@@ -223,6 +223,9 @@ def check_commissioning_records(bin_dir, store, expected, valve, boom, suggestio
         if kind == "apply":
             assert abs(r["c_N_per_m"] / suggestion["suggested_c_N_per_m"] - 1) < 1e-9, r
             continue
+        if kind == "discard":
+            assert r["boom"]["identified_frequencies_hz"] == boom["identified_frequencies_hz"], r
+            continue
         assert fmt.startswith("f64le t_s command"), fmt
         assert size and size % (9 * 8) == 0, (kind, size)
         if outcome == "aborted":
@@ -244,6 +247,7 @@ def check_commissioning_records(bin_dir, store, expected, valve, boom, suggestio
     # The report shows the last tests that were done; the killed valve test after them is counted.
     assert page["valve_test"]["outcome"] == "done", page["valve_test"]
     assert page["valve_test"]["aborted_after"] >= 1 and page["applied"], page
+    assert page["discarded"], page
 
 
 def test_commission(bin_dir, assets, _):
@@ -327,6 +331,12 @@ def test_commission(bin_dir, assets, _):
         assert c["last"] == "valve aborted: hold_to_run_released", c
         assert rig.truth()[-1]["valve_enable"] == 0, rig.truth()[-1]
 
+        # Discarded: the results are forgotten, apply is refused until the next boom test.
+        subprocess.run([*ctl, "commission", "discard"], check=True, timeout=20)
+        out = subprocess.run([*ctl, "commission", "apply"], capture_output=True, text=True,
+                             timeout=20)
+        assert out.returncode != 0 and "run the boom test first" in out.stderr + out.stdout, out
+
         rig.stop_daemon()
         import sqlite3
         db = sqlite3.connect(f"file:{store}?mode=ro", uri=True)
@@ -342,7 +352,8 @@ def test_commission(bin_dir, assets, _):
         assert [r[:2] for r in rows] == expected_rows, (rows, expected_rows)
         assert applied, "the applied c is not audited"
         check_commissioning_records(bin_dir, store, expected_rows[:applied_at] +
-                                    [("apply", "applied")] + expected_rows[applied_at:], v, b, g)
+                                    [("apply", "applied")] + expected_rows[applied_at:] +
+                                    [("discard", "discarded")], v, b, g)
     finally:
         rig.close()
         shutil.rmtree(directory, ignore_errors=True)

@@ -265,9 +265,9 @@ std::vector<Row> table() {
       {"commission apply without a suggestion", command("commission", {{"action", "apply"}}), kTech,
        kStandby, Action::kRefuse, code::kRefused, "run the boom test first"},
       {"commission without an action", command("commission"), kTech, kStandby, Action::kRefuse,
-       code::kInvalid, "valve, boom, hold, stop, show or apply"},
+       code::kInvalid, "valve, boom, hold, stop, show, apply or discard"},
       {"commission fly", command("commission", {{"action", "fly"}}), kTech, kStandby,
-       Action::kRefuse, code::kInvalid, "valve, boom, hold, stop, show or apply"},
+       Action::kRefuse, code::kInvalid, "valve, boom, hold, stop, show, apply or discard"},
       {"commission, extra argument", command("commission", {{"action", "show"}, {"x", 1}}), kTech,
        kStandby, Action::kRefuse, code::kInvalid, "unknown argument 'x'"},
       // the envelope
@@ -456,10 +456,25 @@ TEST(CommandHandler, CommissioningStartsOneTestAndAppliesTheSuggestionAudited) {
   EXPECT_EQ(d.params.d_Ns_per_m, 1.3e6);
   ASSERT_EQ(d.audit.size(), 2U);
   EXPECT_STREQ(d.audit[0].kind, "param_changed");
+  EXPECT_TRUE(d.commission_apply) << "the apply is a commissioning record besides";
   // A suggestion outside the limits of now (changed since) is refused like any set.
   ctx.commission_suggestion = std::pair{9e6, 1.3e6};
   EXPECT_EQ(decide_command(command("commission", {{"action", "apply"}}), ctx).action,
             Action::kRefuse);
+  // Discard: audited, not while a test runs, not for an operator; a plain `set` is no apply.
+  d = decide_command(command("commission", {{"action", "discard"}}), ctx);
+  EXPECT_EQ(d.action, Action::kRefuse) << "a test is still running";
+  ctx.commission_running = false;
+  d = decide_command(command("commission", {{"action", "discard"}}), ctx);
+  ASSERT_EQ(d.action, Action::kCommission);
+  EXPECT_EQ(d.commission_op, CommandDecision::CommissionOp::kDiscard);
+  ASSERT_EQ(d.audit.size(), 1U);
+  EXPECT_STREQ(d.audit[0].detail, "discard");
+  EXPECT_EQ(decide_command(command("commission", {{"action", "discard"}}),
+                           context(Role::kOperator, State::kStandby))
+                .action,
+            Action::kRefuse);
+  EXPECT_FALSE(decide_command(command("set", {{"c_N_per_m", 1e6}}), ctx).commission_apply);
 }
 
 }  // namespace

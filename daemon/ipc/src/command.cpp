@@ -244,6 +244,10 @@ class Decider {
       d_.audit.push_back(command_row("commission", "stop"));
     } else if (action == "show") {
       d_.commission_op = Op::kShow;
+    } else if (action == "discard") {
+      if (ctx_.commission_running) return refuse(ipc::code::kRefused, "a test is running");
+      d_.commission_op = Op::kDiscard;
+      d_.audit.push_back(command_row("commission", "discard"));
     } else if (action == "apply") {
       if (!ctx_.commission_suggestion) {
         return refuse(ipc::code::kRefused, "no suggestion to apply: run the boom test first");
@@ -257,7 +261,8 @@ class Decider {
       return out;
     } else {
       return refuse(ipc::code::kInvalid,
-                    "commission needs \"action\": valve, boom, hold, stop, show or apply");
+                    "commission needs \"action\": valve, boom, hold, stop, show, apply or "
+                    "discard");
     }
     d_.action = Action::kCommission;
     return std::move(d_);

@@ -81,6 +81,20 @@ store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who,
   return row;
 }
 
+store::CommissioningRow discard_row(const Commissioning& c, const store::Who& who) {
+  store::CommissioningRow row;
+  row.kind = "discard";
+  row.outcome = "discarded";
+  row.who = who;
+  json r{{"kind", "discard"},
+         {"outcome", "discarded"},
+         {"valve", c.valve ? commission::valve_json(*c.valve) : json(nullptr)},
+         {"boom", c.boom ? commission::boom_json(*c.boom) : json(nullptr)},
+         {"suggestion", c.suggestion ? commission::suggestion_json(*c.suggestion) : json(nullptr)}};
+  row.result_json = r.dump();
+  return row;
+}
+
 json commission_json(const Commissioning& c, const loop::LoopStatus& s) {
   const auto state =
       static_cast<commission::TestState>(s.test_state.load(std::memory_order_acquire));

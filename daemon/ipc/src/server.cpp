@@ -549,6 +549,19 @@ void IpcServer::run() {
             audit_rows();
             c.conn.send(ipc::make_reply(d.id));
             return;
+          case CommandDecision::CommissionOp::kDiscard: {
+            auto row =
+                std::make_unique<store::CommissioningRow>(discard_row(im.commissioning, who));
+            row->t_ns = mono_ns();
+            store_.push_commissioning(std::move(row));
+            im.commissioning.valve.reset();
+            im.commissioning.boom.reset();
+            im.commissioning.suggestion.reset();
+            im.commissioning.last = "discarded";
+            audit_rows();
+            c.conn.send(ipc::make_reply(d.id, {{"discarded", true}}));
+            return;
+          }
           case CommandDecision::CommissionOp::kShow:
             c.conn.send(
                 ipc::make_reply(d.id, {{"commission", commission_json(im.commissioning, status)}}));

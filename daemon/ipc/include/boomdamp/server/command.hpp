@@ -77,7 +77,7 @@ struct CommandDecision {
   bool session_telemetry = false;             // kSession: with its telemetry rows
   std::int64_t session_max_rows = 1'000'000;  // kSession: at most this many telemetry rows
 
-  enum class CommissionOp : std::uint8_t { kStart, kHold, kStop, kShow };
+  enum class CommissionOp : std::uint8_t { kStart, kHold, kStop, kShow, kDiscard };
   CommissionOp commission_op = CommissionOp::kShow;                    // kCommission
   commission::TestKind commission_kind = commission::TestKind::kNone;  // kStart
   bool commission_apply = false;  // kParams: `commission apply` (a commissioning row besides)

@@ -33,6 +33,8 @@ std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
 // and of the technician applying the suggestion (c, d and the fit it came from).
 store::CommissioningRow commissioning_row(const Commissioning& c, const commission::TestSignal& t,
                                           const control::ControllerParams& p);
+// The technician discarding the results: what was discarded, and who.
+store::CommissioningRow discard_row(const Commissioning& c, const store::Who& who);
 store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who, double c_N_per_m,
                                   double d_Ns_per_m);
 

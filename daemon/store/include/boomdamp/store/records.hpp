@@ -75,8 +75,8 @@ struct KpiRow {
 // the IPC thread, which is not real-time; the writer frees it once committed.
 struct CommissioningRow {
   std::uint64_t t_ns = 0;  // CLOCK_MONOTONIC: the test's end (or the apply)
-  std::string kind;        // valve | boom | apply
-  std::string outcome;     // done | aborted | applied
+  std::string kind;        // valve | boom | apply | discard
+  std::string outcome;     // done | aborted | applied | discarded
   std::string reason;      // why aborted, or why the analysis refused (empty otherwise)
   Who who;
   std::string result_json;    // commission/record.hpp: figures, fit, suggestion, drawing

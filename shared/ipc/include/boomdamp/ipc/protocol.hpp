@@ -214,7 +214,9 @@ inline constexpr std::string_view kSessions = "sessions";
 inline constexpr std::string_view kSession = "session";
 // Issue 17, technicians only: {"action": "valve" | "boom"} starts a test (STANDBY only),
 // "hold" is the hold-to-run control's heartbeat (every 100 ms while the test runs), "stop" ends
-// it, "show" gives the test's progress and the last results, "apply" sets the suggested c, d.
+// it, "show" gives the test's progress and the last results, "apply" sets the suggested c, d,
+// "discard" forgets the results (the technician's "not this one": apply is refused until the next
+// boom test; the store keeps the records, with the discard and who).
 inline constexpr std::string_view kCommission = "commission";
 }  // namespace cmd
 
