@@ -215,6 +215,17 @@ void print_status(const json& st) {
       std::printf("             proposed [valve_curve] command = [%s]\n", cmd.c_str());
     }
   }
+  if (st.contains("pump") || st.contains("pose")) {
+    // Issue 18: what the daemon hears of the pump and the inclinometers, and the schedule.
+    const std::string m = machine_text(st);
+    std::printf("machine      %s\n", m.empty() ? "no pump or inclinometer heard" : m.c_str() + 2);
+  }
+  if (st.contains("schedule")) {
+    const json& sc = st["schedule"];
+    std::printf("schedule     %s, %d points%s\n", sc.value("enabled", false) ? "on" : "off",
+                sc.value("points", 0),
+                sc.value("active", false) ? ", c and d from the pose now" : "");
+  }
   const json& s = st["store"];
   if (!s.value("enabled", false)) {
     std::printf("store        off\n");

@@ -420,6 +420,14 @@ def test_pumping(bin_dir, assets, _):
             assert tel["pump"]["strokes"] >= 1 and tel["pump"]["delivery_rate_m3_h"] > 0, tel
             assert tel["pose"]["state"] == "ok", tel["pose"]
             assert all(abs(a) < 3.0 for a in tel["pose"]["inclination_deg"]), tel["pose"]
+            # The technician's `status` says the same (JSON and text).
+            st = json.loads(subprocess.check_output([*ctl, "status", "--json"], timeout=10))
+            assert st["pump"]["state"] == "ok" and st["pose"]["state"] == "ok", st
+            assert st["schedule"]["points"] >= 0 and "enabled" in st["schedule"], st["schedule"]
+            text = subprocess.check_output([*ctl, "status"], text=True, timeout=10)
+            machine = [ln for ln in text.splitlines() if ln.startswith("machine")]
+            print("status: %s" % machine)
+            assert machine and "pump on" in machine[0] and "pose" in machine[0], text
             rig.wait(lambda: rig.sim_status()["sim_time_s"] > end_s + 0.5, end_s + 15,
                      "the end of the pumping")
             rows = rig.truth()

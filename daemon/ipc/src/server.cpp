@@ -373,6 +373,8 @@ void IpcServer::run() {
         {"ipc", ipc_stats_json(im.stats)},
         {"valve_adaptation", valve_adaptation_json(status, im.params)},
     });
+    // The pump, the pose and the schedule (issue 18) as the last telemetry sample has them.
+    j.update(machine_json(im.last_sample, im.params));
     return j;
   };
 

@@ -113,10 +113,17 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
         {"dead_band_shift", ctx.valve_dead_band_shift},
         {"excited_s", ctx.valve_excited_s}}},
   };
+  out.update(machine_json(s, p));
+  if (ctx.commissioning != nullptr) out["commissioning"] = *ctx.commissioning;
+  return out;
+}
+
+json machine_json(const loop::TelemetrySample& s, const control::ControllerParams& p) {
   const loop::MachineState& m = s.machine;
   const auto link_state = [](bool heard, bool fresh) {
     return !heard ? "absent" : fresh ? "ok" : "lost";
   };
+  json out = json::object();
   out["pump"] = {{"state", link_state(m.pump_heard, m.pump_fresh)},
                  {"pumping", m.pump.pumping != 0},
                  {"line_filled", m.pump.line_filled != 0},
@@ -129,7 +136,6 @@ json telemetry_json(const loop::TelemetrySample& s, const hub::Kpi& kpi,
                    m.pose.inclination_d_deg}}};
   out["schedule"] = {
       {"enabled", p.schedule_enabled >= 0.5}, {"active", s.scheduled}, {"points", p.schedule.size}};
-  if (ctx.commissioning != nullptr) out["commissioning"] = *ctx.commissioning;
   return out;
 }
 

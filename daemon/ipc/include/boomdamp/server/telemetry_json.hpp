@@ -43,4 +43,9 @@ struct TelemetryContext {
 nlohmann::json telemetry_json(const loop::TelemetrySample& sample, const hub::Kpi& kpi,
                               const TelemetryContext& ctx);
 
+// The machine's work around the C-joint (issue 18) as telemetry and the status carry it: an
+// object with "pump", "pose" and "schedule" (protocol.hpp).
+nlohmann::json machine_json(const loop::TelemetrySample& sample,
+                            const control::ControllerParams& params);
+
 }  // namespace boomdamp::server

@@ -157,7 +157,8 @@
 //  "overruns","uptime_s","role" (the caller's),"params":{"c_N_per_m",...every name: value},
 //  "jog_rate_m_s","clients","telemetry_rate_hz",
 //  "store":{"ok","error","path","session_id","rows_written","dropped","queue_high_water",
-//           "telemetry_ring_high_water","telemetry_ring_capacity"}}
+//           "telemetry_ring_high_water","telemetry_ring_capacity"},
+//  "valve_adaptation":{...}, and "pump", "pose", "schedule" as in telemetry (issue 18)}
 //
 // ---- Roles ----------------------------------------------------------------------------------
 // On the Unix socket the role comes from the peer's uid, gid and supplementary groups
