@@ -255,7 +255,7 @@ void write_commission_db(const std::string& path, const std::string& plant_path,
     row.who.present = true;
     row.who.role = boomdamp::ipc::Role::kTechnician;
     boomdamp::store::copy_text(row.who.client, "boomdamp-sim commission");
-    row.result_json = run->kept->result.dump();
+    row.result_json = run->kept->result_json;
     if (!run->kept->record.empty()) {
       row.record_format = commission::kRecordFormat;
       row.record = run->kept->record;

@@ -316,14 +316,15 @@ TEST(CommissionRecord, AValveTestIsKeptWithItsFiguresDrawingAndRecord) {
   for (const EdgeLine& l : f.lines) line_points += l.points;
   EXPECT_EQ(used, line_points);
   const KeptTest k = keep_test(t, &f, nullptr, nullptr, p.valve_curve);
+  const nlohmann::json r = nlohmann::json::parse(k.result_json);
   EXPECT_EQ(k.kind, "valve");
   EXPECT_EQ(k.outcome, "done");
   EXPECT_TRUE(k.reason.empty());
-  EXPECT_EQ(k.result["valve"]["valve_dead_band"].get<double>(), f.dead_band);
-  EXPECT_EQ(k.result["plan"]["piston_travel_max_m"].get<double>(), 0.02);
-  EXPECT_EQ(k.result["drawing"]["valve"]["steps"]["command"].size(), t.step_count());
-  EXPECT_EQ(k.result["drawing"]["valve"]["lines"].size(), 4u);
-  EXPECT_NEAR(k.result["drawing"]["valve"]["config_edge_positive"].get<double>(),
+  EXPECT_EQ(r["valve"]["valve_dead_band"].get<double>(), f.dead_band);
+  EXPECT_EQ(r["plan"]["piston_travel_max_m"].get<double>(), 0.02);
+  EXPECT_EQ(r["drawing"]["valve"]["steps"]["command"].size(), t.step_count());
+  EXPECT_EQ(r["drawing"]["valve"]["lines"].size(), 4u);
+  EXPECT_NEAR(r["drawing"]["valve"]["config_edge_positive"].get<double>(),
               control::invert_valve_curve(p.valve_curve, 1e-9, 0), 1e-12);
   EXPECT_EQ(k.record.size(), t.sample_count() * kRecordColumns * sizeof(double));
   EXPECT_EQ(unpack_record(k.record).back().t_s, t.sample(t.sample_count() - 1).t_s);
@@ -339,13 +340,14 @@ TEST(CommissionRecord, AnAbortedTestIsKeptWithItsReasonAndNoAnalysis) {
   for (int i = 0; i < 100; ++i) v.step(t.step(v.m(), 0.002), 0.002);
   t.abort(AbortReason::kReleased);
   const KeptTest k = keep_test(t, nullptr, nullptr, nullptr, config_params().valve_curve);
+  const nlohmann::json r = nlohmann::json::parse(k.result_json);
   EXPECT_EQ(k.kind, "boom");
   EXPECT_EQ(k.outcome, "aborted");
   EXPECT_EQ(k.reason, "hold_to_run_released");
-  EXPECT_EQ(k.result["abort_reason"], "hold_to_run_released");
-  EXPECT_TRUE(k.result["boom"].is_null());
-  EXPECT_TRUE(k.result["suggestion"].is_null());
-  EXPECT_FALSE(k.result["drawing"].contains("boom"));
+  EXPECT_EQ(r["abort_reason"], "hold_to_run_released");
+  EXPECT_TRUE(r["boom"].is_null());
+  EXPECT_TRUE(r["suggestion"].is_null());
+  EXPECT_FALSE(r["drawing"].contains("boom"));
   EXPECT_EQ(k.record.size(), t.sample_count() * kRecordColumns * sizeof(double));
 }
 

@@ -150,7 +150,7 @@ KeptTest keep_test(const TestSignal& t, const ValveFit* valve, const BoomFit* bo
     k.reason = boom->reason;
   }
   const TestPlan& plan = t.plan();
-  json& r = k.result;
+  json r;
   r = {{"kind", k.kind},
        {"outcome", k.outcome},
        {"abort_reason", done ? json(nullptr) : json(k.reason)},
@@ -176,6 +176,7 @@ KeptTest keep_test(const TestSignal& t, const ValveFit* valve, const BoomFit* bo
     if (boom != nullptr) drawing["boom"] = boom_drawing_json(*boom);
   }
   r["drawing"] = std::move(drawing);
+  k.result_json = r.dump();
   if (t.sample_count() > 0) k.record = pack_record(std::span(&t.sample(0), t.sample_count()));
   return k;
 }

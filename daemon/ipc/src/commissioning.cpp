@@ -57,7 +57,7 @@ store::CommissioningRow commissioning_row(const Commissioning& c, const commissi
   row.outcome = std::move(k.outcome);
   row.reason = std::move(k.reason);
   row.who = c.who;
-  row.result_json = k.result.dump();
+  row.result_json = std::move(k.result_json);
   if (!k.record.empty()) {
     row.record_format = commission::kRecordFormat;
     row.record = std::move(k.record);

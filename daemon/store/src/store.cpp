@@ -179,7 +179,7 @@ bool SessionStore::push_kpi(const KpiRow& k) noexcept {
 bool SessionStore::push_commissioning(std::unique_ptr<CommissioningRow> row) noexcept {
   if (!config_.enabled || !row) return false;
   if (!commissioning_.push(row.get())) return false;
-  row.release();  // the writer's now
+  static_cast<void>(row.release());  // the writer's now (it deletes the row once committed)
   return true;
 }
 std::optional<std::uint64_t> SessionStore::push_ipc_event(const EventRow& e) noexcept {

@@ -39,14 +39,14 @@ nlohmann::json valve_drawing_json(const ValveFit& v, const control::ValveCurve& 
 nlohmann::json boom_drawing_json(const BoomFit& b);
 
 // One ended test as it is kept: kind (valve | boom), outcome (done | aborted), the reason (the
-// abort's, or the analysis's refusal), the result JSON - {"kind", "outcome", "abort_reason",
-// "duration_s", "piston_travel_max_m", "piston_speed_max_m_s", "plan": {the bounds},
-// "valve"|"boom"+"suggestion": the figures above, "drawing": {"valve"|"boom": ...}} - and the
-// raw record packed. `valve` for a valve test, `boom` and `suggestion` for a boom test (null when
-// aborted: no analysis ran).
+// abort's, or the analysis's refusal), the result JSON, serialised - {"kind", "outcome",
+// "abort_reason", "duration_s", "piston_travel_max_m", "piston_speed_max_m_s", "plan": {the
+// bounds}, "valve"|"boom"+"suggestion": the figures above, "drawing": {"valve"|"boom": ...}} - and
+// the raw record packed. `valve` for a valve test, `boom` and `suggestion` for a boom test (null
+// when aborted: no analysis ran).
 struct KeptTest {
   std::string kind, outcome, reason;
-  nlohmann::json result;
+  std::string result_json;  // the result, serialised (as the store keeps it)
   std::vector<std::uint8_t> record;
 };
 KeptTest keep_test(const TestSignal& t, const ValveFit* valve, const BoomFit* boom,
