@@ -328,7 +328,51 @@ void print_commission(const json& c, const std::string& action) {
   }
 }
 
-int commission_main(ipc::Connection& conn, const std::string& action, bool as_json) {
+// `commission point`: the last boom test's suggestion at the pose the boom stood in, as a
+// [[schedule.point]] of the daemon config (issue 18 SS2): commissioning at a few poses - folded,
+// horizontal, steep; the line empty and full - is how a pump gets its schedule without a plant
+// file. Refused without a suggestion, or when the inclinometers were not heard at the test.
+int commission_point(const json& c, const std::string& name) {
+  const json g = c.value("suggestion", json());
+  const json pose = c.value("boom_pose", json());
+  if (!g.is_object() || !g.value("ok", false)) {
+    std::fprintf(stderr, "boomdampctl: no suggestion: run `boomdampctl commission boom` first\n");
+    return kExitRefused;
+  }
+  if (!pose.is_object() || !pose.contains("inclination_deg") ||
+      pose["inclination_deg"].size() != 4) {
+    std::fprintf(stderr,
+                 "boomdampctl: the boom test had no pose (no fresh BOOM_POSE from the "
+                 "inclinometers): a schedule point needs one\n");
+    return kExitRefused;
+  }
+  const json& a = pose["inclination_deg"];
+  const std::string line = pose.value("line", "unknown");
+  char inc[96];
+  std::snprintf(inc, sizeof inc, "%.2f, %.2f, %.2f, %.2f", a[0].get<double>(), a[1].get<double>(),
+                a[2].get<double>(), a[3].get<double>());
+  std::string modes;
+  if (c.contains("boom") && c["boom"].is_object()) {
+    for (const auto& f : c["boom"].value("identified_frequencies_hz", json::array())) {
+      char b[16];
+      std::snprintf(b, sizeof b, "%s%.3f", modes.empty() ? "" : " ", f.get<double>());
+      modes += b;
+    }
+  }
+  const std::string label = name.empty() ? std::string("commissioned at ") + inc + " deg" : name;
+  std::printf("[[schedule.point]]\n");
+  std::printf("name = \"%s\"  # boomdampctl commission point: modes %s Hz, settle %.2f s\n",
+              label.c_str(), modes.c_str(), g.value("predicted_settle_s", 0.0));
+  std::printf("inclination_deg = [%s]\n", inc);
+  // No pump heard: the point holds for either fill (the config's "any").
+  std::printf("line = \"%s\"\n", line == "full" || line == "empty" ? line.c_str() : "any");
+  std::printf("c_N_per_m = %.4g\n", g.value("suggested_c_N_per_m", 0.0));
+  std::printf("d_Ns_per_m = %.4g\n", g.value("suggested_d_Ns_per_m", 0.0));
+  return 0;
+}
+
+int commission_main(ipc::Connection& conn, const std::string& action, bool as_json,
+                    const std::string& point_name) {
   if (action == "stop" || action == "discard") {
     const json r = conn.command(ipc::cmd::kCommission, {{"action", action}});
     if (!r.value("ok", false)) return refused(r);
@@ -347,6 +391,7 @@ int commission_main(ipc::Connection& conn, const std::string& action, bool as_js
     if (!r.value("ok", false)) throw ipc::ProtocolError(r.value("error", "show refused"));
     return r["commission"];
   };
+  if (action == "point") return commission_point(show(), point_name);
   if (action == "show" || action == "suggest") {
     const json c = show();
     if (as_json) {
@@ -458,12 +503,17 @@ int main(int argc, char** argv) try {
       "commission",
       "Commissioning (technicians): valve | boom run a test while this holds its hold-to-run "
       "control (Ctrl-C stops it, valve held); show | suggest print the results; apply sets the "
-      "suggested c, d; discard forgets the results; stop ends a test");
+      "suggested c, d; discard forgets the results; point prints the suggestion at the test's "
+      "pose as a [[schedule.point]]; stop ends a test");
   commission
       ->add_option("action", commission_action,
-                   "valve | boom | show | suggest | apply | discard | stop")
+                   "valve | boom | show | suggest | apply | discard | point | stop")
       ->required()
-      ->check(CLI::IsMember({"valve", "boom", "show", "suggest", "apply", "discard", "stop"}));
+      ->check(
+          CLI::IsMember({"valve", "boom", "show", "suggest", "apply", "discard", "point", "stop"}));
+  std::string commission_point_name;
+  commission->add_option("--name", commission_point_name,
+                         "point: the schedule point's name (default: its inclinations)");
   commission->add_flag("--json", commission_json_out, "Print the results as JSON");
 
   int sessions_limit = 50;
@@ -593,7 +643,7 @@ int main(int argc, char** argv) try {
     }
 
     if (commission->parsed()) {
-      return commission_main(conn, commission_action, commission_json_out);
+      return commission_main(conn, commission_action, commission_json_out, commission_point_name);
     }
 
     if (damping->parsed() || ack->parsed()) {

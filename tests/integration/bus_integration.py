@@ -235,6 +235,7 @@ def check_commissioning_records(bin_dir, store, expected, valve, boom, suggestio
     assert done_valve["valve"]["valve_dead_band"] == valve["valve_dead_band"], done_valve["valve"]
     assert done_boom["boom"]["identified_frequencies_hz"] == boom["identified_frequencies_hz"]
     assert len(done_boom["drawing"]["boom"]["t_s"]) > 100, done_boom["drawing"]["boom"].keys()
+    assert done_boom["pose"] and len(done_boom["pose"]["inclination_deg"]) == 4, done_boom["pose"]
     page = json.loads(subprocess.check_output(
         [f"{bin_dir}/boomdamp-hmi", "report", "--db", store, "--session", str(recs[0][0]),
          "--commissioning", "--json", "-"]))
@@ -310,6 +311,20 @@ def test_commission(bin_dir, assets, _):
         assert b["ok"] and g["ok"], c
         for i in range(2):
             assert abs(b["identified_frequencies_hz"][i] / modes[i] - 1) <= 0.03, (i, b, modes)
+
+        # Issue 18: the suggestion at the pose the boom stood in, as a point of the schedule.
+        import tomllib
+        point = subprocess.run([*ctl, "commission", "point", "--name", "yard, default pose"],
+                               capture_output=True, text=True, timeout=20)
+        assert point.returncode == 0, (point.stdout, point.stderr)
+        print(point.stdout.strip())
+        p = tomllib.loads(point.stdout)["schedule"]["point"][0]
+        pose = c["boom_pose"]
+        assert pose and p["inclination_deg"] == [round(a, 2) for a in pose["inclination_deg"]], \
+            (p, pose)
+        assert p["name"] == "yard, default pose" and p["line"] in ("full", "empty"), p
+        assert abs(p["c_N_per_m"] / g["suggested_c_N_per_m"] - 1) < 1e-3, (p, g)
+        assert abs(p["d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-3, (p, g)
 
         out = subprocess.run([*ctl, "commission", "apply"], capture_output=True, text=True,
                              timeout=20)

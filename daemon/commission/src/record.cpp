@@ -137,7 +137,8 @@ json boom_drawing_json(const BoomFit& b) {
 }
 
 KeptTest keep_test(const TestSignal& t, const ValveFit* valve, const BoomFit* boom,
-                   const Suggestion* suggestion, const control::ValveCurve& config_curve) {
+                   const Suggestion* suggestion, const control::ValveCurve& config_curve,
+                   const json* context) {
   KeptTest k;
   k.kind = kind_name(t.kind());
   const bool done = t.state() == TestState::kDone;
@@ -176,6 +177,7 @@ KeptTest keep_test(const TestSignal& t, const ValveFit* valve, const BoomFit* bo
     if (boom != nullptr) drawing["boom"] = boom_drawing_json(*boom);
   }
   r["drawing"] = std::move(drawing);
+  if (context != nullptr && context->is_object()) r.update(*context);
   k.result_json = r.dump();
   if (t.sample_count() > 0) k.record = pack_record(std::span(&t.sample(0), t.sample_count()));
   return k;

@@ -9,8 +9,18 @@ namespace boomdamp::server {
 
 using nlohmann::json;
 
+json pose_json(const std::optional<PoseAtTest>& pose) {
+  if (!pose) return nullptr;
+  return {{"inclination_deg",
+           {pose->inclination_deg[0], pose->inclination_deg[1], pose->inclination_deg[2],
+            pose->inclination_deg[3]}},
+          {"line", pose->line_filled == 1   ? "full"
+                   : pose->line_filled == 0 ? "empty"
+                                            : "unknown"}};
+}
+
 std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
-                         const control::ControllerParams& p) {
+                         const control::ControllerParams& p, const loop::MachineState& machine) {
   const commission::TestKind kind = c.running;
   c.running = commission::TestKind::kNone;
   char detail[96];
@@ -33,6 +43,16 @@ std::string analyse_test(Commissioning& c, const commission::TestSignal& t,
   }
   c.boom = commission::identify_boom(
       std::span<const commission::RecordSample>(&t.sample(0), t.sample_count()));
+  c.boom_pose.reset();
+  if (machine.pose_heard && machine.pose_fresh) {
+    PoseAtTest q;
+    q.inclination_deg[0] = machine.pose.inclination_a_deg;
+    q.inclination_deg[1] = machine.pose.inclination_b_deg;
+    q.inclination_deg[2] = machine.pose.inclination_c_deg;
+    q.inclination_deg[3] = machine.pose.inclination_d_deg;
+    q.line_filled = machine.pump_heard && machine.pump_fresh ? machine.pump.line_filled : -1;
+    c.boom_pose = q;
+  }
   c.suggestion = commission::suggest_spring_damper(*c.boom, p);
   if (!c.boom->ok) return "boom not identified: " + c.boom->reason.substr(0, 70);
   const auto f = [&](std::size_t i) {
@@ -48,10 +68,11 @@ store::CommissioningRow commissioning_row(const Commissioning& c, const commissi
                                           const control::ControllerParams& p) {
   const bool done = t.state() == commission::TestState::kDone;
   const bool valve = t.kind() == commission::TestKind::kValve;
+  const json context{{"pose", done && !valve ? pose_json(c.boom_pose) : json(nullptr)}};
   commission::KeptTest k = commission::keep_test(
       t, done && valve && c.valve ? &*c.valve : nullptr,
       done && !valve && c.boom ? &*c.boom : nullptr,
-      done && !valve && c.suggestion ? &*c.suggestion : nullptr, p.valve_curve);
+      done && !valve && c.suggestion ? &*c.suggestion : nullptr, p.valve_curve, &context);
   store::CommissioningRow row;
   row.kind = std::move(k.kind);
   row.outcome = std::move(k.outcome);
@@ -76,7 +97,8 @@ store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who,
          {"c_N_per_m", c_N_per_m},
          {"d_Ns_per_m", d_Ns_per_m},
          {"suggestion", c.suggestion ? commission::suggestion_json(*c.suggestion) : json(nullptr)},
-         {"boom", c.boom ? commission::boom_json(*c.boom) : json(nullptr)}};
+         {"boom", c.boom ? commission::boom_json(*c.boom) : json(nullptr)},
+         {"pose", pose_json(c.boom_pose)}};
   row.result_json = r.dump();
   return row;
 }
@@ -112,6 +134,7 @@ json commission_json(const Commissioning& c, const loop::LoopStatus& s) {
   if (c.valve) out["valve"] = commission::valve_json(*c.valve);
   if (c.boom) out["boom"] = commission::boom_json(*c.boom);
   if (c.suggestion) out["suggestion"] = commission::suggestion_json(*c.suggestion);
+  out["boom_pose"] = pose_json(c.boom_pose);
   return out;
 }
 

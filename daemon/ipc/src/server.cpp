@@ -559,6 +559,7 @@ void IpcServer::run() {
             im.commissioning.valve.reset();
             im.commissioning.boom.reset();
             im.commissioning.suggestion.reset();
+            im.commissioning.boom_pose.reset();
             im.commissioning.last = "discarded";
             audit_rows();
             c.conn.send(ipc::make_reply(d.id, {{"discarded", true}}));
@@ -1006,7 +1007,8 @@ void IpcServer::run() {
           (st == commission::TestState::kDone || st == commission::TestState::kAborted)) {
         const char* kind = commission::kind_name(im.commissioning.running);
         const store::Who who = im.commissioning.who;
-        const std::string detail = analyse_test(im.commissioning, loop_.test_signal(), im.params);
+        const std::string detail =
+            analyse_test(im.commissioning, loop_.test_signal(), im.params, im.last_sample.machine);
         auto row = std::make_unique<store::CommissioningRow>(
             commissioning_row(im.commissioning, loop_.test_signal(), im.params));
         row->t_ns = mono_ns();

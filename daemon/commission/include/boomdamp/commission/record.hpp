@@ -49,8 +49,11 @@ struct KeptTest {
   std::string result_json;  // the result, serialised (as the store keeps it)
   std::vector<std::uint8_t> record;
 };
+// `context`: keys the caller knows and the test signal does not (the daemon: the boom's pose and
+// the line's fill when the test ended), merged into the result; nullptr = none.
 KeptTest keep_test(const TestSignal& t, const ValveFit* valve, const BoomFit* boom,
-                   const Suggestion* suggestion, const control::ValveCurve& config_curve);
+                   const Suggestion* suggestion, const control::ValveCurve& config_curve,
+                   const nlohmann::json* context = nullptr);
 
 // The curve as {"command": [...], "opening": [...]}.
 nlohmann::json curve_json(const control::ValveCurve& v);
