@@ -266,21 +266,29 @@ def test_commission(bin_dir, assets, _):
     def commission(kind):
         # A test that a watchdog condition ends (a late sensor frame when the machine is loaded:
         # CI runs this beside the other live tests) is stopped as on the truck, valve held; the
-        # technician starts it again. Up to three attempts, each abort's conditions printed; any
-        # other failure fails at once.
-        for attempt in range(3):
+        # technician starts it again. Up to five attempts, waiting longer each time (the stalls
+        # come in spells of tens of seconds: after a build, three in a row were seen); each
+        # abort's conditions printed with the sensor node's and the daemon's own timing, so that
+        # a spell says where it came from. Any other failure fails at once.
+        attempts = 5
+        for attempt in range(attempts):
             n_before = len(rig.event_list())
             out = subprocess.run([*ctl, "commission", kind, "--json"], capture_output=True,
                                  text=True, timeout=120)
             c = json.loads(out.stdout[out.stdout.index("\n{") + 1:]) if "\n{" in out.stdout else {}
-            if (out.returncode != 0 and attempt < 2 and
+            if (out.returncode != 0 and attempt < attempts - 1 and
                     (c.get("test") or {}).get("abort_reason") == "condition_active"):
                 raised = [e.get("fault") for e in rig.event_list()[n_before:]
                           if e["kind"] == "fault_raised"]
-                print(f"{kind} test attempt {attempt + 1} ended by a watchdog condition: {raised}")
+                sim_loop = rig.sim_status().get("loop", {})
+                daemon = json.loads(subprocess.check_output([*ctl, "status", "--json"], timeout=10))
+                print(f"{kind} test attempt {attempt + 1} ended by a watchdog condition: {raised}; "
+                      f"sensor node: overruns {sim_loop.get('overruns')}, latest "
+                      f"{sim_loop.get('max_lateness_us')} us; daemon: overruns "
+                      f"{daemon.get('overruns')}")
                 expected_rows.append((kind, "aborted"))
                 rig.wait_state("standby", 10)
-                time.sleep(2.0)
+                time.sleep(2.0 * 2 ** attempt)
                 continue
             assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
             expected_rows.append((kind, "done"))
