@@ -112,8 +112,9 @@ void check(const json& m, CommandContext* ctx) {
       FUZZ_CHECK(ctx->store_enabled && !ctx->streaming && d.session_max_rows >= 1);
       return;
     case Action::kCommission: {
-      // Technicians only; a test starts only from STANDBY and never beside another; a start and
-      // a stop are audited, a hold (ten a second) and a show are not.
+      // Technicians only; a test starts only from STANDBY and never beside another; a discard
+      // never while one runs; a start, a stop and a discard are audited, a hold (ten a second)
+      // and a show are not.
       using Op = CommandDecision::CommissionOp;
       FUZZ_CHECK(ctx->role == ipc::Role::kTechnician);
       if (d.commission_op == Op::kStart) {
@@ -121,8 +122,11 @@ void check(const json& m, CommandContext* ctx) {
         FUZZ_CHECK(d.commission_kind == boomdamp::commission::TestKind::kValve ||
                    d.commission_kind == boomdamp::commission::TestKind::kBoom);
       }
-      FUZZ_CHECK(d.audit.size() ==
-                 (d.commission_op == Op::kStart || d.commission_op == Op::kStop ? 1U : 0U));
+      if (d.commission_op == Op::kDiscard) FUZZ_CHECK(!ctx->commission_running);
+      FUZZ_CHECK(d.audit.size() == (d.commission_op == Op::kStart || d.commission_op == Op::kStop ||
+                                            d.commission_op == Op::kDiscard
+                                        ? 1U
+                                        : 0U));
       return;
     }
   }
