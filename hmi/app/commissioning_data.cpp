@@ -5,6 +5,8 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "sqlite_read.hpp"
+
 namespace boomdamp::hmi {
 
 namespace {
@@ -14,17 +16,7 @@ using nlohmann::json;
 // commission::kRecordColumns little-endian float64s per sample (commission/record.hpp).
 constexpr std::size_t kRecordSampleBytes = 9 * sizeof(double);
 
-struct DbCloser {
-  void operator()(sqlite3* db) const { sqlite3_close(db); }
-};
-struct StmtFinalizer {
-  void operator()(sqlite3_stmt* s) const { sqlite3_finalize(s); }
-};
-
-std::string Text(sqlite3_stmt* s, int i) {
-  const unsigned char* t = sqlite3_column_text(s, i);
-  return t ? reinterpret_cast<const char*>(t) : "";
-}
+std::string Text(sqlite3_stmt* s, int i) { return ColumnText(s, i); }
 
 double Num(const json& j, const char* key) {
   const auto it = j.find(key);
@@ -138,9 +130,9 @@ bool ReadCommissioningFromDb(const std::string& path, std::int64_t id, Commissio
     sqlite3_close(raw);
     return false;
   }
-  std::unique_ptr<sqlite3, DbCloser> db(raw);
+  DbHandle db(raw);
   sqlite3_busy_timeout(db.get(), 1000);
-  using Stmt = std::unique_ptr<sqlite3_stmt, StmtFinalizer>;
+  using Stmt = StmtHandle;
   const auto prepare = [&](const char* sql, const char* why_not) -> Stmt {
     sqlite3_stmt* s = nullptr;
     if (sqlite3_prepare_v2(db.get(), sql, -1, &s, nullptr) != SQLITE_OK) {

@@ -6,26 +6,18 @@
 #include <memory>
 
 #include "model.hpp"
+#include "sqlite_read.hpp"
 
 namespace boomdamp::hmi {
 
 namespace {
 
-struct DbCloser {
-  void operator()(sqlite3* db) const { sqlite3_close(db); }
-};
-struct StmtFinalizer {
-  void operator()(sqlite3_stmt* s) const { sqlite3_finalize(s); }
-};
-using Stmt = std::unique_ptr<sqlite3_stmt, StmtFinalizer>;
+using Stmt = StmtHandle;
 
 double Col(sqlite3_stmt* s, int i) {
   return sqlite3_column_type(s, i) == SQLITE_NULL ? kNaN : sqlite3_column_double(s, i);
 }
-std::string Text(sqlite3_stmt* s, int i) {
-  const unsigned char* t = sqlite3_column_text(s, i);
-  return t ? reinterpret_cast<const char*>(t) : "";
-}
+std::string Text(sqlite3_stmt* s, int i) { return ColumnText(s, i); }
 
 }  // namespace
 
@@ -37,7 +29,7 @@ bool ReadSessionFromDb(const std::string& path, std::int64_t id, SessionData* ou
     sqlite3_close(raw);
     return false;
   }
-  std::unique_ptr<sqlite3, DbCloser> db(raw);
+  DbHandle db(raw);
   sqlite3_busy_timeout(db.get(), 1000);  // the daemon may be writing (WAL): wait a little
   auto prepare = [&](const char* sql, Stmt* st) {
     sqlite3_stmt* s = nullptr;

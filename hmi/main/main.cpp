@@ -144,6 +144,49 @@ std::unique_ptr<Backend> MakeBackend(bool headless, int w, int h, std::string* e
   return headless ? MakeEglBackend(bo, error) : MakeGlfwBackend(bo, error);
 }
 
+// A report's figures as JSON: to `path`, or to stdout for "-".
+bool WriteJson(const nlohmann::json& j, const std::string& path) {
+  if (path == "-") {
+    std::printf("%s\n", j.dump(2).c_str());
+    return true;
+  }
+  std::ofstream f(path);
+  f << j.dump(2) << "\n";
+  if (!f) {
+    std::fprintf(stderr, "boomdamp-hmi report: cannot write %s\n", path.c_str());
+    return false;
+  }
+  return true;
+}
+
+// A report page off-screen into o.out, at --size (default 1600x1000) and --theme: `frame(ui,
+// backend)` draws one frame of it, twice (ImGui lays a window out on its first frame); with
+// --targets the frame's texts and targets too. 0, or the exit status.
+template <class Frame>
+int RenderPage(const Options& o, Frame frame) {
+  int w = 1600, h = 1000;
+  if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
+    std::fprintf(stderr, "boomdamp-hmi report: --size must be WxH\n");
+    return 2;
+  }
+  std::string error;
+  Ui ui;
+  ui.RecordTexts(!o.targets.empty());
+  if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  std::unique_ptr<Backend> backend = MakeBackend(true, w, h, &error);
+  if (!backend) {
+    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
+    return 1;
+  }
+  for (int i = 0; i < 2; ++i) frame(ui, *backend);
+  if (!Snapshot(*backend, o.out)) return 1;
+  if (!o.targets.empty() && !WriteTargets(o.targets, ui.drawn())) return 1;
+  return 0;
+}
+
 // The report page's figures as JSON, for scripts (scripts/availability): the largest free decay
 // off and on (session_data.hpp), their KPIs and ratios, computed by the same code that draws the
 // page. NaN is null. "off"/"on" are null without an episode of that kind; with one but no free
@@ -185,25 +228,10 @@ bool WriteReportJson(const SessionData& session, long long id, const std::string
                          {"settle_off_on", num(cmp.settle_off_on)},
                          {"settle_estimated", cmp.settle_estimated},
                          {"compared", cmp.why}};
-  if (path == "-") {
-    std::printf("%s\n", j.dump(2).c_str());
-    return true;
-  }
-  std::ofstream f(path);
-  f << j.dump(2) << "\n";
-  if (!f) {
-    std::fprintf(stderr, "boomdamp-hmi report: cannot write %s\n", path.c_str());
-    return false;
-  }
-  return true;
+  return WriteJson(j, path);
 }
 
 int RunReport(const Options& o) {
-  int w = 1600, h = 1000;
-  if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
-    std::fprintf(stderr, "boomdamp-hmi report: --size must be WxH\n");
-    return 2;
-  }
   SessionData session;
   std::string error;
   if (!ReadSessionFromDb(o.db, o.session, &session, &error)) {
@@ -212,50 +240,26 @@ int RunReport(const Options& o) {
   }
   if (!o.json_out.empty() && !WriteReportJson(session, o.session, o.json_out)) return 1;
   if (o.out.empty()) return 0;
-  Ui ui;
-  ui.RecordTexts(!o.targets.empty());
-  if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
-    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
-    return 1;
+  if (const int rc = RenderPage(
+          o, [&](Ui& ui, Backend& b) { ui.ReportFrame(b, session, kSceneFrameDelta_s); })) {
+    return rc;
   }
-  std::unique_ptr<Backend> backend = MakeBackend(true, w, h, &error);
-  if (!backend) {
-    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
-    return 1;
-  }
-  for (int i = 0; i < 2; ++i) ui.ReportFrame(*backend, session, kSceneFrameDelta_s);
-  if (!Snapshot(*backend, o.out)) return 1;
   std::printf("report of session %lld (%zu samples) written to %s\n", o.session,
               session.samples.size(), o.out.c_str());
   return 0;
 }
 
 int RunEnvelopeReport(const Options& o) {
-  int w = 1600, h = 1000;
-  if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
-    std::fprintf(stderr, "boomdamp-hmi report: --size must be WxH\n");
-    return 2;
-  }
   EnvelopeData envelope;
   std::string error;
   if (!ReadEnvelopeFile(o.envelope, &envelope, &error)) {
     std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
     return 1;
   }
-  Ui ui;
-  ui.RecordTexts(!o.targets.empty());
-  if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
-    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
-    return 1;
+  if (const int rc = RenderPage(
+          o, [&](Ui& ui, Backend& b) { ui.EnvelopeFrame(b, envelope, kSceneFrameDelta_s); })) {
+    return rc;
   }
-  std::unique_ptr<Backend> backend = MakeBackend(true, w, h, &error);
-  if (!backend) {
-    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
-    return 1;
-  }
-  for (int i = 0; i < 2; ++i) ui.EnvelopeFrame(*backend, envelope, kSceneFrameDelta_s);
-  if (!Snapshot(*backend, o.out)) return 1;
-  if (!o.targets.empty() && !WriteTargets(o.targets, ui.drawn())) return 1;
   std::printf("envelope page (%zu points) written to %s\n", envelope.cells.size(), o.out.c_str());
   return 0;
 }
@@ -312,45 +316,18 @@ nlohmann::json CommissioningReportJson(const CommissioningData& c) {
 }
 
 int RunCommissioningReport(const Options& o) {
-  int w = 1600, h = 1000;
-  if (!o.size.empty() && !ParseSize(o.size, &w, &h)) {
-    std::fprintf(stderr, "boomdamp-hmi report: --size must be WxH\n");
-    return 2;
-  }
   CommissioningData data;
   std::string error;
   if (!ReadCommissioningFromDb(o.db, o.session, &data, &error)) {
     std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
     return 1;
   }
-  if (!o.json_out.empty()) {
-    const nlohmann::json j = CommissioningReportJson(data);
-    if (o.json_out == "-") {
-      std::printf("%s\n", j.dump(2).c_str());
-    } else {
-      std::ofstream f(o.json_out);
-      f << j.dump(2) << "\n";
-      if (!f) {
-        std::fprintf(stderr, "boomdamp-hmi report: cannot write %s\n", o.json_out.c_str());
-        return 1;
-      }
-    }
-  }
+  if (!o.json_out.empty() && !WriteJson(CommissioningReportJson(data), o.json_out)) return 1;
   if (o.out.empty()) return 0;
-  Ui ui;
-  ui.RecordTexts(!o.targets.empty());
-  if (!ui.Init(w, h, o.theme == "night" ? Theme::kNight : Theme::kDay, o.font_dir, &error)) {
-    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
-    return 1;
+  if (const int rc = RenderPage(
+          o, [&](Ui& ui, Backend& b) { ui.CommissioningFrame(b, data, kSceneFrameDelta_s); })) {
+    return rc;
   }
-  std::unique_ptr<Backend> backend = MakeBackend(true, w, h, &error);
-  if (!backend) {
-    std::fprintf(stderr, "boomdamp-hmi report: %s\n", error.c_str());
-    return 1;
-  }
-  for (int i = 0; i < 2; ++i) ui.CommissioningFrame(*backend, data, kSceneFrameDelta_s);
-  if (!Snapshot(*backend, o.out)) return 1;
-  if (!o.targets.empty() && !WriteTargets(o.targets, ui.drawn())) return 1;
   std::printf("commissioning page of session %lld (%d records) written to %s\n", o.session,
               data.rows, o.out.c_str());
   return 0;
