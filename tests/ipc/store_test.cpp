@@ -177,6 +177,9 @@ TEST(Store, CommissioningRecordsAreStoredWholeWithWhoAndTheirRawRecord) {
     ASSERT_TRUE(st.push_commissioning(std::make_unique<CommissioningRow>(
         commissioning_row("apply", "applied", m.t0_mono_ns + 4'000'000'000ULL, 0))));
     ASSERT_FALSE(st.push_commissioning(nullptr));
+    // A kind the table would refuse is refused here, not left to fail every batch.
+    ASSERT_FALSE(st.push_commissioning(
+        std::make_unique<CommissioningRow>(commissioning_row("knock", "done", m.t0_mono_ns, 0))));
     ASSERT_TRUE(eventually([&] { return st.health().rows_written >= 3; }));
     st.stop();
   }

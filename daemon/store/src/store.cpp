@@ -12,6 +12,8 @@
 #include <ctime>
 #include <deque>
 #include <filesystem>
+#include <initializer_list>
+#include <string_view>
 #include <vector>
 
 #include "sqlite.hpp"
@@ -178,6 +180,14 @@ bool SessionStore::push_kpi(const KpiRow& k) noexcept {
 }
 bool SessionStore::push_commissioning(std::unique_ptr<CommissioningRow> row) noexcept {
   if (!config_.enabled || !row) return false;
+  // The table's CHECKs, here: a row that breaks them would fail its whole batch on every retry.
+  const auto one_of = [](const std::string& v, std::initializer_list<std::string_view> names) {
+    return std::find(names.begin(), names.end(), v) != names.end();
+  };
+  if (!one_of(row->kind, {"valve", "boom", "apply", "discard"}) ||
+      !one_of(row->outcome, {"done", "aborted", "applied", "discarded"})) {
+    return false;
+  }
   if (!commissioning_.push(row.get())) return false;
   static_cast<void>(row.release());  // the writer's now (it deletes the row once committed)
   return true;

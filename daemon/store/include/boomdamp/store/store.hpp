@@ -133,7 +133,7 @@ class SessionStore {
   // IPC thread only.
   std::optional<std::uint64_t> push_ipc_event(const EventRow& e) noexcept;
   // IPC thread only: the row is the writer's from here (false: the ring was full, it is
-  // dropped and counted like any other row).
+  // dropped and counted like any other row; or its kind or outcome is none the table takes).
   bool push_commissioning(std::unique_ptr<CommissioningRow> row) noexcept;
   // Any thread: commit what is queued now instead of at the next batch interval.
   void flush_soon() noexcept;
