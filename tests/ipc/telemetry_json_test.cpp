@@ -14,6 +14,7 @@ using boomdamp::hub::Kpi;
 using boomdamp::hub::KpiReason;
 using boomdamp::loop::TelemetrySample;
 using boomdamp::server::fault_details;
+using boomdamp::server::schedule_table_json;
 using boomdamp::server::telemetry_json;
 using boomdamp::server::TelemetryContext;
 namespace safety = boomdamp::safety;
@@ -124,6 +125,59 @@ TEST(TelemetryJson, PumpAndPoseWithTheirState) {
   EXPECT_EQ(j["schedule"]["enabled"], true);
   EXPECT_EQ(j["schedule"]["active"], true);
   EXPECT_EQ(j["schedule"]["points"], 2);
+  // The pose lost: nowhere in the schedule.
+  EXPECT_TRUE(j["schedule"]["weights"].empty());
+  EXPECT_TRUE(j["schedule"]["at_pose"].is_null());
+}
+
+// Where the boom is in the schedule (issue 18 §2, the technician's screen): each point's share at
+// the pose, the loop's (c, d) there whether or not the schedule is on, and the points themselves.
+TEST(TelemetryJson, WhereTheBoomIsInTheSchedule) {
+  namespace control = boomdamp::control;
+  control::ControllerParams params = control::default_params();
+  params.schedule_enabled = 0;  // off: the screen still shows what it would set
+  params.schedule.size = 3;
+  params.schedule.points[0] = {{0, 0, 0, 0}, 1, 1.0e6, 1.2e6};
+  params.schedule.points[1] = {{40, 0, 0, 0}, 1, 2.0e6, 1.2e6};
+  params.schedule.points[2] = {{0, 0, 0, 0}, 0, 3.0e6, 1.2e6};  // the line empty
+  TelemetrySample s;
+  s.machine.pose = {.inclination_a_deg = 10};
+  s.machine.pose_heard = s.machine.pose_fresh = true;
+  s.machine.pump.line_filled = 1;
+  s.machine.pump_heard = s.machine.pump_fresh = true;
+  TelemetryContext ctx;
+  ctx.params = &params;
+  const auto j = telemetry_json(s, Kpi{}, ctx);
+  const auto& w = j["schedule"]["weights"];
+  ASSERT_EQ(w.size(), 3U);
+  // Inverse square distances 1/100, 1/900 and 1/(100 + 900) (the other fill 30 deg away).
+  const double sum = 1.0 / 100 + 1.0 / 900 + 1.0 / 1000;
+  EXPECT_NEAR(w[0].get<double>(), 0.01 / sum, 1e-4);
+  EXPECT_NEAR(w[1].get<double>(), (1.0 / 900) / sum, 1e-4);
+  EXPECT_NEAR(w[2].get<double>(), 0.001 / sum, 1e-4);
+  double c = 0, d = 0;
+  control::PoseInput pose{true, {10, 0, 0, 0}, 1};
+  ASSERT_TRUE(control::schedule_values(params, pose, c, d));
+  EXPECT_FALSE(control::schedule_gains(params, pose, c, d));  // off: the loop keeps the fixed
+  EXPECT_DOUBLE_EQ(j["schedule"]["at_pose"]["c_N_per_m"].get<double>(), c);
+  EXPECT_GT(c, 1.0e6);
+  EXPECT_LT(c, 2.0e6);
+  EXPECT_NEAR(j["schedule"]["at_pose"]["d_Ns_per_m"].get<double>(), 1.2e6, 1e-3);
+  // On a point: all of it.
+  s.machine.pose = {};
+  const auto k = telemetry_json(s, Kpi{}, ctx);
+  EXPECT_EQ(k["schedule"]["weights"][0], 1.0);
+  EXPECT_EQ(k["schedule"]["weights"][2], 0.0);
+  EXPECT_NEAR(k["schedule"]["at_pose"]["c_N_per_m"].get<double>(), 1.0e6, 1e-3);
+  // The table, with the config's names.
+  const auto t = schedule_table_json(params.schedule, {"yard", "reach"});
+  ASSERT_EQ(t.size(), 3U);
+  EXPECT_EQ(t[0]["name"], "yard");
+  EXPECT_EQ(t[2]["name"], "");
+  EXPECT_EQ(t[1]["line"], "full");
+  EXPECT_EQ(t[2]["line"], "empty");
+  EXPECT_EQ(t[1]["inclination_deg"][0], 40.0);
+  EXPECT_EQ(t[1]["c_N_per_m"], 2.0e6);
 }
 
 TEST(TelemetryJson, KpiFiguresOnlyWhenValid) {

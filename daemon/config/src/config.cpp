@@ -267,7 +267,7 @@ DaemonConfig config_from_table(const toml::table& root, const std::string& path,
     for (std::size_t i = 0; i < points.size(); ++i) {
       TableReader& pt = points[i];
       control::SchedulePoint& q = sc.points[i];
-      (void)pt.get_string("name", "");  // for the reader of the file
+      cfg.schedule_names.push_back(pt.get_string("name", ""));
       const std::vector<double> inc = pt.get_double_array("inclination_deg");
       if (inc.size() != control::kPoseArms) {
         pt.fail("inclination_deg", "needs the 4 arms' inclinations A, B, C, D (deg)");

@@ -238,18 +238,15 @@ Measurements degraded_measurements(const Measurements& m, Sensing sensing,
   return out;
 }
 
-bool schedule_gains(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
-                    double& d_Ns_per_m) noexcept {
-  const Schedule& sc = p.schedule;
-  if (p.schedule_enabled < 0.5 || sc.size == 0 || sc.size > kMaxSchedulePoints || !pose.valid) {
-    return false;
-  }
+bool schedule_weights(const Schedule& sc, const PoseInput& pose, ScheduleWeights& w) noexcept {
+  if (sc.size == 0 || sc.size > kMaxSchedulePoints || !pose.valid) return false;
   for (const double a : pose.inclination_deg) {
     if (!std::isfinite(a)) return false;
   }
-  // Inverse distance weighting (Shepard, power 2) of log c and log d: a point the pose sits on
-  // (within 1e-3 deg) is taken as it is.
-  double w_sum = 0, lc = 0, ld = 0;
+  // Inverse distance weighting (Shepard, power 2): a point the pose sits on (within 1e-3 deg)
+  // takes it all (shared with any other point there).
+  ScheduleWeights raw{};
+  double w_sum = 0;
   bool exact = false;
   for (std::size_t i = 0; i < sc.size; ++i) {
     const SchedulePoint& q = sc.points[i];
@@ -264,20 +261,43 @@ bool schedule_gains(const ControllerParams& p, const PoseInput& pose, double& c_
     const bool here = d2 < 1e-6;
     if (here && !exact) {  // the first exact point restarts the sums: only exact ones count
       exact = true;
-      w_sum = lc = ld = 0;
+      raw.fill(0);
+      w_sum = 0;
     }
     if (exact && !here) continue;
-    const double w = here ? 1.0 : 1.0 / d2;
-    w_sum += w;
-    lc += w * std::log(q.c_N_per_m);
-    ld += w * std::log(q.d_Ns_per_m);
+    raw[i] = here ? 1.0 : 1.0 / d2;
+    w_sum += raw[i];
   }
-  if (!(w_sum > 0)) return false;
+  if (!(w_sum > 0) || !std::isfinite(w_sum)) return false;
+  for (std::size_t i = 0; i < kMaxSchedulePoints; ++i) w[i] = raw[i] / w_sum;
+  return true;
+}
+
+bool schedule_values(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
+                     double& d_Ns_per_m) noexcept {
+  const Schedule& sc = p.schedule;
+  ScheduleWeights w{};
+  if (!schedule_weights(sc, pose, w)) return false;
+  // In log c and log d: a geometric mean, never outside the points' range.
+  // Divided by the weights' own sum (1 but for rounding), so that equal values give that value.
+  double lc = 0, ld = 0, w_sum = 0;
+  for (std::size_t i = 0; i < sc.size; ++i) {
+    if (w[i] == 0) continue;
+    w_sum += w[i];
+    lc += w[i] * std::log(sc.points[i].c_N_per_m);
+    ld += w[i] * std::log(sc.points[i].d_Ns_per_m);
+  }
   const double c = std::exp(lc / w_sum), d = std::exp(ld / w_sum);
   if (!std::isfinite(c) || !std::isfinite(d)) return false;
   c_N_per_m = std::clamp(c, p.c_min_N_per_m, p.c_max_N_per_m);
   d_Ns_per_m = std::clamp(d, p.d_min_Ns_per_m, p.d_max_Ns_per_m);
   return true;
+}
+
+bool schedule_gains(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
+                    double& d_Ns_per_m) noexcept {
+  if (p.schedule_enabled < 0.5) return false;
+  return schedule_values(p, pose, c_N_per_m, d_Ns_per_m);
 }
 
 DampingController::DampingController(const ControllerParams& params) : p_(params) {

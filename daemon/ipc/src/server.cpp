@@ -375,6 +375,7 @@ void IpcServer::run() {
     });
     // The pump, the pose and the schedule (issue 18) as the last telemetry sample has them.
     j.update(machine_json(im.last_sample, im.params));
+    j["schedule"]["table"] = schedule_table_json(im.params.schedule, config_.schedule_names);
     return j;
   };
 
@@ -634,15 +635,17 @@ void IpcServer::run() {
            {"description", s.description}});
     }
     const std::int64_t session = store_.session_id();
-    c.conn.send(json{{"v", ipc::kProtocolVersion},
-                     {"type", ipc::msg::kWelcome},
-                     {"role", ipc::role_name(c.role)},
-                     {"daemon_version", version_},
-                     {"protocol", ipc::kProtocolVersion},
-                     {"session_id", session > 0 ? json(session) : json(nullptr)},
-                     {"telemetry_rate_hz", telemetry_rate_hz},
-                     {"client_id", c.id},
-                     {"params", table}});
+    c.conn.send(json{
+        {"v", ipc::kProtocolVersion},
+        {"type", ipc::msg::kWelcome},
+        {"role", ipc::role_name(c.role)},
+        {"daemon_version", version_},
+        {"protocol", ipc::kProtocolVersion},
+        {"session_id", session > 0 ? json(session) : json(nullptr)},
+        {"telemetry_rate_hz", telemetry_rate_hz},
+        {"client_id", c.id},
+        {"params", table},
+        {"schedule", schedule_table_json(config_.controller.schedule, config_.schedule_names)}});
     audit_event("client_connected", who_of(c), "", "", c.peer);
   };
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "boomdamp/control/controller.hpp"
 #include "boomdamp/ipc/protocol.hpp"
 #include "boomdamp/safety/fault.hpp"
 #include "boomdamp/safety/supervisor.hpp"
@@ -136,6 +137,40 @@ json machine_json(const loop::TelemetrySample& s, const control::ControllerParam
                    m.pose.inclination_d_deg}}};
   out["schedule"] = {
       {"enabled", p.schedule_enabled >= 0.5}, {"active", s.scheduled}, {"points", p.schedule.size}};
+  // Where the boom is in the schedule, as the loop reads the pose (daemon_loop.cpp): each
+  // point's share, and the (c, d) the schedule gives here, switched on or not.
+  control::PoseInput pose;
+  pose.valid = m.pose_heard && m.pose_fresh;
+  pose.inclination_deg = {m.pose.inclination_a_deg, m.pose.inclination_b_deg,
+                          m.pose.inclination_c_deg, m.pose.inclination_d_deg};
+  pose.line_filled = m.pump_heard && m.pump_fresh ? m.pump.line_filled : -1;
+  control::ScheduleWeights w{};
+  json weights = json::array();
+  json here = nullptr;
+  double c = 0, d = 0;
+  if (control::schedule_weights(p.schedule, pose, w)) {
+    for (std::size_t i = 0; i < p.schedule.size; ++i) {
+      weights.push_back(std::round(w[i] * 1e4) / 1e4);  // 0.01 %: enough to read, short
+    }
+    if (control::schedule_values(p, pose, c, d)) here = {{"c_N_per_m", c}, {"d_Ns_per_m", d}};
+  }
+  out["schedule"]["weights"] = std::move(weights);
+  out["schedule"]["at_pose"] = std::move(here);
+  return out;
+}
+
+json schedule_table_json(const control::Schedule& sc, const std::vector<std::string>& names) {
+  json out = json::array();
+  for (std::size_t i = 0; i < sc.size && i < control::kMaxSchedulePoints; ++i) {
+    const control::SchedulePoint& q = sc.points[i];
+    out.push_back({{"name", i < names.size() ? names[i] : std::string()},
+                   {"inclination_deg", q.inclination_deg},
+                   {"line", q.line_filled == 1   ? "full"
+                            : q.line_filled == 0 ? "empty"
+                                                 : "any"},
+                   {"c_N_per_m", q.c_N_per_m},
+                   {"d_Ns_per_m", q.d_Ns_per_m}});
+  }
   return out;
 }
 

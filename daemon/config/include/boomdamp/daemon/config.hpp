@@ -88,6 +88,9 @@ struct DaemonConfig {
   safety::SupervisorConfig supervisor;
   IpcConfig ipc;
   StoreConfig store;
+  // [[schedule.point]]'s names, index by index with controller.schedule.points ("" where a point
+  // has none): for the technician's screen and `status`; the loop needs only the numbers.
+  std::vector<std::string> schedule_names;
   // FNV-1a 64 of the config file's bytes, "fnv1a64:%016x": which config a session ran with.
   std::string file_hash;
 };

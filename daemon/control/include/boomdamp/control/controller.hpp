@@ -53,6 +53,14 @@ struct PoseInput {
 inline constexpr double kScheduleFillDistanceDeg = 30.0;
 bool schedule_gains(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
                     double& d_Ns_per_m) noexcept;
+// The same whether or not the schedule is enabled: what it would set at `pose` (the technician's
+// screen shows it before the schedule is switched on).
+bool schedule_values(const ControllerParams& p, const PoseInput& pose, double& c_N_per_m,
+                     double& d_Ns_per_m) noexcept;
+// Each point's share of those values at `pose` (w[0..size), sum 1; the rest 0): where the boom is
+// in the schedule. false (w untouched) for an empty schedule or a pose not valid.
+using ScheduleWeights = std::array<double, kMaxSchedulePoints>;
+bool schedule_weights(const Schedule& sc, const PoseInput& pose, ScheduleWeights& w) noexcept;
 
 // Operator intents for this cycle.
 struct Commands {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "boomdamp/control/params.hpp"
 #include "boomdamp/hub/kpi.hpp"
@@ -47,5 +48,10 @@ nlohmann::json telemetry_json(const loop::TelemetrySample& sample, const hub::Kp
 // object with "pump", "pose" and "schedule" (protocol.hpp).
 nlohmann::json machine_json(const loop::TelemetrySample& sample,
                             const control::ControllerParams& params);
+
+// The schedule's points as the welcome and the status carry them: [{"name", "inclination_deg",
+// "line": "full"|"empty"|"any", "c_N_per_m", "d_Ns_per_m"}], `names` index by index ("" beyond).
+nlohmann::json schedule_table_json(const control::Schedule& schedule,
+                                   const std::vector<std::string>& names);
 
 }  // namespace boomdamp::server

@@ -29,7 +29,9 @@
 //            "protocol":1,"session_id":N|null,"telemetry_rate_hz":100,"client_id":K,
 //            "params":[{"name":"spring_damper.c_N_per_m","value":930000,"default":930000,
 //                       "min":10000,"max":1e8,"unit":"N/m","access":"operator"|"technician",
-//                       "description":"..."}, ... every entry of control::kParamSpecs ...]}
+//                       "description":"..."}, ... every entry of control::kParamSpecs ...],
+//            "schedule":[{"name","inclination_deg":[A,B,C,D],"line":"full"|"empty"|"any",
+//                         "c_N_per_m","d_Ns_per_m"}, ... the config's [[schedule.point]]s ...]}
 // or     -> {"v":1,"type":"error","code":"version","error":"protocol version 2 not supported; this
 //            daemon speaks version 1"}  and the daemon closes the connection.
 // A peer with no role (see "Roles"), a wrong TCP token, a second client beyond [ipc] max_clients or
@@ -123,9 +125,12 @@
 //  "pump":{"state":"absent"|"ok"|"lost","pumping":bool,"line_filled":bool,"strokes":n,
 //          "delivery_rate_m3_h":x,"concrete_pressure_Pa":x},
 //  "pose":{"state":"absent"|"ok"|"lost","inclination_deg":[A,B,C,D]},
-//  "schedule":{"enabled":bool,"active":bool,"points":n},"skipped":n}
+//  "schedule":{"enabled":bool,"active":bool,"points":n,"weights":[w per point],
+//              "at_pose":{"c_N_per_m","d_Ns_per_m"}|null},"skipped":n}
 //   schedule (issue 18 §2): active = c_N_per_m and d_Ns_per_m slew towards the [schedule]'s
-//   values at this pose (enabled, the pose ok); otherwise towards the fixed c, d.
+//   values at this pose (enabled, the pose ok); otherwise towards the fixed c, d. weights: each
+//   point's share of the schedule's values at this pose (sum 1; [] without a pose or points);
+//   at_pose: those values, whether the schedule is enabled or not (null without a pose).
 //   pump, pose (issue 18): the pump controller's PUMP_STATE and the inclinometers' BOOM_POSE as
 //   last accepted. absent: never heard (a machine without them; the values are zeros); ok: fresh
 //   and clean; lost: heard once, now silent or failing its checks (a warning is active, the values
@@ -158,7 +163,8 @@
 //  "jog_rate_m_s","clients","telemetry_rate_hz",
 //  "store":{"ok","error","path","session_id","rows_written","dropped","queue_high_water",
 //           "telemetry_ring_high_water","telemetry_ring_capacity"},
-//  "valve_adaptation":{...}, and "pump", "pose", "schedule" as in telemetry (issue 18)}
+//  "valve_adaptation":{...}, and "pump", "pose", "schedule" as in telemetry (issue 18), the
+//  schedule with "table" as the welcome's "schedule"}
 //
 // ---- Roles ----------------------------------------------------------------------------------
 // On the Unix socket the role comes from the peer's uid, gid and supplementary groups
