@@ -45,6 +45,7 @@ add_library(boomdamp_hmi_views STATIC
   views/tuning_view.cpp
   views/sessions_view.cpp
   views/session_plot_view.cpp
+  views/schedule_view.cpp
   views/report_view.cpp
   views/envelope_view.cpp
   views/commissioning_report_view.cpp)

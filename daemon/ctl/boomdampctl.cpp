@@ -225,6 +225,21 @@ void print_status(const json& st) {
     std::printf("schedule     %s, %d points%s\n", sc.value("enabled", false) ? "on" : "off",
                 sc.value("points", 0),
                 sc.value("active", false) ? ", c and d from the pose now" : "");
+    // Where the boom is in it: the point with the largest share, and the (c, d) at this pose.
+    const json weights = sc.value("weights", json::array());
+    const json table = sc.value("table", json::array());
+    const json at = sc.value("at_pose", json());
+    if (!weights.empty() && weights.size() == table.size() && at.is_object()) {
+      std::size_t k = 0;
+      for (std::size_t i = 1; i < weights.size(); ++i) {
+        if (weights[i].get<double>() > weights[k].get<double>()) k = i;
+      }
+      std::string name = table[k].value("name", std::string());
+      if (name.empty()) name = "point " + std::to_string(k + 1);
+      std::printf("             here: nearest \"%s\" (%.0f %%), c %.4g N/m, d %.4g N*s/m\n",
+                  name.c_str(), 100 * weights[k].get<double>(), at.value("c_N_per_m", 0.0),
+                  at.value("d_Ns_per_m", 0.0));
+    }
   }
   const json& s = st["store"];
   if (!s.value("enabled", false)) {

@@ -182,10 +182,39 @@ Telemetry ParseTelemetry(const json& m) {
     if (const auto sc = m.find("schedule"); sc != m.end() && sc->is_object()) {
       mi.schedule_enabled = flag(*sc, "enabled");
       mi.schedule_active = flag(*sc, "active");
+      if (const auto w = sc->find("weights"); w != sc->end() && w->is_array()) {
+        for (const json& x : *w) mi.schedule_weights.push_back(x.is_number() ? x.get<double>() : 0);
+      }
+      if (const auto at = sc->find("at_pose"); at != sc->end() && at->is_object()) {
+        mi.schedule_c_N_per_m = Num(*at, "c_N_per_m");
+        mi.schedule_d_Ns_per_m = Num(*at, "d_Ns_per_m");
+      }
     }
     t.machine = mi;
   }
   return t;
+}
+
+std::vector<SchedulePointInfo> ParseSchedule(const json& welcome) {
+  std::vector<SchedulePointInfo> out;
+  const auto it = welcome.find("schedule");
+  if (it == welcome.end() || !it->is_array()) return out;
+  for (const json& q : *it) {
+    if (!q.is_object()) continue;
+    SchedulePointInfo p;
+    p.name = Str(q, "name");
+    if (const auto a = q.find("inclination_deg");
+        a != q.end() && a->is_array() && a->size() == p.inclination_deg.size()) {
+      for (std::size_t i = 0; i < p.inclination_deg.size(); ++i) {
+        p.inclination_deg[i] = (*a)[i].is_number() ? (*a)[i].get<double>() : 0.0;
+      }
+    }
+    if (const std::string line = Str(q, "line"); !line.empty()) p.line = line;
+    p.c_N_per_m = Num(q, "c_N_per_m").value_or(kNaN);
+    p.d_Ns_per_m = Num(q, "d_Ns_per_m").value_or(kNaN);
+    out.push_back(std::move(p));
+  }
+  return out;
 }
 
 std::vector<ParamEntry> ParseParams(const json& welcome) {
@@ -340,6 +369,7 @@ void IpcClient::Dispatch(AppModel& model, const json& m, double now_s) {
     const auto role = ipc::role_from_name(Str(m, "role"));
     model.OnWelcome(role == ipc::Role::kTechnician ? Role::kTechnician : Role::kOperator,
                     ParseParams(m), now_s);
+    model.OnSchedule(ParseSchedule(m));
     phase_ = Phase::kReady;
     backoff_s_ = options_.backoff_min_s;
     Queue(ipc::make_command(next_private_id_++, ipc::cmd::kSubscribe,

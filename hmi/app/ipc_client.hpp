@@ -69,6 +69,8 @@ class IpcClient {
 Telemetry ParseTelemetry(const nlohmann::json& msg);
 // The welcome's parameter table.
 std::vector<ParamEntry> ParseParams(const nlohmann::json& welcome);
+// The welcome's schedule points (none from a daemon without a schedule, or an older one).
+std::vector<SchedulePointInfo> ParseSchedule(const nlohmann::json& welcome);
 // The protocol message for a model command.
 nlohmann::json CommandMessage(const Command& c);
 

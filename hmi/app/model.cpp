@@ -93,6 +93,12 @@ void AppModel::OnWelcome(Role role, std::vector<ParamEntry> params, double now_s
   Touch();
 }
 
+void AppModel::OnSchedule(std::vector<SchedulePointInfo> points) {
+  schedule_ = std::move(points);
+  if (schedule_.empty() && tech_page == TechPage::kSchedule) tech_page = TechPage::kSessions;
+  Touch();
+}
+
 void AppModel::OnDisconnected(const std::string& reason, double next_retry_s, double now_s) {
   if (link_.phase == LinkPhase::kConnected) {
     link_.phase = LinkPhase::kLost;

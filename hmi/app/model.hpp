@@ -31,7 +31,9 @@ DampingState ParseDampingState(const std::string& s);
 using Role = ipc::Role;
 enum class Screen : std::uint8_t { kOperator, kTechnician };
 // The technician screen on a small display: one page at a time (on a wide one, all at once).
-enum class TechPage : std::uint8_t { kLimits, kSettings, kSessions };
+// kSchedule: the pose schedule in the sessions' place (both screen sizes; only when the daemon has
+// a schedule).
+enum class TechPage : std::uint8_t { kLimits, kSettings, kSessions, kSchedule };
 
 enum class LinkPhase : std::uint8_t {
   kConnecting,  // no welcome yet since start: nothing to show
@@ -123,6 +125,18 @@ struct MachineInfo {
   std::string pose_state = "absent";
   std::array<double, 4> inclination_deg{};  // arms A-D to the horizontal
   bool schedule_enabled = false, schedule_active = false;
+  // Where the boom is in the schedule: each point's share of its (c, d) at this pose (empty
+  // without a pose), and that (c, d), whether the schedule is switched on or not.
+  std::vector<double> schedule_weights;
+  std::optional<double> schedule_c_N_per_m, schedule_d_Ns_per_m;
+};
+
+// One of the config's [[schedule.point]]s, as the welcome lists them (issue 18 §2).
+struct SchedulePointInfo {
+  std::string name;                         // "" when the config gives none
+  std::array<double, 4> inclination_deg{};  // arms A-D
+  std::string line = "any";                 // "full", "empty", "any"
+  double c_N_per_m = 0, d_Ns_per_m = 0;
 };
 
 // empty and leaves the model's value as it was.
@@ -225,6 +239,8 @@ class AppModel {
   void OnSessions(std::vector<SessionSummary> sessions, double now_s);
   void OnSession(SessionData session, double now_s);
   void OnTune(TuneStatus status);
+  // The welcome's schedule points (after OnWelcome; a daemon without a schedule sends none).
+  void OnSchedule(std::vector<SchedulePointInfo> points);
 
   // ---- what the views read ----
   const Config& config() const { return config_; }
@@ -290,6 +306,7 @@ class AppModel {
   const std::optional<ValveAdaptationInfo>& valve_adaptation() const { return valve_adaptation_; }
   const std::optional<CommissioningInfo>& commissioning() const { return commissioning_; }
   const MachineInfo& machine() const { return machine_; }
+  const std::vector<SchedulePointInfo>& schedule() const { return schedule_; }
   // A commissioning test's hold-to-run control (technicians): called every frame the control is
   // held. The first call starts the test ("valve" or "boom"); then a hold goes out every 100 ms,
   // which keeps the daemon's test running. Released (CommissionRelease) or not called for 300 ms
@@ -410,6 +427,7 @@ class AppModel {
   std::optional<ValveAdaptationInfo> valve_adaptation_;
   std::optional<CommissioningInfo> commissioning_;
   MachineInfo machine_;
+  std::vector<SchedulePointInfo> schedule_;
   std::string commission_held_;  // the test whose control is held ("" = none)
   WizardStep wizard_step_ = WizardStep::kValve;
   double commission_hold_sent_s_ = -1e9;

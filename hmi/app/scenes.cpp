@@ -255,6 +255,13 @@ const std::vector<SceneSpec>& Scenes() {
        "the commissioning wizard's last step: the suggestion beside the c, d in use, DISCARD and "
        "APPLY",
        1280, 800, false, Role::kTechnician},
+      {"technician_schedule",
+       "technician screen while pumping at a 52 deg pose, the line full: the pose schedule (off) "
+       "in "
+       "the sessions' place, each point's share of its c, d here, and what it would set",
+       1280, 800, false, Role::kTechnician},
+      {"compact_tech_schedule", "800x480 technician: the schedule's page, the same pose", 800, 480,
+       false, Role::kTechnician},
       {"compact_technician", "800x480 technician: the settings page, the same refusal", 800, 480,
        false, Role::kTechnician},
       {"compact_tech_sessions", "800x480 technician: the sessions page, a session loaded", 800, 480,
@@ -476,6 +483,40 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     Feed(m, o);
     m->screen = Screen::kTechnician;
     if (suggest) m->WizardGo(WizardStep::kSuggest);
+  } else if (name == "technician_schedule" || name == "compact_tech_schedule") {
+    // The shipped config's [[schedule.point]]s (assets/config/boomdampd.toml).
+    m->OnSchedule({{"folded, line empty", {50, -40, -70, -130}, "empty", 2.642e6, 1.2e6},
+                   {"folded, line full", {50, -40, -70, -130}, "full", 8.429e5, 1.2e6},
+                   {"horizontal, line empty", {0, 0, 0, 0}, "empty", 1.252e6, 1.2e6},
+                   {"horizontal, line full", {0, 0, 0, 0}, "full", 1.23e6, 1.2e6},
+                   {"30deg, line empty", {30, 15, 5, -15}, "empty", 1.346e6, 1.2e6},
+                   {"30deg, line full", {30, 15, 5, -15}, "full", 1.346e6, 1.2e6},
+                   {"45deg, line empty", {45, 15, 0, -30}, "empty", 1.31e6, 1.2e6},
+                   {"45deg, line full", {45, 15, 0, -30}, "full", 1.298e6, 1.2e6},
+                   {"60deg, line empty", {60, 15, -5, -45}, "empty", 1.23e6, 1.2e6},
+                   {"60deg, line full", {60, 15, -5, -45}, "full", 1.208e6, 1.2e6},
+                   {"tower, line empty", {75, 85, 105, 105}, "empty", 1.596e6, 1.2e6},
+                   {"tower, line full", {75, 85, 105, 105}, "full", 1.526e6, 1.2e6}});
+    o.swing = {kNow - 29, 30e3, kNow - 17};
+    o.kpi = damped;
+    MachineInfo mi;
+    mi.pump_state = "ok";
+    mi.pumping = true;
+    mi.line_filled = true;
+    mi.strokes = 118;
+    mi.delivery_rate_m3_h = 160.2;
+    mi.pose_state = "ok";
+    mi.inclination_deg = {52.0, 15.0, -2.0, -37.0};
+    // What the daemon's schedule_weights() and schedule_values() give at this pose
+    // (hmi_report_tests checks them against the daemon's code).
+    mi.schedule_weights = {0.0027, 0.0029, 0.0091, 0.011,  0.0246, 0.0465,
+                           0.0471, 0.4631, 0.0456, 0.3448, 0.0012, 0.0013};
+    mi.schedule_c_N_per_m = 1.267e6;
+    mi.schedule_d_Ns_per_m = 1.2e6;
+    o.machine = mi;
+    Feed(m, o);
+    m->screen = Screen::kTechnician;
+    m->tech_page = TechPage::kSchedule;
   } else if (name == "technician" || name == "compact_technician" ||
              name == "compact_tech_sessions") {
     o.swing = {kNow - 29, 55e3, kNow - 17};

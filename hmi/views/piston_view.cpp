@@ -12,44 +12,6 @@
 #include "widgets.hpp"
 
 namespace boomdamp::hmi {
-namespace {
-
-// The boom as its inclinometers report it (issue 18): four arms from the turret, each at its
-// angle to the horizontal, in the proportions of a 35 m four-arm boom (the HMI knows no plant).
-// Fitted into `box`, the turret at the box's left and the scale fixed, so a folded boom looks
-// folded and a tower tall. Greyed when the pose is lost (the last one drawn).
-void DrawBoomSilhouette(ImDrawList* dl, const ViewContext& ctx, const MachineInfo& mi,
-                        ImVec2 box_min, ImVec2 box_max, ImU32 col) {
-  constexpr std::array<double, 4> kArmShare{0.27, 0.26, 0.25, 0.22};
-  // The arm points in boom lengths, the turret at (0, 0), y up.
-  std::array<double, 5> x{}, y{};
-  for (std::size_t i = 0; i < 4; ++i) {
-    const double a = mi.inclination_deg[i] * std::numbers::pi / 180.0;
-    x[i + 1] = x[i] + kArmShare[i] * std::cos(a);
-    y[i + 1] = y[i] + kArmShare[i] * std::sin(a);
-  }
-  const double x_lo = std::min(0.0, *std::min_element(x.begin(), x.end()));
-  const double x_hi = std::max(0.2, *std::max_element(x.begin(), x.end()));
-  const double y_lo = std::min(-0.1, *std::min_element(y.begin(), y.end()));
-  const double y_hi = std::max(0.1, *std::max_element(y.begin(), y.end()));
-  const double sx = (box_max.x - box_min.x) / (x_hi - x_lo);
-  const double sy = (box_max.y - box_min.y) / (y_hi - y_lo);
-  const double k = std::min(sx, sy);
-  const auto at = [&](std::size_t i) {
-    return ImVec2(box_min.x + static_cast<float>((x[i] - x_lo) * k),
-                  box_max.y - static_cast<float>((y[i] - y_lo) * k));
-  };
-  const ImVec2 base = at(0);
-  dl->AddRectFilled(ImVec2(base.x - ctx.Px(6), base.y),
-                    ImVec2(base.x + ctx.Px(6), base.y + ctx.Px(6)), col);
-  for (std::size_t i = 0; i < 4; ++i) {
-    // C, the damped joint, marked: the arm it drives (index 2) starts there.
-    dl->AddLine(at(i), at(i + 1), col, ctx.Px(i == 2 ? 4.0f : 3.0f));
-    dl->AddCircleFilled(at(i), ctx.Px(i == 2 ? 4.5f : 3.0f), col);
-  }
-}
-
-}  // namespace
 
 void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
   const Palette& p = *ctx.pal;
@@ -125,7 +87,8 @@ void DrawPistonPanel(AppModel& m, ViewContext& ctx, Rect r) {
       const float bottom = r.pos.y + r.size.y - ctx.Px(10);
       const float h = std::min(ctx.Px(70), bottom - y);
       if (h > ctx.Px(30)) {
-        DrawBoomSilhouette(dl, ctx, mi, ImVec2(c.x + ctx.Px(8), y), ImVec2(right, y + h),
+        DrawBoomSilhouette(dl, ctx, mi.inclination_deg, ImVec2(c.x + ctx.Px(8), y),
+                           ImVec2(right, y + h),
                            ctx.live && mi.pose_state == "ok" ? p.text_dim : p.stale);
         y += h + ctx.Px(6);
       }

@@ -47,9 +47,9 @@ void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
   const float g = ctx.gap_px;
   const float avail_h = d.y - top.y - g;
   if (Compact(d)) {
-    // A small display cannot show six panels legibly: tabs for three pages, each at full width.
+    // A small display cannot show six panels legibly: tabs for three pages (four with a pose
+    // schedule), each at full width.
     const float tab_h = kMinTouch_px;
-    const float tab_w = (d.x - 2 * g - 2 * g) / 3.0f;
     struct Tab {
       TechPage page;
       const char* target;
@@ -57,9 +57,13 @@ void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
     };
     const Tab tabs[] = {{TechPage::kLimits, "tech_page_limits", "LIMITS \xC2\xB7 TUNING"},
                         {TechPage::kSettings, "tech_page_settings", "SETTINGS"},
-                        {TechPage::kSessions, "tech_page_sessions", "SESSIONS"}};
+                        {TechPage::kSessions, "tech_page_sessions", "SESSIONS"},
+                        {TechPage::kSchedule, "tech_page_schedule", "SCHEDULE"}};
+    // The schedule's tab only on a daemon that has one.
+    const int n_tabs = m.schedule().empty() ? 3 : 4;
+    const float tab_w = (d.x - 2 * g - static_cast<float>(n_tabs - 1) * g) / n_tabs;
     const Palette& p = *ctx.pal;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < n_tabs; ++i) {
       ImGui::SetCursorScreenPos(ImVec2(g + i * (tab_w + g), top.y));
       const bool sel = m.tech_page == tabs[i].page;
       if (TouchButton(ctx, tabs[i].target, tabs[i].label, ImVec2(tab_w, tab_h),
@@ -87,6 +91,9 @@ void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
         DrawSessionPlotPanel(m, ctx, {ImVec2(pt.x + sw + g, pt.y), ImVec2(w - sw - g, ph)});
         break;
       }
+      case TechPage::kSchedule:
+        DrawSchedulePanel(m, ctx, {pt, ImVec2(w, ph)}, false);
+        break;
     }
     return;
   }
@@ -102,6 +109,12 @@ void TechnicianScreen(AppModel& m, ViewContext& ctx, ImVec2 top, ImVec2 d) {
   const float tune_h = ctx.Px(wizard ? 300 : 210);
   const float sessions_h = (avail_h - tune_h - 2 * g) * 0.42f;
   DrawTuningPanel(m, ctx, {ImVec2(rx, top.y), ImVec2(right_w, tune_h)});
+  if (m.tech_page == TechPage::kSchedule && !m.schedule().empty()) {
+    // The schedule in the sessions' place: the list of points wants the height.
+    const float sy = top.y + tune_h + g;
+    DrawSchedulePanel(m, ctx, {ImVec2(rx, sy), ImVec2(right_w, d.y - g - sy)}, true);
+    return;
+  }
   DrawSessionsPanel(m, ctx, {ImVec2(rx, top.y + tune_h + g), ImVec2(right_w, sessions_h)});
   const float plot_y = top.y + tune_h + g + sessions_h + g;
   DrawSessionPlotPanel(m, ctx, {ImVec2(rx, plot_y), ImVec2(right_w, d.y - g - plot_y)});

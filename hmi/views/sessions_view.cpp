@@ -21,6 +21,14 @@ void DrawSessionsPanel(AppModel& m, ViewContext& ctx, Rect r) {
                   ctx.fonts.small)) {
     m.RequestSessions(ctx.now_s);
   }
+  // A daemon with a pose schedule: it is shown in the sessions' place.
+  if (!m.schedule().empty()) {
+    ImGui::SetCursorScreenPos(ImVec2(right - 2 * bw - ctx.Px(8), r.pos.y + ctx.Px(6)));
+    if (TouchButton(ctx, "schedule_open", "SCHEDULE", ImVec2(bw, bh), DefaultButton(ctx), true,
+                    ctx.fonts.small)) {
+      m.tech_page = TechPage::kSchedule;
+    }
+  }
   // First view of the screen: ask once without a tap.
   if (connected && !m.sessions_requested()) m.RequestSessions(ctx.now_s);
 

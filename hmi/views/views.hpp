@@ -30,6 +30,10 @@ void DrawSettingsPanel(AppModel& model, ViewContext& ctx, Rect r);     // settin
 void DrawTuningPanel(AppModel& model, ViewContext& ctx, Rect r);       // tuning_view.cpp
 void DrawSessionsPanel(AppModel& model, ViewContext& ctx, Rect r);     // sessions_view.cpp
 void DrawSessionPlotPanel(AppModel& model, ViewContext& ctx, Rect r);  // session_plot_view.cpp
+// The pose schedule and where the boom is in it; with_close: a SESSIONS button back to the
+// sessions (the large screen, where the schedule takes their place).
+void DrawSchedulePanel(AppModel& model, ViewContext& ctx, Rect r,
+                       bool with_close);  // schedule_view
 
 // A session's force over time with its damping episodes shaded, in [t0_s, t1_s] of session time
 // (session_plot_view.cpp; the report uses it too).

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <numbers>
 
 namespace boomdamp::hmi {
 
@@ -431,6 +432,39 @@ void TimePlot::VSpan(double t_a_s, double t_b_s, ImU32 colour) {
   a.x = std::clamp(a.x, p0_.x, p1_.x);
   b.x = std::clamp(b.x, p0_.x, p1_.x);
   if (b.x > a.x) dl_->AddRectFilled(a, b, colour);
+}
+
+void DrawBoomSilhouette(ImDrawList* dl, const ViewContext& ctx,
+                        const std::array<double, 4>& inclination_deg, ImVec2 box_min,
+                        ImVec2 box_max, ImU32 col, float line_px) {
+  constexpr std::array<double, 4> kArmShare{0.27, 0.26, 0.25, 0.22};
+  // The arm points in boom lengths, the turret at (0, 0), y up. The scale is fixed, so a folded
+  // boom looks folded and a tower tall.
+  std::array<double, 5> x{}, y{};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double a = inclination_deg[i] * std::numbers::pi / 180.0;
+    x[i + 1] = x[i] + kArmShare[i] * std::cos(a);
+    y[i + 1] = y[i] + kArmShare[i] * std::sin(a);
+  }
+  const double x_lo = std::min(0.0, *std::min_element(x.begin(), x.end()));
+  const double x_hi = std::max(0.2, *std::max_element(x.begin(), x.end()));
+  const double y_lo = std::min(-0.1, *std::min_element(y.begin(), y.end()));
+  const double y_hi = std::max(0.1, *std::max_element(y.begin(), y.end()));
+  const double sx = (box_max.x - box_min.x) / (x_hi - x_lo);
+  const double sy = (box_max.y - box_min.y) / (y_hi - y_lo);
+  const double k = std::min(sx, sy);
+  const auto at = [&](std::size_t i) {
+    return ImVec2(box_min.x + static_cast<float>((x[i] - x_lo) * k),
+                  box_max.y - static_cast<float>((y[i] - y_lo) * k));
+  };
+  const ImVec2 base = at(0);
+  const float w = ctx.Px(line_px);
+  dl->AddRectFilled(ImVec2(base.x - 2 * w, base.y), ImVec2(base.x + 2 * w, base.y + 2 * w), col);
+  for (std::size_t i = 0; i < 4; ++i) {
+    // C, the damped joint, marked: the arm it drives (index 2) starts there.
+    dl->AddLine(at(i), at(i + 1), col, i == 2 ? w * 4 / 3 : w);
+    dl->AddCircleFilled(at(i), i == 2 ? w * 1.5f : w, col);
+  }
 }
 
 }  // namespace boomdamp::hmi

@@ -5,6 +5,7 @@
 
 #include <imgui.h>
 
+#include <array>
 #include <string>
 
 #include "app/time_series.hpp"
@@ -82,6 +83,14 @@ class TimePlot {
   ImVec2 p0_, p1_;
   double t0_, t1_, y_lo_, y_hi_;
 };
+
+// The boom as its inclinometers report it (issue 18): four arms from the turret, each at its
+// angle to the horizontal (A-D, degrees), in the proportions of a 35 m four-arm boom (the HMI
+// knows no plant). Fitted into the box, the turret at its left; C's joint marked. line_px: the
+// arms' width (C's one more).
+void DrawBoomSilhouette(ImDrawList* dl, const ViewContext& ctx,
+                        const std::array<double, 4>& inclination_deg, ImVec2 box_min,
+                        ImVec2 box_max, ImU32 col, float line_px = 3.0f);
 
 // Rounds the range outwards to "nice" ticks; returns the tick step.
 double NiceRange(double* lo, double* hi, int max_ticks);

@@ -13,7 +13,8 @@ gtest_discover_tests(hmi_tests PROPERTIES LABELS hmi)
 
 add_executable(hmi_report_tests report_test.cpp)
 target_link_libraries(hmi_report_tests PRIVATE boomdamp_hmi_app boomdamp_hmi_backend boomdamp_store
-                      boomdamp_lockstep SQLite::SQLite3 GTest::gtest_main)
+                      boomdamp_lockstep boomdamp_server boomdamp_config SQLite::SQLite3
+                      GTest::gtest_main)
 target_compile_definitions(hmi_report_tests PRIVATE BOOMDAMP_HMI_BIN="$<TARGET_FILE:boomdamp-hmi>"
                            BOOMDAMP_SIM_BIN="$<TARGET_FILE:boomdamp-sim>"
                            BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
@@ -29,7 +30,7 @@ set(HMI_SCENES
   fault_valve fault_superseded stale_link refused technician compact_damping compact_fault
   night_damping compact_technician compact_tech_sessions trend commissioning commissioning_suggest
   pumping
-  compact_pumping)
+  compact_pumping technician_schedule compact_tech_schedule)
 list(JOIN HMI_SCENES "," HMI_SCENES_CSV)
 add_test(NAME hmi.golden.every_scene_tested
          COMMAND hmi_golden_check --hmi $<TARGET_FILE:boomdamp-hmi> --expect-scenes ${HMI_SCENES_CSV})

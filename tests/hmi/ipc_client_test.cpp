@@ -10,6 +10,7 @@
 
 #include <boomdamp/ipc/protocol.hpp>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -406,6 +407,48 @@ TEST(IpcMessages, PumpPoseAndScheduleReachTheModel) {
   AppModel m;
   m.OnTelemetry(t, 3.0);
   EXPECT_EQ(m.machine().pose_state, "lost");
+}
+
+// The technician's schedule page: the points from the welcome, where the boom is in them from
+// telemetry (both as the daemon computes them; the HMI does not interpolate).
+TEST(IpcMessages, TheScheduleAndWhereTheBoomIsInIt) {
+  const json welcome = json::parse(R"({"v": 1, "type": "welcome", "role": "technician",
+      "params": [], "schedule": [
+        {"name": "yard", "inclination_deg": [0, 0, 0, 0], "line": "full",
+         "c_N_per_m": 1.2e6, "d_Ns_per_m": 1.2e6},
+        {"name": "", "inclination_deg": [45, 15, 0, -30], "line": "any",
+         "c_N_per_m": 1.3e6, "d_Ns_per_m": 1.1e6},
+        {"bad": true}, 7]})");
+  const std::vector<SchedulePointInfo> pts = ParseSchedule(welcome);
+  ASSERT_EQ(pts.size(), 3U);  // an object without keys is a point of NaNs, 7 none
+  EXPECT_EQ(pts[0].name, "yard");
+  EXPECT_EQ(pts[0].line, "full");
+  EXPECT_DOUBLE_EQ(pts[1].inclination_deg[3], -30);
+  EXPECT_DOUBLE_EQ(pts[1].c_N_per_m, 1.3e6);
+  EXPECT_EQ(pts[1].line, "any");
+  EXPECT_TRUE(std::isnan(pts[2].c_N_per_m));
+  EXPECT_TRUE(ParseSchedule(json::parse(R"({"type": "welcome"})")).empty());  // an older daemon
+
+  const Telemetry t = ParseTelemetry(json::parse(R"({"v": 1, "type": "telemetry",
+      "pose": {"state": "ok", "inclination_deg": [40, 15, 0, -30]},
+      "schedule": {"enabled": false, "active": false, "points": 2, "weights": [0.03, 0.97],
+                   "at_pose": {"c_N_per_m": 1.29e6, "d_Ns_per_m": 1.1e6}}})"));
+  ASSERT_TRUE(t.machine);
+  ASSERT_EQ(t.machine->schedule_weights.size(), 2U);
+  EXPECT_DOUBLE_EQ(t.machine->schedule_weights[1], 0.97);
+  EXPECT_DOUBLE_EQ(t.machine->schedule_c_N_per_m.value_or(0), 1.29e6);
+  const Telemetry none = ParseTelemetry(json::parse(R"({"v": 1, "type": "telemetry",
+      "pose": {"state": "lost"}, "schedule": {"weights": [], "at_pose": null}})"));
+  ASSERT_TRUE(none.machine);
+  EXPECT_TRUE(none.machine->schedule_weights.empty());
+  EXPECT_FALSE(none.machine->schedule_c_N_per_m);
+
+  AppModel m;
+  m.OnSchedule(pts);
+  m.tech_page = TechPage::kSchedule;
+  EXPECT_EQ(m.schedule().size(), 3U);
+  m.OnSchedule({});  // a daemon without one: the page goes back to the sessions
+  EXPECT_EQ(m.tech_page, TechPage::kSessions);
 }
 
 }  // namespace

@@ -6,6 +6,8 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <boomdamp/daemon/config.hpp>
+#include <boomdamp/server/telemetry_json.hpp>
 #include <boomdamp/sim/lockstep.hpp>
 #include <boomdamp/store/store.hpp>
 #include <cstdio>
@@ -16,6 +18,7 @@
 #include <string>
 
 #include "app/envelope_data.hpp"
+#include "app/ipc_client.hpp"
 #include "app/scenes.hpp"
 #include "app/session_store.hpp"
 #include "backend/image_io.hpp"
@@ -426,6 +429,57 @@ TEST(EnvelopeReport, RendersTheSimulatorsEnvelope) {
                           "' --out '" + png + "' 2>/dev/null";
   EXPECT_NE(std::system(bad.c_str()), 0) << "a file that is not the envelope's JSON is an error";
   std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace boomdamp::hmi
+
+namespace boomdamp::hmi {
+namespace {
+
+// ---- The technician's schedule page (issue 18 §2) ------------------------------------------
+
+// The scene's schedule and its shares are what the daemon would send at that pose: the shipped
+// config's points through the welcome's JSON, and the shares and values through telemetry's,
+// both parsed as the HMI parses them. A changed config or weighting breaks the scene here.
+TEST(ScheduleScene, IsWhatTheDaemonSendsForTheShippedConfig) {
+  using nlohmann::json;
+  const daemon::DaemonConfig cfg =
+      daemon::load_daemon_config(std::string(BOOMDAMP_ASSETS) + "/config/boomdampd.toml");
+  AppModel m;
+  SceneSpec spec;
+  ASSERT_TRUE(BuildScene("technician_schedule", &m, &spec));
+  const json welcome = {
+      {"schedule", server::schedule_table_json(cfg.controller.schedule, cfg.schedule_names)}};
+  const std::vector<SchedulePointInfo> daemon_pts = ParseSchedule(welcome);
+  ASSERT_EQ(daemon_pts.size(), m.schedule().size());
+  for (std::size_t i = 0; i < daemon_pts.size(); ++i) {
+    SCOPED_TRACE(daemon_pts[i].name);
+    EXPECT_EQ(m.schedule()[i].name, daemon_pts[i].name);
+    EXPECT_EQ(m.schedule()[i].line, daemon_pts[i].line);
+    EXPECT_EQ(m.schedule()[i].inclination_deg, daemon_pts[i].inclination_deg);
+    EXPECT_DOUBLE_EQ(m.schedule()[i].c_N_per_m, daemon_pts[i].c_N_per_m);
+    EXPECT_DOUBLE_EQ(m.schedule()[i].d_Ns_per_m, daemon_pts[i].d_Ns_per_m);
+  }
+  const MachineInfo& scene = m.machine();
+  loop::TelemetrySample s;
+  s.machine.pose = {.inclination_a_deg = scene.inclination_deg[0],
+                    .inclination_b_deg = scene.inclination_deg[1],
+                    .inclination_c_deg = scene.inclination_deg[2],
+                    .inclination_d_deg = scene.inclination_deg[3]};
+  s.machine.pose_heard = s.machine.pose_fresh = true;
+  s.machine.pump.line_filled = scene.line_filled ? 1 : 0;
+  s.machine.pump_heard = s.machine.pump_fresh = true;
+  const Telemetry t = ParseTelemetry(server::machine_json(s, cfg.controller));
+  ASSERT_TRUE(t.machine);
+  ASSERT_EQ(t.machine->schedule_weights.size(), scene.schedule_weights.size());
+  for (std::size_t i = 0; i < scene.schedule_weights.size(); ++i) {
+    EXPECT_NEAR(scene.schedule_weights[i], t.machine->schedule_weights[i], 1e-4) << i;
+  }
+  ASSERT_TRUE(t.machine->schedule_c_N_per_m && scene.schedule_c_N_per_m);
+  EXPECT_NEAR(*scene.schedule_c_N_per_m, *t.machine->schedule_c_N_per_m, 1e3);  // 1 kN/m shown
+  EXPECT_NEAR(*scene.schedule_d_Ns_per_m, *t.machine->schedule_d_Ns_per_m, 1e3);
+  EXPECT_EQ(scene.schedule_enabled, cfg.controller.schedule_enabled >= 0.5);  // shipped off
 }
 
 }  // namespace

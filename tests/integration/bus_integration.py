@@ -447,10 +447,20 @@ def test_pumping(bin_dir, assets, _):
             st = json.loads(subprocess.check_output([*ctl, "status", "--json"], timeout=10))
             assert st["pump"]["state"] == "ok" and st["pose"]["state"] == "ok", st
             assert st["schedule"]["points"] >= 0 and "enabled" in st["schedule"], st["schedule"]
+            # Where the boom is in the shipped schedule (off): the nearly horizontal pose with
+            # the line full, each point's share summing to 1, and what it would set there.
+            sc = st["schedule"]
+            assert len(sc["table"]) == sc["points"] == len(sc["weights"]), sc
+            assert abs(sum(sc["weights"]) - 1) < 1e-3, sc["weights"]
+            near = max(range(len(sc["weights"])), key=lambda i: sc["weights"][i])
+            assert sc["table"][near]["name"] == "horizontal, line full", (sc["table"][near], sc)
+            assert sc["at_pose"]["c_N_per_m"] > 0, sc
             text = subprocess.check_output([*ctl, "status"], text=True, timeout=10)
-            machine = [ln for ln in text.splitlines() if ln.startswith("machine")]
+            machine = [ln for ln in text.splitlines() if ln.startswith("machine")
+                       or "here: nearest" in ln]
             print("status: %s" % machine)
             assert machine and "pump on" in machine[0] and "pose" in machine[0], text
+            assert any('"horizontal, line full"' in ln for ln in machine), text
             rig.wait(lambda: rig.sim_status()["sim_time_s"] > end_s + 0.5, end_s + 15,
                      "the end of the pumping")
             rows = rig.truth()
