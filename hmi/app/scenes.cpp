@@ -474,9 +474,9 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     ci.offset = 0.0108;
     ci.hysteresis = 0.0088;
     ci.modes_hz = {0.812, 3.028};
-    ci.suggested_c_N_per_m = 9.88e5;
-    ci.suggested_d_Ns_per_m = 1.02e6;
-    ci.predicted_settle_s = 0.98;
+    ci.suggested_c_N_per_m = 1.35e6;
+    ci.suggested_d_Ns_per_m = 1.2e6;
+    ci.predicted_settle_s = 1.14;
     if (suggest) ci.modes_hz.push_back(7.58);
     o.commissioning = ci;
     o.swing = {kNow + 10, 0, INFINITY};

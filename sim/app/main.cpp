@@ -280,6 +280,7 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
   struct Row {
     json j;
     double db_err = 0, off_err = 0, f1_err = 0, f2_err = 0, ratio = 0, duration = 0;
+    double settle_ratio = 0;  // knock settle with the suggestion / with the config's fixed c, d
     double travel = 0, tip = 0;
     bool ok = false;
   };
@@ -316,12 +317,25 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
             row.f1_err = ferr(0);
             row.f2_err = ferr(1);
             double on_suggested = 0, on_tuned = 0;
+            json settle_suggested = nullptr, settle_fixed = nullptr;
             if (r.suggestion.ok) {
               sim::RunOptions a = ro;
               a.damping = true;
               a.c_N_per_m = r.suggestion.c_N_per_m;
               a.d_Ns_per_m = r.suggestion.d_Ns_per_m;
-              on_suggested = sim::run_lockstep(plant, knock, a).decay.decay_rate_1_s;
+              const sim::RunResult with = sim::run_lockstep(plant, knock, a);
+              on_suggested = with.decay.decay_rate_1_s;
+              // The decay rate is the first swings'; the settle (one band, off and on) also
+              // sees a small late ring. Against the config's fixed c, d on the same corner.
+              sim::RunOptions f = ro;
+              f.damping = true;
+              const sim::RunResult fixed = sim::run_lockstep(plant, knock, f);
+              if (with.decay.settled) settle_suggested = with.decay.settle_time_s;
+              if (fixed.decay.settled) settle_fixed = fixed.decay.settle_time_s;
+              row.settle_ratio =
+                  with.decay.settled && fixed.decay.settled && fixed.decay.settle_time_s > 0
+                      ? with.decay.settle_time_s / fixed.decay.settle_time_s
+                      : (with.decay.settled ? 0.0 : 1e9);
               sim::RunOptions b = ro;
               b.damping = true;
               b.c_N_per_m = tuned.c_N_per_m;
@@ -361,6 +375,8 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
                 {"knock_decay_rate_suggested_1_s", on_suggested},
                 {"knock_decay_rate_tune_1_s", on_tuned},
                 {"decay_rate_ratio", row.ratio},
+                {"knock_settle_suggested_s", settle_suggested},
+                {"knock_settle_fixed_s", settle_fixed},
                 {"duration_s", r.duration_s},
                 {"piston_travel_max_m", r.piston_travel_max_m},
                 {"tip_excursion_max_m", r.tip_excursion_max_m},
@@ -378,7 +394,8 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
   json out_rows = json::array();
   double worst_db = 0, worst_off = 0, worst_f1 = 0, worst_f2 = 0, worst_ratio = 1e300;
   double worst_duration = 0, worst_travel = 0, worst_tip = 0;
-  std::string at_ratio;
+  std::string at_ratio, at_settle;
+  double worst_settle = 0;
   int failed = 0;
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
@@ -392,6 +409,7 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
     worst_f1 = std::max(worst_f1, r.f1_err);
     worst_f2 = std::max(worst_f2, r.f2_err);
     if (r.ratio < worst_ratio) worst_ratio = r.ratio, at_ratio = design[i].name;
+    if (r.settle_ratio > worst_settle) worst_settle = r.settle_ratio, at_settle = design[i].name;
     worst_duration = std::max(worst_duration, r.duration);
     worst_travel = std::max(worst_travel, r.travel);
     worst_tip = std::max(worst_tip, r.tip);
@@ -405,6 +423,10 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
                      {"worst_decay_rate_ratio", worst_ratio},
                      {"worst_decay_rate_ratio_corner", at_ratio},
                      {"nominal_decay_rate_ratio", rows.front().ratio},
+                     // Knock settle with the suggestion over the fixed c, d's (1e9: never settled).
+                     {"worst_settle_ratio", worst_settle},
+                     {"worst_settle_ratio_corner", at_settle},
+                     {"nominal_settle_ratio", rows.front().settle_ratio},
                      {"worst_duration_s", worst_duration},
                      {"worst_piston_travel_m", worst_travel},
                      {"worst_tip_excursion_m", worst_tip},
@@ -1135,6 +1157,14 @@ int main(int argc, char** argv) {
                          "Append the tests to this session store as the daemon keeps them (one "
                          "session; `boomdamp-hmi report --commissioning` draws it)");
   commission->add_flag("--json", as_json, "Print JSON");
+  bool commission_schedule = false;
+  std::string commission_grid;
+  commission->add_flag("--schedule", commission_schedule,
+                       "The procedure at every pose and fill of --grid, its suggestions printed as "
+                       "the config's [schedule] table (as `boomdampctl commission point` pose by "
+                       "pose); --jobs threads");
+  commission->add_option("--grid", commission_grid,
+                         "Envelope grid whose poses and line states --schedule commissions");
 
   std::string grid_path, png_path, corner_name;
   std::string font_path = std::string(BOOMDAMP_FONT_DIR) + "/DejaVuSans.ttf";
@@ -1204,6 +1234,34 @@ int main(int argc, char** argv) {
         return 2;
       }
       out = modes_json(c ? sim::analyse_spring_damper(plant, *c, *d) : sim::analyse_blocked(plant));
+    } else if (commission->parsed() && commission_schedule) {
+      if (commission_grid.empty())
+        throw std::invalid_argument("commission --schedule needs --grid");
+      sim::CommissionScheduleOptions so;
+      so.config_path = config_path;
+      so.jobs =
+          jobs > 0 ? jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+      const sim::EnvelopeGrid g = sim::load_envelope_grid(commission_grid);
+      const std::vector<sim::SchedulePointResult> pts = sim::commission_schedule(plant, g, so);
+      const std::string how = "boomdamp-sim commission --schedule --plant " + plant_path +
+                              " --grid " + commission_grid +
+                              (config_path.empty() ? std::string() : " --config " + config_path);
+      if (!as_json) {
+        std::fputs(sim::schedule_toml(pts, how).c_str(), stdout);
+        return 0;
+      }
+      json rows = json::array();
+      for (const sim::SchedulePointResult& p : pts) {
+        rows.push_back({{"pose", p.pose},
+                        {"filled", p.filled},
+                        {"inclination_deg", p.inclination_deg},
+                        {"outcome", p.outcome},
+                        {"identified_frequencies_hz", p.modes_hz},
+                        {"c_N_per_m", p.c_N_per_m},
+                        {"d_Ns_per_m", p.d_Ns_per_m},
+                        {"predicted_settle_s", p.settle_estimate_s}});
+      }
+      out = json{{"points", rows}, {"toml", sim::schedule_toml(pts, how)}};
     } else if (commission->parsed()) {
       sim::CommissionOptions copt;
       copt.config_path = config_path;

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <exception>
 
+#include "boomdamp/sim/commission.hpp"
 #include "boomdamp/sim/plant.hpp"
 #include "parallel.hpp"
 
@@ -51,21 +52,94 @@ std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const E
   return out;
 }
 
+std::vector<SchedulePointResult> commission_schedule(const PlantConfig& plant,
+                                                     const EnvelopeGrid& grid,
+                                                     const CommissionScheduleOptions& opt) {
+  struct Job {
+    const EnvelopePose* pose;
+    bool filled;
+  };
+  std::vector<Job> jobs;
+  for (const EnvelopePose& pose : grid.poses) {
+    for (const bool filled : grid.filled) jobs.push_back({&pose, filled});
+  }
+  std::vector<SchedulePointResult> out(jobs.size());
+  std::vector<std::exception_ptr> errors(jobs.size());
+  parallel_for(jobs.size(), opt.jobs, [&](std::size_t i) {
+    try {
+      const PlantConfig p = envelope_plant(plant, grid, *jobs[i].pose, jobs[i].filled);
+      SchedulePointResult& r = out[i];
+      r.pose = jobs[i].pose->name;
+      r.filled = jobs[i].filled;
+      const Plant held(p);
+      r.inclination_deg = arm_inclinations_deg(p, held.truth().hinge_angle_rad);
+      CommissionOptions co;
+      co.config_path = opt.config_path;
+      const CommissionResult c = run_commission(p, co);
+      r.modes_hz = c.boom.frequencies_hz;
+      r.first_mode_hz = r.modes_hz.empty() ? 0.0 : r.modes_hz.front();
+      if (!c.boom_ran || c.boom_run.state != "done") {
+        r.outcome = "boom test " + (c.boom_ran ? c.boom_run.state + ": " + c.boom_run.abort_reason
+                                               : std::string("not run"));
+      } else if (!c.suggestion.ok) {
+        r.outcome = "no suggestion: " + c.suggestion.reason;
+      } else {
+        r.c_N_per_m = c.suggestion.c_N_per_m;
+        r.d_Ns_per_m = c.suggestion.d_Ns_per_m;
+        r.settle_estimate_s = c.suggestion.predicted_settle_s;
+      }
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  });
+  for (const std::exception_ptr& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+  return out;
+}
+
 std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how) {
   std::string s;
   char buf[256];
-  s += "# Pose-scheduled c and d (issue 18 §2), made on the model by\n#   " + how + "\n";
-  s += "# At each pose and fill: the realised loop's best (c, d) inside [limits] (the box the\n"
-       "# stability analysis over the uncertainty set allows), d not below the fixed d unless\n"
-       "# --below-fixed-d. Between the points the daemon weighs them by inverse distance in the\n"
-       "# arms' inclinations; without BOOM_POSE it uses the fixed c, d of [spring_damper].\n";
+  const bool commissioned = how.find(" commission ") != std::string::npos;
+  if (commissioned) {
+    s += "# Pose-scheduled c and d (issue 18 §2), commissioned in lockstep by\n#   " + how + "\n";
+    s += "# At each pose and fill: the daemon's valve and boom tests and its suggestion, what\n"
+         "# `boomdampctl commission point` prints there (no plant model in the numbers).\n";
+  } else {
+    s += "# Pose-scheduled c and d (issue 18 §2), made on the model by\n#   " + how + "\n";
+    s += "# At each pose and fill: the realised loop's best (c, d) inside [limits] (the box the\n"
+         "# stability analysis over the uncertainty set allows), d not below the fixed d unless\n"
+         "# --below-fixed-d.\n";
+  }
+  s += "# Between the points the daemon weighs them by inverse distance in the arms'\n"
+       "# inclinations; without BOOM_POSE it uses the fixed c, d of [spring_damper].\n";
   s += "[schedule]\nenabled = 1\n";
   for (const SchedulePointResult& p : points) {
-    std::snprintf(buf, sizeof buf,
-                  "\n[[schedule.point]]\nname = \"%s, line %s\"  # f1 %.3f Hz, model settle %.2f s "
-                  "(fixed c, d: %.2f s)\n",
-                  p.pose.c_str(), p.filled ? "full" : "empty", p.first_mode_hz, p.settle_estimate_s,
-                  p.fixed_settle_estimate_s);
+    if (p.outcome != "done") {
+      std::snprintf(buf, sizeof buf, "\n# %s, line %s: left out (%s)\n", p.pose.c_str(),
+                    p.filled ? "full" : "empty", p.outcome.c_str());
+      s += buf;
+      continue;
+    }
+    if (commissioned) {
+      std::string modes;
+      for (const double f : p.modes_hz) {
+        std::snprintf(buf, sizeof buf, "%s%.3f", modes.empty() ? "" : " ", f);
+        modes += buf;
+      }
+      std::snprintf(buf, sizeof buf,
+                    "\n[[schedule.point]]\nname = \"%s, line %s\"  # modes %s Hz, predicted settle "
+                    "%.2f s\n",
+                    p.pose.c_str(), p.filled ? "full" : "empty", modes.c_str(),
+                    p.settle_estimate_s);
+    } else {
+      std::snprintf(buf, sizeof buf,
+                    "\n[[schedule.point]]\nname = \"%s, line %s\"  # f1 %.3f Hz, model settle "
+                    "%.2f s (fixed c, d: %.2f s)\n",
+                    p.pose.c_str(), p.filled ? "full" : "empty", p.first_mode_hz,
+                    p.settle_estimate_s, p.fixed_settle_estimate_s);
+    }
     s += buf;
     std::snprintf(buf, sizeof buf, "inclination_deg = [%.2f, %.2f, %.2f, %.2f]\n",
                   p.inclination_deg[0], p.inclination_deg[1], p.inclination_deg[2],

@@ -342,15 +342,26 @@ def test_commission(bin_dir, assets, _):
         assert abs(params["spring_damper.c_N_per_m"] / g["suggested_c_N_per_m"] - 1) < 1e-9, params
         assert abs(params["spring_damper.d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-9, params
 
-        # Killed mid-test: nobody holds the control, the daemon holds the valve.
-        p = subprocess.Popen([*ctl, "commission", "valve"], stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL)
-        time.sleep(4.0)
-        p.kill()
-        p.wait()
-        time.sleep(1.0)
-        c = json.loads(subprocess.check_output([*ctl, "commission", "show", "--json"]))
-        print("killed mid-test: %s" % c["last"])
+        # Killed mid-test: nobody holds the control, the daemon holds the valve. A watchdog
+        # condition before the kill (a late sensor frame, as above; seen once in 20 runs) ends
+        # that test first: it is tried again, its abort one more store row.
+        for attempt in range(3):
+            n_before = len(rig.event_list())
+            p = subprocess.Popen([*ctl, "commission", "valve"], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+            time.sleep(4.0)
+            p.kill()
+            p.wait()
+            time.sleep(1.0)
+            c = json.loads(subprocess.check_output([*ctl, "commission", "show", "--json"]))
+            print("killed mid-test: %s" % c["last"])
+            if c["last"] != "valve aborted: condition_active" or attempt == 2:
+                break
+            print("  ended by a watchdog condition before the kill: %s; again" % [
+                e.get("fault") for e in rig.event_list()[n_before:] if e["kind"] == "fault_raised"])
+            expected_rows.append(("valve", "aborted"))
+            rig.wait_state("standby", 10)
+            time.sleep(2.0)
         assert c["last"] == "valve aborted: hold_to_run_released", c
         assert rig.truth()[-1]["valve_enable"] == 0, rig.truth()[-1]
 

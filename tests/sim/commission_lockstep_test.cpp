@@ -79,9 +79,21 @@ TEST(CommissionLockstep, TheSuggestionDampsAKnockAsWellAsTunesOptimum) {
   a.d_Ns_per_m = r.suggestion.d_Ns_per_m;
   b.c_N_per_m = tuned.c_N_per_m;
   b.d_Ns_per_m = tuned.d_Ns_per_m;
-  const double suggested = run_lockstep(plant, knock, a).decay.decay_rate_1_s;
+  const RunResult with_suggestion = run_lockstep(plant, knock, a);
+  const double suggested = with_suggestion.decay.decay_rate_1_s;
   const double optimum = run_lockstep(plant, knock, b).decay.decay_rate_1_s;
   EXPECT_GE(suggested, 0.9 * optimum) << suggested << " against " << optimum;
+  // And it settles, in the band the README's figures use: the decay rate is the first swings',
+  // and the linear optimum on d_min (9e5, before commissioning.suggest_d_min) decayed as fast
+  // but rang on for 87 s at small amplitude (1.47 s with d = 1.2e6).
+  RunOptions fixed;
+  fixed.config_path = a.config_path;
+  fixed.damping = true;
+  const double fixed_settle_s = run_lockstep(plant, knock, fixed).decay.settle_time_s;
+  ASSERT_TRUE(with_suggestion.decay.settled);
+  EXPECT_LE(with_suggestion.decay.settle_time_s, 2.0 * fixed_settle_s)
+      << "fixed c, d settle in " << fixed_settle_s << " s";
+  EXPECT_GE(r.suggestion.d_Ns_per_m, p.suggest_d_min_Ns_per_m);
 }
 
 TEST(CommissionLockstep, ALostSensorMidStepHoldsTheValveWithinItsDetectionTime) {

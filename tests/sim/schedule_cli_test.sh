@@ -4,6 +4,7 @@
 # the TOML it prints, put in place of the repository's own [schedule], loads (the lockstep reads
 # the daemon's config with the daemon's reader) and a run with it differs from one with the fixed
 # c, d (BOOM_POSE reaches the daemon's loop in the lockstep). Without --grid: refused, saying so.
+# Then the same for `commission --schedule`, the table a technician commissions pose by pose.
 set -u
 sim=$1 assets=$2
 fail() { echo "FAIL: $*"; exit 1; }
@@ -60,3 +61,38 @@ msg=$("$sim" tune --schedule --plant "$assets/plants/default.toml" 2>&1) \
   && fail "tune --schedule without --grid succeeded"
 case $msg in *"needs --grid"*) ;; *) fail "without --grid: '$msg'" ;; esac
 echo "tune --schedule: ok"
+
+# `boomdamp-sim commission --schedule`: the same table from the commissioning procedure at each
+# pose and fill (no plant model in the numbers): the daemon's suggestions, inside [limits], d not
+# below [commissioning] suggest_d_min, the poses' inclinations, modes identified; the TOML loads.
+json=$("$sim" commission --schedule --plant "$assets/plants/default.toml" --grid "$dir/g.toml" \
+       --config "$cfg" --jobs 2 --json) || fail "commission --schedule --json failed"
+echo "$json" | $py -c '
+import json, sys
+j = json.load(sys.stdin)
+pts = j["points"]
+assert [(p["pose"], p["filled"]) for p in pts] == [("horizontal", False), ("horizontal", True),
+                                                  ("tower", False), ("tower", True)], pts
+done = [p for p in pts if p["outcome"] == "done"]
+assert len(done) >= 3, pts
+for p in done:
+    assert 3e5 <= p["c_N_per_m"] <= 6e6, p
+    assert 1.2e6 * (1 - 1e-9) <= p["d_Ns_per_m"] <= 4e6, p
+    assert p["predicted_settle_s"] > 0 and len(p["identified_frequencies_hz"]) >= 2, p
+assert pts[1]["outcome"] == "done", pts[1]  # the default plant as it stands: the README figures
+assert abs(pts[1]["identified_frequencies_hz"][0] - 0.812) < 0.01, pts[1]
+assert [round(a) for a in pts[2]["inclination_deg"]] == [75, 85, 105, 105], pts[2]
+toml = j["toml"]
+assert toml.count("[[schedule.point]]") == len(done), toml
+assert toml.count("left out") == len(pts) - len(done), toml
+assert "commissioned in lockstep" in toml, toml
+' || fail "the commissioned schedule's points"
+sed '/^# ---- Pose-scheduled c and d/,$d' "$cfg" > "$dir/k.toml"
+"$sim" commission --schedule --plant "$assets/plants/default.toml" --grid "$dir/g.toml" \
+  --config "$cfg" --jobs 2 >> "$dir/k.toml" || fail "commission --schedule (TOML) failed"
+"$sim" run --plant "$assets/plants/default.toml" --scenario "$assets/scenarios/pose-tower.toml" \
+  --damping on --config "$dir/k.toml" --json > /dev/null || fail "run with the commissioned schedule"
+msg=$("$sim" commission --schedule --plant "$assets/plants/default.toml" 2>&1) \
+  && fail "commission --schedule without --grid succeeded"
+case $msg in *"needs --grid"*) ;; *) fail "commission without --grid: '$msg'" ;; esac
+echo "commission --schedule: ok"

@@ -570,9 +570,14 @@ Suggestion suggest_spring_damper(const BoomFit& fit, const control::ControllerPa
         "no boom model: " + (fit.reason.empty() ? std::string("identify first") : fit.reason);
     return s;
   }
-  // Over the technician's limits, log-spaced, then a pattern search from the best grid point.
+  // Over the technician's limits, log-spaced, then a pattern search from the best grid point;
+  // d from commissioning.suggest_d_min (the identified model is linear: its optimum lies on
+  // d_min, and there the real loop, with its delay and the valve's dead band, rings after a
+  // knock: 87 s to settle on the default plant at (9.7e5, 9e5), 1.47 s at (9.7e5, 1.2e6)).
+  const double d_lo =
+      std::min(std::max(p.d_min_Ns_per_m, p.suggest_d_min_Ns_per_m), p.d_max_Ns_per_m);
   const double lc0 = std::log(p.c_min_N_per_m), lc1 = std::log(p.c_max_N_per_m);
-  const double ld0 = std::log(p.d_min_Ns_per_m), ld1 = std::log(p.d_max_Ns_per_m);
+  const double ld0 = std::log(d_lo), ld1 = std::log(p.d_max_Ns_per_m);
   const auto rate = [&](double lc, double ld) {
     return closed_loop_decay_rate(fit, std::exp(lc), std::exp(ld));
   };
@@ -599,7 +604,7 @@ Suggestion suggest_spring_damper(const BoomFit& fit, const control::ControllerPa
   }
   // exp(log(x)) may land an ulp outside a limit.
   s.c_N_per_m = std::clamp(std::exp(bc), p.c_min_N_per_m, p.c_max_N_per_m);
-  s.d_Ns_per_m = std::clamp(std::exp(bd), p.d_min_Ns_per_m, p.d_max_Ns_per_m);
+  s.d_Ns_per_m = std::clamp(std::exp(bd), d_lo, p.d_max_Ns_per_m);
   s.decay_rate_1_s = best;
   s.current_decay_rate_1_s = closed_loop_decay_rate(fit, p.c_N_per_m, p.d_Ns_per_m);
   const double tol = 0.01;

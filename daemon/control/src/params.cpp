@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 37> kParamSpecs = {{
+const std::array<ParamSpec, 38> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -106,6 +106,10 @@ const std::array<ParamSpec, 37> kParamSpecs = {{
      "1: c and d follow the pose through the [schedule] points while the inclinometers are "
      "heard (else the fixed c, d); 0: the fixed c, d always",
      &P::schedule_enabled},
+    {"commissioning", "suggest_d_min_Ns_per_m", 1.2e6, 0, 1e8, "N*s/m", kTech,
+     "lowest d the commissioning suggests, above [limits] d_min (0: d_min itself): the linear "
+     "optimum lies on d_min, where the real loop rings after a knock",
+     &P::suggest_d_min_Ns_per_m},
 }};
 
 ControllerParams default_params() {

@@ -26,6 +26,10 @@ struct SchedulePointResult {
   double settle_estimate_s = 0;             // 3 / slowest decay rate, realised loop
   double fixed_settle_estimate_s = 0;       // the same with the config's fixed c, d
   bool fixed_stable = true;                 // the fixed c, d's realised loop is stable here
+  // commission --schedule: the procedure's outcome here ("done", or why it gave no suggestion:
+  // such a point is left out of the table) and the modes it identified.
+  std::string outcome = "done";
+  std::vector<double> modes_hz;
 };
 
 struct ScheduleTuneOptions {
@@ -40,8 +44,22 @@ struct ScheduleTuneOptions {
 std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const EnvelopeGrid& grid,
                                                const ScheduleTuneOptions& opt);
 
+// The same table made as a technician without a plant file makes it (issue 17, 18 §2): at every
+// pose and fill of the grid, the commissioning procedure in lockstep (the valve test, the boom
+// test, the daemon's suggestion, what `boomdampctl commission point` prints there). c, d are the
+// suggestion's; settle_estimate_s its predicted settle; the pose what the inclinometers read with
+// the boom held there. The plant is used only as the machine: nothing of it reaches the numbers
+// but through the daemon's tests.
+struct CommissionScheduleOptions {
+  std::string config_path;  // the daemon config ("" = the default)
+  int jobs = 1;
+};
+std::vector<SchedulePointResult> commission_schedule(const PlantConfig& plant,
+                                                     const EnvelopeGrid& grid,
+                                                     const CommissionScheduleOptions& opt);
+
 // The daemon config's [schedule] table for `points` (enabled = 1), with a comment saying how it
-// was made (`how`: the command line).
+// was made (`how`: the command line). Points whose outcome is not "done" are listed as comments.
 std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how);
 
 }  // namespace boomdamp::sim

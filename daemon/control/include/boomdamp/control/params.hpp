@@ -91,6 +91,9 @@ struct ControllerParams {
   // Pose-scheduled c and d: 1 uses `schedule` while the pose is known (c, d above are then the
   // fallback), 0 the fixed c, d always.
   double schedule_enabled;
+  // The commissioning's suggestion searches d from max(d_min, this) (issue 17): the identified
+  // model is linear and its optimum lies on d_min, where the nonlinear loop limit-cycles.
+  double suggest_d_min_Ns_per_m;
   ValveCurve valve_curve;
   Schedule schedule;
 };
@@ -108,7 +111,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 37> kParamSpecs;
+extern const std::array<ParamSpec, 38> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();
