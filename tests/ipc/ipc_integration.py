@@ -408,9 +408,15 @@ def case_session(bin_dir, assets):
         welcome = sub.hello("it-subscriber")
         check(welcome["type"] == "welcome" and welcome["role"] == "technician", "welcome %r" % welcome)
         names = [p["name"] for p in welcome["params"]]
-        check(len(names) == 37 and "limits.c_max_N_per_m" in names
+        check(len(names) == 38 and "limits.c_max_N_per_m" in names
               and "valve_adaptation.time_constant_s" in names and "schedule.enabled" in names
-              and "spring_damper.position_hold_s" in names, "params table %r" % names)
+              and "spring_damper.position_hold_s" in names
+              and "commissioning.suggest_d_min_Ns_per_m" in names, "params table %r" % names)
+        # The config's pose schedule, with its names, for the technician's screen (issue 18).
+        sched = welcome.get("schedule", [])
+        check(len(sched) == 12 and sched[0]["name"] == "folded, line empty"
+              and sched[0]["line"] == "empty" and len(sched[0]["inclination_deg"]) == 4,
+              "welcome schedule %r" % sched[:2])
         cmax = [p for p in welcome["params"] if p["name"] == "limits.c_max_N_per_m"][0]
         check(cmax["access"] == "technician" and cmax["value"] == 6e6 and cmax["min"] == 1e4 and
               cmax["unit"] == "N/m", "param entry %r" % cmax)
