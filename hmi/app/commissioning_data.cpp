@@ -124,14 +124,8 @@ void ReadBoom(const json& r, BoomPicture* b) {
 
 bool ReadCommissioningFromDb(const std::string& path, std::int64_t id, CommissioningData* out,
                              std::string* error) {
-  sqlite3* raw = nullptr;
-  if (sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
-    *error = "cannot open " + path + ": " + (raw ? sqlite3_errmsg(raw) : "out of memory");
-    sqlite3_close(raw);
-    return false;
-  }
-  DbHandle db(raw);
-  sqlite3_busy_timeout(db.get(), 1000);
+  const DbHandle db = OpenReadOnly(path, error);
+  if (!db) return false;
   using Stmt = StmtHandle;
   const auto prepare = [&](const char* sql, const char* why_not) -> Stmt {
     sqlite3_stmt* s = nullptr;

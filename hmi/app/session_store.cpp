@@ -23,14 +23,8 @@ std::string Text(sqlite3_stmt* s, int i) { return ColumnText(s, i); }
 
 bool ReadSessionFromDb(const std::string& path, std::int64_t id, SessionData* out,
                        std::string* error) {
-  sqlite3* raw = nullptr;
-  if (sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
-    *error = "cannot open " + path + ": " + (raw ? sqlite3_errmsg(raw) : "out of memory");
-    sqlite3_close(raw);
-    return false;
-  }
-  DbHandle db(raw);
-  sqlite3_busy_timeout(db.get(), 1000);  // the daemon may be writing (WAL): wait a little
+  const DbHandle db = OpenReadOnly(path, error);
+  if (!db) return false;
   auto prepare = [&](const char* sql, Stmt* st) {
     sqlite3_stmt* s = nullptr;
     if (sqlite3_prepare_v2(db.get(), sql, -1, &s, nullptr) != SQLITE_OK) {

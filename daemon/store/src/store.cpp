@@ -85,13 +85,13 @@ std::int64_t write_commissioning_session(const std::string& path, const SessionM
                                          const std::vector<CommissioningRow>& rows) {
   sql::Db db = open_writer(path, 1000);
   db.exec("BEGIN IMMEDIATE");
+  // A row's session time, from the session's monotonic start.
+  const auto t_s_of = [&](const CommissioningRow& r) {
+    return (static_cast<double>(r.t_ns) - static_cast<double>(meta.t0_mono_ns)) * 1e-9;
+  };
   try {
     double end_s = meta.t0_unix_s;
-    for (const CommissioningRow& r : rows) {
-      end_s = std::max(
-          end_s, meta.t0_unix_s +
-                     (static_cast<double>(r.t_ns) - static_cast<double>(meta.t0_mono_ns)) * 1e-9);
-    }
+    for (const CommissioningRow& r : rows) end_s = std::max(end_s, meta.t0_unix_s + t_s_of(r));
     sql::Stmt ins = db.prepare(
         "INSERT INTO sessions(started_unix_s, ended_unix_s, end_reason, daemon_version, "
         "config_file, config_hash, machine_id, last_seen_unix_s) "
@@ -107,9 +107,7 @@ std::int64_t write_commissioning_session(const std::string& path, const SessionM
     const std::int64_t session = db.last_insert_rowid();
     sql::Stmt s = db.prepare(kInsertCommissioning);
     for (const CommissioningRow& r : rows) {
-      const double t_s =
-          (static_cast<double>(r.t_ns) - static_cast<double>(meta.t0_mono_ns)) * 1e-9;
-      write_commissioning_row(s, session, t_s, meta.t0_unix_s + t_s, r);
+      write_commissioning_row(s, session, t_s_of(r), meta.t0_unix_s + t_s_of(r), r);
     }
     db.exec("COMMIT");
     return session;
