@@ -132,6 +132,19 @@ void Feed(AppModel* m, const FeedOptions& o) {
   }
 }
 
+// The pump at its 160 m3/h through a full line, the inclinometers heard at this pose.
+MachineInfo PumpingFullLine(const std::array<double, 4>& inclination_deg) {
+  MachineInfo mi;
+  mi.pump_state = "ok";
+  mi.pumping = true;
+  mi.line_filled = true;
+  mi.strokes = 118;
+  mi.delivery_rate_m3_h = 160.2;
+  mi.pose_state = "ok";
+  mi.inclination_deg = inclination_deg;
+  return mi;
+}
+
 void Connect(AppModel* m, Role role, double t_s) {
   m->OnConnecting("/run/boomdamp/boomdampd.sock", t_s);
   m->OnWelcome(role, FixtureParams(), t_s);
@@ -311,14 +324,8 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
     // The 45 deg pose of assets/envelope/default.toml, what its inclinometers read.
     o.swing = {kNow - 29, 30e3, kNow - 17};
     o.kpi = damped;
-    MachineInfo mi;
-    mi.pump_state = "ok";
-    mi.pumping = true;
-    mi.line_filled = true;
-    mi.strokes = 118;
-    mi.delivery_rate_m3_h = 160.2;
+    MachineInfo mi = PumpingFullLine({45.0, 15.0, 0.3, -30.0});
     mi.pose_state = name == "pumping" ? "ok" : "lost";
-    mi.inclination_deg = {45.0, 15.0, 0.3, -30.0};
     o.machine = mi;
     if (name == "compact_pumping") {
       o.warnings = {"boom_pose_timeout"};
@@ -499,14 +506,7 @@ bool BuildScene(const std::string& name, AppModel* m, SceneSpec* spec) {
                    {"tower, line full", {75, 85, 105, 105}, "full", 1.526e6, 1.2e6}});
     o.swing = {kNow - 29, 30e3, kNow - 17};
     o.kpi = damped;
-    MachineInfo mi;
-    mi.pump_state = "ok";
-    mi.pumping = true;
-    mi.line_filled = true;
-    mi.strokes = 118;
-    mi.delivery_rate_m3_h = 160.2;
-    mi.pose_state = "ok";
-    mi.inclination_deg = {52.0, 15.0, -2.0, -37.0};
+    MachineInfo mi = PumpingFullLine({52.0, 15.0, -2.0, -37.0});
     // What the daemon's schedule_weights() and schedule_values() give at this pose
     // (hmi_report_tests checks them against the daemon's code).
     mi.schedule_weights = {0.0027, 0.0029, 0.0091, 0.011,  0.0246, 0.0465,

@@ -267,6 +267,24 @@ void write_commission_db(const std::string& path, const std::string& plant_path,
                static_cast<long long>(id), rows.size(), path.c_str());
 }
 
+// `tune --schedule --json`, `commission --schedule --json`: each point's pose, fill, inclinations
+// and (c, d), with what `extra` adds of the method's own, and the table as the config takes it.
+template <typename Extra>
+json schedule_json(const std::vector<sim::SchedulePointResult>& pts, const std::string& how,
+                   const Extra& extra) {
+  json rows = json::array();
+  for (const sim::SchedulePointResult& p : pts) {
+    json row{{"pose", p.pose},
+             {"filled", p.filled},
+             {"inclination_deg", p.inclination_deg},
+             {"c_N_per_m", p.c_N_per_m},
+             {"d_Ns_per_m", p.d_Ns_per_m}};
+    extra(p, row);
+    rows.push_back(std::move(row));
+  }
+  return json{{"points", rows}, {"toml", sim::schedule_toml(pts, how)}};
+}
+
 // `commission --uncertainty`: the procedure on every corner of the set, and what its suggestion
 // gives against `tune`'s optimum on that corner's true plant - each by a knock through the
 // daemon's loop (`run --damping on --c --d` on tip-impulse, the corner's extra delay included).
@@ -1250,18 +1268,11 @@ int main(int argc, char** argv) {
         std::fputs(sim::schedule_toml(pts, how).c_str(), stdout);
         return 0;
       }
-      json rows = json::array();
-      for (const sim::SchedulePointResult& p : pts) {
-        rows.push_back({{"pose", p.pose},
-                        {"filled", p.filled},
-                        {"inclination_deg", p.inclination_deg},
-                        {"outcome", p.outcome},
-                        {"identified_frequencies_hz", p.modes_hz},
-                        {"c_N_per_m", p.c_N_per_m},
-                        {"d_Ns_per_m", p.d_Ns_per_m},
-                        {"predicted_settle_s", p.settle_estimate_s}});
-      }
-      out = json{{"points", rows}, {"toml", sim::schedule_toml(pts, how)}};
+      out = schedule_json(pts, how, [](const sim::SchedulePointResult& p, json& row) {
+        row["outcome"] = p.outcome;
+        row["identified_frequencies_hz"] = p.modes_hz;
+        row["predicted_settle_s"] = p.settle_estimate_s;
+      });
     } else if (commission->parsed()) {
       sim::CommissionOptions copt;
       copt.config_path = config_path;
@@ -1304,19 +1315,12 @@ int main(int argc, char** argv) {
         std::fputs(sim::schedule_toml(pts, how).c_str(), stdout);
         return 0;
       }
-      json rows = json::array();
-      for (const sim::SchedulePointResult& p : pts) {
-        rows.push_back({{"pose", p.pose},
-                        {"filled", p.filled},
-                        {"inclination_deg", p.inclination_deg},
-                        {"first_mode_hz", p.first_mode_hz},
-                        {"c_N_per_m", p.c_N_per_m},
-                        {"d_Ns_per_m", p.d_Ns_per_m},
-                        {"settle_estimate_s", p.settle_estimate_s},
-                        {"fixed_settle_estimate_s", p.fixed_settle_estimate_s},
-                        {"fixed_stable", p.fixed_stable}});
-      }
-      out = json{{"points", rows}, {"toml", sim::schedule_toml(pts, how)}};
+      out = schedule_json(pts, how, [](const sim::SchedulePointResult& p, json& row) {
+        row["first_mode_hz"] = p.first_mode_hz;
+        row["settle_estimate_s"] = p.settle_estimate_s;
+        row["fixed_settle_estimate_s"] = p.fixed_settle_estimate_s;
+        row["fixed_stable"] = p.fixed_stable;
+      });
     } else if (tune->parsed()) {
       const sim::TuneResult t = sim::tune_spring_damper(plant);
       const sim::ModalResult blocked = sim::analyse_blocked(plant);

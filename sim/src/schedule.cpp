@@ -11,37 +11,33 @@
 
 namespace boomdamp::sim {
 
-std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const EnvelopeGrid& grid,
-                                               const ScheduleTuneOptions& opt) {
+namespace {
+
+// One point per pose x fill of the grid, in the grid's order, `jobs` at a time: each with the
+// plant at that pose and fill, named, and its pose as the inclinometers read it held there by
+// the oil columns; `point` fills in the rest. The first error of any point is rethrown.
+template <typename PointFn>
+std::vector<SchedulePointResult> for_each_point(const PlantConfig& plant, const EnvelopeGrid& grid,
+                                                int jobs, const PointFn& point) {
   struct Job {
     const EnvelopePose* pose;
     bool filled;
   };
-  std::vector<Job> jobs;
+  std::vector<Job> todo;
   for (const EnvelopePose& pose : grid.poses) {
-    for (const bool filled : grid.filled) jobs.push_back({&pose, filled});
+    for (const bool filled : grid.filled) todo.push_back({&pose, filled});
   }
-  std::vector<SchedulePointResult> out(jobs.size());
-  std::vector<std::exception_ptr> errors(jobs.size());
-  parallel_for(jobs.size(), opt.jobs, [&](std::size_t i) {
+  std::vector<SchedulePointResult> out(todo.size());
+  std::vector<std::exception_ptr> errors(todo.size());
+  parallel_for(todo.size(), jobs, [&](std::size_t i) {
     try {
-      const PlantConfig p = envelope_plant(plant, grid, *jobs[i].pose, jobs[i].filled);
+      const PlantConfig p = envelope_plant(plant, grid, *todo[i].pose, todo[i].filled);
       SchedulePointResult& r = out[i];
-      r.pose = jobs[i].pose->name;
-      r.filled = jobs[i].filled;
-      // Held by the oil columns at the pose: where the inclinometers read it.
+      r.pose = todo[i].pose->name;
+      r.filled = todo[i].filled;
       const Plant held(p);
       r.inclination_deg = arm_inclinations_deg(p, held.truth().hinge_angle_rad);
-      r.first_mode_hz = analyse_blocked(p).frequencies_hz.at(0);
-      const TuneResult t = tune_realised(p, opt.loop, opt.c_min_N_per_m, opt.c_max_N_per_m,
-                                         opt.d_min_Ns_per_m, opt.d_max_Ns_per_m);
-      r.c_N_per_m = t.c_N_per_m;
-      r.d_Ns_per_m = t.d_Ns_per_m;
-      r.settle_estimate_s = t.settle_time_estimate_s;
-      const ModalResult fixed =
-          analyse_realised(p, opt.fixed_c_N_per_m, opt.fixed_d_Ns_per_m, opt.loop);
-      r.fixed_stable = fixed.max_real_part_1_s < 0;
-      r.fixed_settle_estimate_s = 3.0 / fixed.slowest_decay_rate_1_s;
+      point(p, r);
     } catch (...) {
       errors[i] = std::current_exception();
     }
@@ -52,50 +48,44 @@ std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const E
   return out;
 }
 
+}  // namespace
+
+std::vector<SchedulePointResult> tune_schedule(const PlantConfig& plant, const EnvelopeGrid& grid,
+                                               const ScheduleTuneOptions& opt) {
+  return for_each_point(plant, grid, opt.jobs, [&](const PlantConfig& p, SchedulePointResult& r) {
+    r.first_mode_hz = analyse_blocked(p).frequencies_hz.at(0);
+    const TuneResult t = tune_realised(p, opt.loop, opt.c_min_N_per_m, opt.c_max_N_per_m,
+                                       opt.d_min_Ns_per_m, opt.d_max_Ns_per_m);
+    r.c_N_per_m = t.c_N_per_m;
+    r.d_Ns_per_m = t.d_Ns_per_m;
+    r.settle_estimate_s = t.settle_time_estimate_s;
+    const ModalResult fixed =
+        analyse_realised(p, opt.fixed_c_N_per_m, opt.fixed_d_Ns_per_m, opt.loop);
+    r.fixed_stable = fixed.max_real_part_1_s < 0;
+    r.fixed_settle_estimate_s = 3.0 / fixed.slowest_decay_rate_1_s;
+  });
+}
+
 std::vector<SchedulePointResult> commission_schedule(const PlantConfig& plant,
                                                      const EnvelopeGrid& grid,
                                                      const CommissionScheduleOptions& opt) {
-  struct Job {
-    const EnvelopePose* pose;
-    bool filled;
-  };
-  std::vector<Job> jobs;
-  for (const EnvelopePose& pose : grid.poses) {
-    for (const bool filled : grid.filled) jobs.push_back({&pose, filled});
-  }
-  std::vector<SchedulePointResult> out(jobs.size());
-  std::vector<std::exception_ptr> errors(jobs.size());
-  parallel_for(jobs.size(), opt.jobs, [&](std::size_t i) {
-    try {
-      const PlantConfig p = envelope_plant(plant, grid, *jobs[i].pose, jobs[i].filled);
-      SchedulePointResult& r = out[i];
-      r.pose = jobs[i].pose->name;
-      r.filled = jobs[i].filled;
-      const Plant held(p);
-      r.inclination_deg = arm_inclinations_deg(p, held.truth().hinge_angle_rad);
-      CommissionOptions co;
-      co.config_path = opt.config_path;
-      const CommissionResult c = run_commission(p, co);
-      r.modes_hz = c.boom.frequencies_hz;
-      r.first_mode_hz = r.modes_hz.empty() ? 0.0 : r.modes_hz.front();
-      if (!c.boom_ran || c.boom_run.state != "done") {
-        r.outcome = "boom test " + (c.boom_ran ? c.boom_run.state + ": " + c.boom_run.abort_reason
-                                               : std::string("not run"));
-      } else if (!c.suggestion.ok) {
-        r.outcome = "no suggestion: " + c.suggestion.reason;
-      } else {
-        r.c_N_per_m = c.suggestion.c_N_per_m;
-        r.d_Ns_per_m = c.suggestion.d_Ns_per_m;
-        r.settle_estimate_s = c.suggestion.predicted_settle_s;
-      }
-    } catch (...) {
-      errors[i] = std::current_exception();
+  return for_each_point(plant, grid, opt.jobs, [&](const PlantConfig& p, SchedulePointResult& r) {
+    CommissionOptions co;
+    co.config_path = opt.config_path;
+    const CommissionResult c = run_commission(p, co);
+    r.modes_hz = c.boom.frequencies_hz;
+    r.first_mode_hz = r.modes_hz.empty() ? 0.0 : r.modes_hz.front();
+    if (!c.boom_ran || c.boom_run.state != "done") {
+      r.outcome = "boom test " + (c.boom_ran ? c.boom_run.state + ": " + c.boom_run.abort_reason
+                                             : std::string("not run"));
+    } else if (!c.suggestion.ok) {
+      r.outcome = "no suggestion: " + c.suggestion.reason;
+    } else {
+      r.c_N_per_m = c.suggestion.c_N_per_m;
+      r.d_Ns_per_m = c.suggestion.d_Ns_per_m;
+      r.settle_estimate_s = c.suggestion.predicted_settle_s;
     }
   });
-  for (const std::exception_ptr& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
-  return out;
 }
 
 std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how) {
