@@ -141,7 +141,7 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
     if (!csv) throw std::runtime_error("cannot write " + opt.csv_path);
     csv << "t_s,tip_force_N,rod_force_N,rod_force_sensor_N,piston_position_m,"
            "piston_velocity_m_s,v_set_m_s,valve_command,spool,p_A_Pa,p_B_Pa,tip_z_m,"
-           "energy_J,damping\n";
+           "energy_J,damping,concrete_pressure_Pa\n";
   }
   std::vector<double> ts, fs, zs, us;
   std::vector<bool> actives;
@@ -294,7 +294,10 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
       csv << t << ',' << next.tip_force_N << ',' << tr.rod_force_N << ',' << sensed_force_N << ','
           << tr.piston_position_m << ',' << tr.piston_velocity_m_s << ',' << out.v_set_m_s << ','
           << out.valve_command << ',' << tr.spool << ',' << tr.p_A_Pa << ',' << tr.p_B_Pa << ','
-          << tr.tip_z_m << ',' << storage << ',' << (out.active ? 1 : 0) << '\n';
+          << tr.tip_z_m << ',' << storage << ',' << (out.active ? 1 : 0)
+          << ','
+          // What the daemon heard of the pump (PUMP_STATE), not the plant's truth.
+          << (truck ? truck->loop().machine().pump.concrete_pressure_Pa : 0.0) << '\n';
     }
     if (k == steps) break;
     if (!truck) plant->step(dt, next);

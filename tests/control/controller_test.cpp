@@ -298,6 +298,59 @@ TEST(PositionHold, JogMovesTheHeldPosition) {
   EXPECT_NEAR(y, o.spring_base_m, 2e-3);  // the piston is where y0 is: no offset of F/c
 }
 
+// Issue 18: the delivery line's couple at C, fed forward from PUMP_STATE's concrete pressure.
+Commands pumping(double pressure_Pa, bool heard = true) {
+  Commands c{true, 0};
+  c.line_pressure_valid = heard;
+  c.concrete_pressure_Pa = pressure_Pa;
+  return c;
+}
+
+TEST(LineCoupleFeedForward, TheCouplesForceDoesNotMoveThePiston) {
+  for (const double k : {0.0, 2e-3}) {
+    ControllerParams p = plain();
+    p.line_couple_N_per_Pa = k;
+    DampingController ctl(p);
+    ctl.step(at_rest(180e3), pumping(5e6), kDt);
+    // A stroke switch: the pressure 5 -> 6.5 MPa, and the rod force by the couple it makes.
+    Output o{};
+    for (int i = 0; i < 50; ++i) o = ctl.step(at_rest(183e3), pumping(6.5e6), kDt);
+    if (k == 0) {
+      EXPECT_NEAR(o.v_set_m_s, -3e3 / p.d_Ns_per_m, 1e-6);  // the seed's element yields
+    } else {
+      EXPECT_NEAR(o.v_set_m_s, 0.0, 1e-9);  // the couple is taken out
+    }
+    // A force that is not the couple's still moves it, at the seed's eq. 10.
+    for (int i = 0; i < 50; ++i) o = ctl.step(at_rest(193e3), pumping(6.5e6), kDt);
+    EXPECT_NEAR(o.v_set_m_s, -(10e3 + (k == 0 ? 3e3 : 0.0)) / p.d_Ns_per_m, 1e-6);
+  }
+}
+
+TEST(LineCoupleFeedForward, ThePumpLostFadesItOutWithoutAStep) {
+  ControllerParams p = plain();
+  p.line_couple_N_per_Pa = 2e-3;
+  p.parameter_slew_s = 0.5;
+  DampingController ctl(p);
+  // The pump heard before damping is switched on (the loop steps the law every cycle): the
+  // feed-forward has faded in by the time it engages.
+  Commands standby = pumping(6.5e6);
+  standby.damping_on = false;
+  for (int i = 0; i < 300; ++i) ctl.step(at_rest(183e3), standby, kDt);
+  Output o{};
+  for (int i = 0; i < 100; ++i) o = ctl.step(at_rest(183e3), pumping(6.5e6), kDt);
+  EXPECT_NEAR(o.v_set_m_s, 0.0, 1e-9);
+  // PUMP_STATE lost: the 13 kN of feed-forward fade out over the slew time, v_set never steps.
+  double prev = o.v_set_m_s, max_step = 0;
+  for (int i = 0; i < 400; ++i) {
+    o = ctl.step(at_rest(183e3), pumping(0, false), kDt);
+    max_step = std::max(max_step, std::abs(o.v_set_m_s - prev));
+    prev = o.v_set_m_s;
+  }
+  EXPECT_LT(max_step, 13e3 / p.d_Ns_per_m * kDt / 0.5 * 1.01);
+  // Faded out: the element sees the whole force (the spring takes it up as the piston yields).
+  EXPECT_LT(o.v_set_m_s, -1e-4);
+}
+
 TEST(VelocityEstimator, FollowsARampAndRejectsQuantisation) {
   VelocityEstimator est;
   std::mt19937 rng(3);

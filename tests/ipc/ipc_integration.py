@@ -408,10 +408,11 @@ def case_session(bin_dir, assets):
         welcome = sub.hello("it-subscriber")
         check(welcome["type"] == "welcome" and welcome["role"] == "technician", "welcome %r" % welcome)
         names = [p["name"] for p in welcome["params"]]
-        check(len(names) == 38 and "limits.c_max_N_per_m" in names
+        check(len(names) == 39 and "limits.c_max_N_per_m" in names
               and "valve_adaptation.time_constant_s" in names and "schedule.enabled" in names
               and "spring_damper.position_hold_s" in names
-              and "commissioning.suggest_d_min_Ns_per_m" in names, "params table %r" % names)
+              and "commissioning.suggest_d_min_Ns_per_m" in names
+              and "feed_forward.line_couple_N_per_Pa" in names, "params table %r" % names)
         # The config's pose schedule, with its names, for the technician's screen (issue 18).
         sched = welcome.get("schedule", [])
         check(len(sched) == 12 and sched[0]["name"] == "folded, line empty"

@@ -328,7 +328,7 @@ void DampingController::engage(const Measurements& m, double c_N_per_m, double d
   c_ = c_N_per_m;
   d_ = d_Ns_per_m;
   // Bumpless: spring and preload carry exactly the present force, so v_set starts at 0.
-  force_f_ = m.rod_force_N;
+  force_f_ = m.rod_force_N - ff_N_;
   // With the position hold the preload takes the static force and the spring starts relaxed: y0
   // is where the piston is held. Without it, the spring carries the force (y0 = y + F/c).
   preload_ = p_.position_hold_s > 0 ? force_f_ : 0.0;
@@ -375,9 +375,21 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   u_last_enabled_ = false;
   out.valve_null_shift = adapt_.null_shift();
   out.valve_dead_band_shift = adapt_.dead_band_shift();
+  // The delivery line's couple at C (issue 18): each stroke switch steps the concrete pressure,
+  // and the couple it makes at the doglegs steps the rod force. The element ignores that part,
+  // as the locked oil column does, and damps the boom's answer to it. The pressure is an outside
+  // signal, so the element's impedance - its passivity - is unchanged. The blend fades it in and
+  // out (a pump lost or heard again), never a step of v_set.
+  if (cmd.line_pressure_valid && std::isfinite(cmd.concrete_pressure_Pa)) {
+    ff_pressure_Pa_ = cmd.concrete_pressure_Pa;
+  }
+  const double fade = p_.parameter_slew_s > 0 ? std::min(1.0, dt / p_.parameter_slew_s) : 1.0;
+  ff_blend_ = std::clamp(ff_blend_ + (cmd.line_pressure_valid ? fade : -fade), 0.0, 1.0);
+  ff_N_ = ff_blend_ * p_.line_couple_N_per_Pa * ff_pressure_Pa_;
+  const double f_element = m.rod_force_N - ff_N_;
   const double af = 1.0 - std::exp(-2 * std::numbers::pi * p_.force_filter_hz * dt);
-  force_f_ += af * (m.rod_force_N - force_f_);
-  if (!active_ && !cmd.damping_on) force_f_ = m.rod_force_N;
+  force_f_ += af * (f_element - force_f_);
+  if (!active_ && !cmd.damping_on) force_f_ = f_element;
 
   if (!cmd.damping_on) {
     if (active_) disengage();

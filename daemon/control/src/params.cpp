@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 38> kParamSpecs = {{
+const std::array<ParamSpec, 39> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -106,6 +106,10 @@ const std::array<ParamSpec, 38> kParamSpecs = {{
      "1: c and d follow the pose through the [schedule] points while the inclinometers are "
      "heard (else the fixed c, d); 0: the fixed c, d always",
      &P::schedule_enabled},
+    {"feed_forward", "line_couple_N_per_Pa", 0, -0.05, 0.05, "N/Pa", kTech,
+     "rod force per Pa of concrete pressure (PUMP_STATE) that the element ignores: the delivery "
+     "line's couple at C, measured at a pump start with damping off; 0 = off",
+     &P::line_couple_N_per_Pa},
     {"commissioning", "suggest_d_min_Ns_per_m", 1.2e6, 0, 1e8, "N*s/m", kTech,
      "lowest d the commissioning suggests, above [limits] d_min (0: d_min itself): the linear "
      "optimum lies on d_min, where the real loop rings after a knock",

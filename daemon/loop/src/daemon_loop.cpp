@@ -163,6 +163,8 @@ void DaemonLoop::cycle(std::uint64_t now_ns, std::uint64_t wake_latency_ns, bool
   cmd.pose.inclination_deg = {machine_.pose.inclination_a_deg, machine_.pose.inclination_b_deg,
                               machine_.pose.inclination_c_deg, machine_.pose.inclination_d_deg};
   cmd.pose.line_filled = watchdog_.pump_fresh() ? machine_.pump.line_filled : -1;
+  cmd.line_pressure_valid = watchdog_.pump_fresh();
+  cmd.concrete_pressure_Pa = machine_.pump.concrete_pressure_Pa;
   const control::Measurements used = control::degraded_measurements(
       meas_, sensing, params_, last_output_.v_est_m_s, trusted_pressures_);
   const control::Output out = controller_.step(used, cmd, period_s_);

@@ -71,6 +71,10 @@ struct Commands {
   // y0 stays continuous, so v_set does too; only its slope changes (by c/d * rate).
   bool stop_motion = false;
   PoseInput pose{};  // the schedule's input
+  // The pump controller's concrete pressure (PUMP_STATE), for the line-couple feed-forward; not
+  // valid: the pump is not heard, and the feed-forward fades out over parameter_slew_s.
+  bool line_pressure_valid = false;
+  double concrete_pressure_Pa = 0;
 };
 
 // Why a cycle's output was not the law's.
@@ -193,7 +197,10 @@ class DampingController {
   double y_ref_ = 0;      // integral of v_set: its difference to y is the integrated error
   double v_set_prev_ = 0;
   double v_set_rate_ = 0;  // filtered dv_set/dt for the lead term
-  double force_f_ = 0;     // low-passed rod force
+  double force_f_ = 0;     // low-passed rod force, the line's couple taken out
+  double ff_N_ = 0;        // the line-couple feed-forward in effect
+  double ff_blend_ = 0;    // 0..1: fades the feed-forward in and out as the pressure comes and goes
+  double ff_pressure_Pa_ = 0;  // the last valid concrete pressure
   // Position hold: eq. 10 acts on F - preload_, preload_ a slow estimate of the static force
   // (time constant position_hold_s). Frozen, and 0 from an engage, while position_hold_s = 0.
   double preload_ = 0;

@@ -93,6 +93,9 @@ struct ControllerParams {
   double schedule_enabled;
   // The commissioning's suggestion searches d from max(d_min, this) (issue 17): the identified
   // model is linear and its optimum lies on d_min, where the nonlinear loop limit-cycles.
+  // Feed-forward of the delivery line's couple (issue 18): the element sees the rod force less
+  // this times the concrete pressure, so that the pump's pressure pulses do not move the piston.
+  double line_couple_N_per_Pa;
   double suggest_d_min_Ns_per_m;
   ValveCurve valve_curve;
   Schedule schedule;
@@ -111,7 +114,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 38> kParamSpecs;
+extern const std::array<ParamSpec, 39> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();

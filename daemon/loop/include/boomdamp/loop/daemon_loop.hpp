@@ -169,6 +169,8 @@ class DaemonLoop {
     return stamp_with_cycle_time_ ? 0 : newest_sensor_rx_ns_;
   }
   const safety::Supervisor& supervisor() const { return supervisor_; }
+  // The pump and the pose as last accepted (RT thread, or a caller that owns the loop).
+  const MachineState& machine() const { return machine_; }
   // The control law's output of the last cycle (before the output check): for the lockstep and
   // tests, which look at every cycle where telemetry carries every fifth.
   const control::Output& last_output() const { return last_output_; }
