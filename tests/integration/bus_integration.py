@@ -343,7 +343,7 @@ def test_commission(bin_dir, assets, _):
         assert abs(params["spring_damper.d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-9, params
 
         # Killed mid-test: nobody holds the control, the daemon holds the valve. A watchdog
-        # condition before the kill (a late sensor frame, as above; seen once in 20 runs) ends
+        # condition before the kill (a late sensor frame, as above; seen once here) ends
         # that test first: it is tried again, its abort one more store row.
         for attempt in range(3):
             n_before = len(rig.event_list())
