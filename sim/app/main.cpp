@@ -271,7 +271,7 @@ void write_commission_db(const std::string& path, const std::string& plant_path,
 // and (c, d), with what `extra` adds of the method's own, and the table as the config takes it.
 template <typename Extra>
 json schedule_json(const std::vector<sim::SchedulePointResult>& pts, const std::string& how,
-                   const Extra& extra) {
+                   sim::ScheduleMethod method, const Extra& extra) {
   json rows = json::array();
   for (const sim::SchedulePointResult& p : pts) {
     json row{{"pose", p.pose},
@@ -282,7 +282,7 @@ json schedule_json(const std::vector<sim::SchedulePointResult>& pts, const std::
     extra(p, row);
     rows.push_back(std::move(row));
   }
-  return json{{"points", rows}, {"toml", sim::schedule_toml(pts, how)}};
+  return json{{"points", rows}, {"toml", sim::schedule_toml(pts, how, method)}};
 }
 
 // `commission --uncertainty`: the procedure on every corner of the set, and what its suggestion
@@ -1265,14 +1265,16 @@ int main(int argc, char** argv) {
                               " --grid " + commission_grid +
                               (config_path.empty() ? std::string() : " --config " + config_path);
       if (!as_json) {
-        std::fputs(sim::schedule_toml(pts, how).c_str(), stdout);
+        std::fputs(sim::schedule_toml(pts, how, sim::ScheduleMethod::kCommissioned).c_str(),
+                   stdout);
         return 0;
       }
-      out = schedule_json(pts, how, [](const sim::SchedulePointResult& p, json& row) {
-        row["outcome"] = p.outcome;
-        row["identified_frequencies_hz"] = p.modes_hz;
-        row["predicted_settle_s"] = p.settle_estimate_s;
-      });
+      out = schedule_json(pts, how, sim::ScheduleMethod::kCommissioned,
+                          [](const sim::SchedulePointResult& p, json& row) {
+                            row["outcome"] = p.outcome;
+                            row["identified_frequencies_hz"] = p.modes_hz;
+                            row["predicted_settle_s"] = p.settle_estimate_s;
+                          });
     } else if (commission->parsed()) {
       sim::CommissionOptions copt;
       copt.config_path = config_path;
@@ -1312,15 +1314,16 @@ int main(int argc, char** argv) {
                               (config_path.empty() ? std::string() : " --config " + config_path) +
                               (schedule_full_box ? " --below-fixed-d" : "");
       if (!as_json) {
-        std::fputs(sim::schedule_toml(pts, how).c_str(), stdout);
+        std::fputs(sim::schedule_toml(pts, how, sim::ScheduleMethod::kModel).c_str(), stdout);
         return 0;
       }
-      out = schedule_json(pts, how, [](const sim::SchedulePointResult& p, json& row) {
-        row["first_mode_hz"] = p.first_mode_hz;
-        row["settle_estimate_s"] = p.settle_estimate_s;
-        row["fixed_settle_estimate_s"] = p.fixed_settle_estimate_s;
-        row["fixed_stable"] = p.fixed_stable;
-      });
+      out = schedule_json(pts, how, sim::ScheduleMethod::kModel,
+                          [](const sim::SchedulePointResult& p, json& row) {
+                            row["first_mode_hz"] = p.first_mode_hz;
+                            row["settle_estimate_s"] = p.settle_estimate_s;
+                            row["fixed_settle_estimate_s"] = p.fixed_settle_estimate_s;
+                            row["fixed_stable"] = p.fixed_stable;
+                          });
     } else if (tune->parsed()) {
       const sim::TuneResult t = sim::tune_spring_damper(plant);
       const sim::ModalResult blocked = sim::analyse_blocked(plant);

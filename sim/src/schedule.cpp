@@ -88,10 +88,11 @@ std::vector<SchedulePointResult> commission_schedule(const PlantConfig& plant,
   });
 }
 
-std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how) {
+std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how,
+                          ScheduleMethod method) {
   std::string s;
   char buf[256];
-  const bool commissioned = how.find(" commission ") != std::string::npos;
+  const bool commissioned = method == ScheduleMethod::kCommissioned;
   if (commissioned) {
     s += "# Pose-scheduled c and d (issue 18 §2), commissioned in lockstep by\n#   " + how + "\n";
     s += "# At each pose and fill: the daemon's valve and boom tests and its suggestion, what\n"

@@ -59,7 +59,10 @@ std::vector<SchedulePointResult> commission_schedule(const PlantConfig& plant,
                                                      const CommissionScheduleOptions& opt);
 
 // The daemon config's [schedule] table for `points` (enabled = 1), with a comment saying how it
-// was made (`how`: the command line). Points whose outcome is not "done" are listed as comments.
-std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how);
+// was made (`how`: the command line; `method`: which of the two above made the points). Points
+// whose outcome is not "done" are listed as comments.
+enum class ScheduleMethod { kModel, kCommissioned };
+std::string schedule_toml(const std::vector<SchedulePointResult>& points, const std::string& how,
+                          ScheduleMethod method);
 
 }  // namespace boomdamp::sim
