@@ -1066,7 +1066,8 @@ int main(int argc, char** argv) {
   run->add_option("--d", d, "Damping d (N*s/m), overrides the config");
   run->add_option("--config", config_path, "boomdampd config (controller parameters)");
   run->add_option("--extra-delay-ms", extra_delay_ms,
-                  "Sensor-to-valve delay beyond the live system's one loop period (whole periods)")
+                  "Sensor-to-valve delay beyond the live loop's (lock: lag + 0.3 ms; free-running: "
+                  "one period)")
       ->check(CLI::NonNegativeNumber);
   run->add_option("--fault", run_faults,
                   "A fault of the machine's CAN node, as `serve --fault` (drop:cyl_state@5+0.1); "

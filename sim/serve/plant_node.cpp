@@ -58,6 +58,12 @@ PlantNode::PlantNode(const PlantConfig& config, const NodeOptions& options)
   }
   last_stroke_.assign(opt_.excitations.size(), -1);
   truth_ = plant_.truth(/*with_oil_energy=*/false);
+  // Plant::step's own split of a period, and its sub-step as it computes it (dt / n): the plant
+  // moves by exactly the same steps whether or not a command arrives in between.
+  const double dt = period_s();
+  substeps_ =
+      static_cast<std::uint64_t>(std::max(1.0, std::ceil(dt / plant_.config().time_step_s - 1e-9)));
+  substep_s_ = dt / static_cast<double>(substeps_);
 }
 
 void PlantNode::on_frame(const can::Frame& frame, std::uint64_t rx_sim_ns,
@@ -78,6 +84,23 @@ void PlantNode::on_frame(const can::Frame& frame, std::uint64_t rx_sim_ns,
   valve_.command_enable = cmd.valve_enable;
   valve_.last_valid_cmd_s = static_cast<double>(rx_sim_ns) / 1e9;
   valve_.last_valid_cmd_mono_ns = rx_mono_ns;
+  // The command acts from its arrival (the class comment): up to there the one before.
+  advance_to(rx_sim_ns);
+  const bool enable = valve_.enable && cmd.valve_enable != 0;
+  inputs_.valve_enable = enable;
+  inputs_.valve_command = enable ? valve_.command : 0.0;
+}
+
+void PlantNode::advance_to(std::uint64_t t_ns) noexcept {
+  // The period that ends at now_ns() began at the last tick (0 before the first: nothing to do).
+  if (k_ == 0) return;
+  const std::uint64_t start_ns = (k_ - 1) * opt_.period_ns;
+  const std::uint64_t step_ns = substep_ns();
+  const std::uint64_t want =
+      t_ns <= start_ns
+          ? 0
+          : std::min<std::uint64_t>(substeps_, (t_ns - start_ns + step_ns - 1) / step_ns);
+  for (; substeps_done_ < want; ++substeps_done_) plant_.step(substep_s_, inputs_);
 }
 
 CommandResult PlantNode::apply(const NodeCommand& cmd) noexcept {
@@ -266,6 +289,8 @@ void PlantNode::update_pump_and_pose(double t_s, double concrete_pressure_Pa) no
 
 void PlantNode::tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept {
   out.count = 0;
+  advance_to(now_ns());
+  substeps_done_ = 0;
   const double t = now_s();
   faults_.expire(t);
   update_valve(t, now_mono_ns);
@@ -284,7 +309,6 @@ void PlantNode::tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept {
   inputs_.line_pressure_Pa = line.pressure_Pa;
   inputs_.line_inertial_pressure_Pa = line.inertial_pressure_Pa;
   inputs_.line_momentum_flux_Pa = line.momentum_flux_Pa;
-  plant_.step(period_s(), inputs_);
   ++k_;
 }
 

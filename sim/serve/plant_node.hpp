@@ -7,6 +7,18 @@
 // BoomdampTimeoutMs for VALVE_CMD unless overridden) it drops its enable and the spool springs
 // back to neutral, and VALVE_STATUS says neutral.
 //
+// A valid command acts when it arrives, not at the node's next tick: the plant is advanced to the
+// frame's arrival with the command before it, and on from there with the new one (a real valve's
+// driver takes a command as it comes; a loop locked to the sensor frames answers 0.2-0.5 ms after
+// the sample, and a node that only looked at its ticks would make that a whole period). So the
+// plant stands at the last tick's time between ticks and each tick first brings it up to its own.
+// The plant moves in its integration sub-steps of the period (0.2 ms for the default plant), the
+// same ones as without a command in between: a command acts at the first sub-step boundary at or
+// after its arrival. (With the high-friction corners' stick-slip, a trajectory integrated on other
+// sub-steps is another trajectory; damping off, nothing may change but the valve's timing.)
+// Taking the valve out of enable (a held command) acts on arrival too; going into enable waits for
+// the tick that decides it (update_valve), as the timeout and the valve's faults do.
+//
 // Real-time contract: after construction on_frame(), apply() and tick() are noexcept and do not
 // allocate in this code. (Plant::truth() itself still allocates one Eigen vector per call, and
 // Plant::step() re-reduces the model when the C-joint turns far: see the report in tests/serve.)
@@ -119,8 +131,9 @@ class PlantNode {
 
   CommandResult apply(const NodeCommand& cmd) noexcept;
 
-  // One period at sim time now_ns(): valve decision, sensors, the frames due (into out), then the
-  // plant advances by one period. now_mono_ns only stamps the valve's transitions.
+  // One period at sim time now_ns(): the plant brought up to now_ns() (from the last tick or the
+  // last command's arrival), the valve decision, sensors, the frames due (into out). now_mono_ns
+  // only stamps the valve's transitions.
   void tick(std::uint64_t now_mono_ns, TxBatch& out) noexcept;
 
   std::uint64_t ticks() const noexcept { return k_; }
@@ -129,6 +142,8 @@ class PlantNode {
   // literal in a spec (0.01 + 0.01 == 0.02 holds on both sides of a fault window).
   double now_s() const noexcept { return static_cast<double>(now_ns()) / 1e9; }
   double period_s() const noexcept { return static_cast<double>(opt_.period_ns) * 1e-9; }
+  // The plant's integration sub-step within a period: when a command mid-period can act.
+  std::uint64_t substep_ns() const noexcept { return opt_.period_ns / substeps_; }
   // Sim time of the last tick, the time truth() and valve() refer to (0 before the first).
   double last_tick_s() const noexcept {
     return k_ == 0 ? 0.0 : static_cast<double>((k_ - 1) * opt_.period_ns) / 1e9;
@@ -158,6 +173,9 @@ class PlantNode {
   // PUMP_STATE and BOOM_POSE of time t_s from the excitations, the line and the plant's pose.
   void update_pump_and_pose(double t_s, double concrete_pressure_Pa) noexcept;
   void emit(TxMessage m, double t_s, TxBatch& out) noexcept;
+  // The plant on to the first sub-step boundary at or after t_ns (sim time, at most this period's
+  // end) with the inputs it has; nothing when it is there already.
+  void advance_to(std::uint64_t t_ns) noexcept;
 
   NodeOptions opt_;
   can::MessageDesc cmd_desc_;  // VALVE_CMD with the valve's own timeout
@@ -166,6 +184,9 @@ class PlantNode {
   can::RxMonitor cmd_rx_;
   FaultInjector faults_;
   std::uint64_t k_ = 0;
+  std::uint64_t substeps_ = 1;       // the plant's sub-steps per period (Plant::step's own split)
+  double substep_s_ = 0;             // their length, computed as Plant::step computes it
+  std::uint64_t substeps_done_ = 0;  // of the period since the last tick
   std::array<std::uint32_t, kTxMessageCount> every_{};  // period of each message in ticks
   std::array<std::uint8_t, kTxMessageCount> counter_{};
   std::array<bool, kTxMessageCount> pending_{};  // jitter: a frame is queued

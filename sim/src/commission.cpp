@@ -67,8 +67,7 @@ CommissionResult run_commission(const PlantConfig& config, const CommissionOptio
   if (opt.extra_delay_ms < 0 || !std::isfinite(opt.extra_delay_ms)) {
     throw std::invalid_argument("commission: the extra delay must be >= 0");
   }
-  TruckLoop truck(config, dcfg, {}, 0,
-                  static_cast<int>(std::ceil(opt.extra_delay_ms * 1e-3 / dt - 1e-9)), opt.faults);
+  TruckLoop truck(config, dcfg, {}, 0, lockstep_delay_ns(dcfg, opt.extra_delay_ms), opt.faults);
   double t = 0;
   Tracker track;
   std::ofstream csv;

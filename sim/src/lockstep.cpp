@@ -128,9 +128,8 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
     throw std::invalid_argument("run: --fault needs the boom and the daemon's cycle (off or on)");
   }
   if (!popt.bench && !opt.ideal) {
-    // The valve takes commands at its ticks: an extra delay counts in whole loop periods.
-    const int extra = static_cast<int>(std::ceil(opt.extra_delay_ms * 1e-3 / dt - 1e-9));
-    truck = std::make_unique<TruckLoop>(config, dcfg, exs, first_mode_hz, extra, opt.faults);
+    truck = std::make_unique<TruckLoop>(config, dcfg, exs, first_mode_hz,
+                                        lockstep_delay_ns(dcfg, opt.extra_delay_ms), opt.faults);
     res.daemon_cycle = true;
     res.valve_delay_ms = truck->delay_ms();
   }

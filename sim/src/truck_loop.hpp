@@ -30,16 +30,33 @@ namespace boomdamp::sim {
 // The operator is a request queue like the IPC server's and a panel that sends heartbeats.
 //
 // Timing, as the live system has it: the node samples at t_k and sends; the daemon's cycle reads
-// those frames and sends its command (live: 1.8-2.0 ms after the frame, `scripts/bench`); the valve
-// takes it at the node's next tick, t_k + one period, and holds it for that period. So the valve
-// acts one loop period after the sample it answers, and `extra_delay_periods` more on request.
+// those frames and sends its command; the valve acts on it when it arrives (PlantNode), delay_ns
+// after the sample, and holds it until the next. The delay is what the live loop measures
+// (lockstep_delay_ns): a loop locked to the sensor frames answers lag + its work after the frame,
+// a free-running one at a random phase, up to one period (taken whole: the safe side).
+// Sample -> valve acting, as the live loop has it with this config: locked to the frames
+// ([loop] phase_lock), the lag plus the cycle's work and the two frames on a 1 Mbit/s bus
+// (kLockedWorkNs: the locked loop's p99 end-to-end in scripts/bench is 0.24-0.49 ms with the
+// 0.2 ms lag, before any wire time); free-running, one period (its worst case). Plus extra_ms.
+inline constexpr std::uint64_t kLockedWorkNs = 300'000;
+inline std::uint64_t lockstep_delay_ns(const daemon::DaemonConfig& dcfg, double extra_ms) {
+  const auto period_ns = static_cast<std::uint64_t>(std::llround(1e9 / dcfg.loop.rate_hz));
+  const std::uint64_t base =
+      dcfg.loop.phase_lock
+          ? std::min(period_ns,
+                     static_cast<std::uint64_t>(std::llround(dcfg.loop.phase_lock_lag_us * 1e3)) +
+                         kLockedWorkNs)
+          : period_ns;
+  return base + static_cast<std::uint64_t>(std::llround(extra_ms * 1e6));
+}
+
 class TruckLoop {
  public:
   TruckLoop(const PlantConfig& config, const daemon::DaemonConfig& dcfg,
             const std::vector<Excitation>& excitations, double first_mode_hz,
-            int extra_delay_periods, const std::vector<std::string>& fault_specs)
+            std::uint64_t delay_ns, const std::vector<std::string>& fault_specs)
       : period_ns_(static_cast<std::uint64_t>(std::llround(1e9 / dcfg.loop.rate_hz))),
-        extra_(extra_delay_periods),
+        delay_ns_(delay_ns),
         url_(bus_url()),
         node_(config, node_options(period_ns_, excitations, first_mode_hz)),
         daemon_bus_(bus::open_bus(url_)),
@@ -62,9 +79,11 @@ class TruckLoop {
   // One period at t_k = k * period. `want_damping`: the operator's request stands (posted while
   // the supervisor is in STANDBY; a fault stays until someone acknowledges: nobody does here).
   void period(bool want_damping, double jog_rate_m_s) {
-    const std::uint64_t k = node_.ticks();
-    while (!to_valve_.empty() && to_valve_.front().first <= k) {
-      node_.on_frame(to_valve_.front().second, k * period_ns_ - period_ns_ / 2, now_ns());
+    // The commands that arrived since the last tick, each at its own time.
+    const std::uint64_t t_ns = node_.now_ns();
+    while (!to_valve_.empty() && to_valve_.front().first <= t_ns) {
+      node_.on_frame(to_valve_.front().second, to_valve_.front().first,
+                     kT0Ns + to_valve_.front().first);
       to_valve_.pop_front();
     }
     node_.tick(now_ns(), batch_);
@@ -97,7 +116,7 @@ class TruckLoop {
     }
     bus::TimedFrame f;
     while (node_bus_->receive(f) == bus::BusStatus::kOk) {
-      to_valve_.emplace_back(k + 1 + static_cast<std::uint64_t>(extra_), f.frame);
+      to_valve_.emplace_back(t_ns + delay_ns_, f.frame);
     }
   }
 
@@ -109,7 +128,13 @@ class TruckLoop {
   loop::DaemonLoop& loop() { return loop_; }
   // The cycle's time of the next period (simulated CLOCK_MONOTONIC).
   std::uint64_t now_ns() const { return kT0Ns + node_.ticks() * period_ns_; }
-  double delay_ms() const { return static_cast<double>((1 + extra_) * period_ns_) * 1e-6; }
+  // Sample -> valve acting: the delay, up to the plant's next sub-step boundary (PlantNode).
+  double delay_ms() const {
+    const std::uint64_t sub = node_.substep_ns();
+    const std::uint64_t whole = delay_ns_ / period_ns_ * period_ns_;
+    const std::uint64_t rest = (delay_ns_ - whole + sub - 1) / sub * sub;
+    return static_cast<double>(whole + std::min(rest, period_ns_)) * 1e-6;
+  }
 
  private:
   static constexpr std::uint64_t kT0Ns = 1'000'000'000;
@@ -130,13 +155,13 @@ class TruckLoop {
   }
 
   std::uint64_t period_ns_;
-  int extra_;
+  std::uint64_t delay_ns_;
   std::string url_;
   serve::PlantNode node_;
   std::unique_ptr<bus::Bus> daemon_bus_, node_bus_;
   loop::DaemonLoop loop_;
   serve::TxBatch batch_;
-  std::deque<std::pair<std::uint64_t, can::Frame>> to_valve_;  // (the tick that takes it, frame)
+  std::deque<std::pair<std::uint64_t, can::Frame>> to_valve_;  // (its arrival, sim ns; frame)
   std::vector<std::string> faults_;
   std::uint64_t next_id_ = 1;
 };

@@ -200,15 +200,23 @@ def main():
             "target_pct": 1.0}
 
     lat = {t: latency(raw, t, period_us) for t in ("idle", "loaded")}
-    # The loop as configured (the idle and loaded runs) and locked to the frames (its own run).
-    locked = load_json(f"{raw}/locked-daemon.json")
+    # The loop as configured (the idle and loaded runs) and in the other timing mode (its own
+    # run, scripts/bench): locked to the frames and free-running, side by side.
+    idle_d = load_json(f"{raw}/idle-daemon.json")
+    enabled = idle_d.get("phase_lock", {}).get("enabled")
+    other = read(f"{raw}/other-mode.txt").strip() or "locked"
+    locked = idle_d if other == "free" else load_json(f"{raw}/locked-daemon.json")
+    free = load_json(f"{raw}/free-daemon.json") if other == "free" else idle_d
     le = locked.get("end_to_end_us", {})
+    fe = free.get("end_to_end_us", {})
     pl = locked.get("phase_lock", {})
-    phase_lock = {"enabled_in_config": load_json(f"{raw}/idle-daemon.json").get("phase_lock", {}).get("enabled"),
+    phase_lock = {"enabled_in_config": enabled,
                   "locked": pl.get("locked"), "locks": pl.get("locks"),
                   "lag_us": pl.get("lag_us"), "error_us": pl.get("error_us"),
                   "end_to_end_us_locked": {"p50": le.get("p50"), "p99": le.get("p99"),
                                            "max": le.get("max")},
+                  "end_to_end_us_free": {"p50": fe.get("p50"), "p99": fe.get("p99"),
+                                         "max": fe.get("max")},
                   "target_p99_us": 500}
 
     at = read(f"{raw}/alloc.txt")
@@ -331,6 +339,9 @@ def main():
                  "%s / %s us (locked: %s; target p99 500 us)%s" % (
                      f(le["p50"]), f(le["p99"]), "yes" if pl.get("locked") else "no",
                      mark(le["p99"] <= 500 if le["p99"] is not None else None))))
+    fe = phase_lock["end_to_end_us_free"]
+    rows.append(("end-to-end, the loop free-running (phase_lock = false), idle",
+                 "%s / %s us (the random phase between the clocks)" % (f(fe["p50"]), f(fe["p99"]))))
     rtf = sim["lockstep_cpu_rtf"]
     rows.append((f"simulator, lockstep, default plant, damping on, load {lstr(sim['load'])}",
                  "%sx real time per CPU second (wall: %sx; target 500x)%s" % (

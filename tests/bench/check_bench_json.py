@@ -15,7 +15,7 @@ cost_per_cycle.controller_step_ns* cost_per_cycle.daemon_cycle_ns* cost_per_cycl
 allocations_in_loop.count* allocations_in_loop.cycles* allocations_in_loop.passed
 end_to_end_us.p50* end_to_end_us.p99*
 phase_lock.enabled_in_config phase_lock.locked phase_lock.lag_us* phase_lock.end_to_end_us_locked.p50*
-phase_lock.end_to_end_us_locked.p99* phase_lock.target_p99_us*
+phase_lock.end_to_end_us_locked.p99* phase_lock.end_to_end_us_free.p50* phase_lock.end_to_end_us_free.p99* phase_lock.target_p99_us*
 simulator.load* simulator.lockstep_rtf* simulator.lockstep_cpu_rtf* simulator.lockstep_cpu_rtf_damping_off* simulator.lockstep_rtf_damping_off* simulator.plant_alone_rtf* simulator.target
 simulator.scaling simulator.callgrind.total_Ir simulator.callgrind.Ir_per_simulated_s
 simulator.callgrind.top_self simulator.callgrind.inclusive

@@ -1,6 +1,7 @@
 // The lockstep runs what the truck runs (issue 14, section 3): the plant as its CAN node and the
-// daemon's own cycle (watchdog, law, output check, supervisor), the valve one loop period after
-// the sample it answers. A fault of the node is a fault of the run, named, with the valve held.
+// daemon's own cycle (watchdog, law, output check, supervisor), the valve acting when the live
+// loop's command would arrive (locked to the frames: 0.6 ms after the sample it answers). A fault
+// of the node is a fault of the run, named, with the valve held.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -23,7 +24,9 @@ RunResult knock(bool damping, RunOptions o = {}) {
 TEST(TruckLoop, BoomRunsGoThroughTheDaemonsCycleWithTheLiveDelay) {
   const RunResult on = knock(true);
   EXPECT_TRUE(on.daemon_cycle);
-  EXPECT_DOUBLE_EQ(on.valve_delay_ms, 2.0);  // one period at 500 Hz, as measured live
+  // Locked to the sensor frames (the shipped [loop] phase_lock): the 0.2 ms lag plus the cycle's
+  // work and the wire, 0.5 ms, acting at the plant's next 0.2 ms sub-step.
+  EXPECT_DOUBLE_EQ(on.valve_delay_ms, 0.6);
   EXPECT_TRUE(on.faults.empty()) << on.faults.front();
   EXPECT_EQ(on.damping_episodes, 1);
   const RunResult off = knock(false);
@@ -36,13 +39,14 @@ TEST(TruckLoop, BoomRunsGoThroughTheDaemonsCycleWithTheLiveDelay) {
 
 TEST(TruckLoop, MoreDelayCostsDamping) {
   RunOptions o;
-  o.extra_delay_ms = 3;  // rounded up to whole periods: 4 ms more
+  o.extra_delay_ms = 3;  // the valve acts on arrival (its next 0.2 ms sub-step), not at a tick
   const RunResult late = knock(true, o);
-  EXPECT_DOUBLE_EQ(late.valve_delay_ms, 6.0);
+  EXPECT_DOUBLE_EQ(late.valve_delay_ms, 3.6);
   const RunResult live = knock(true);
-  // issue 16: was the decay rate; with the leaky integral the first swings decay alike (1.99 vs
-  // 1.96 1/s) and the delay shows in the settling: 1.48 s against 1.39 s.
-  EXPECT_GT(late.decay.settle_time_s, live.decay.settle_time_s);
+  // issue 16: was the decay rate; with the leaky integral the first swings decay alike, and the
+  // settling is decided by which rest state the knock ends in (README, "The uncertainty set": the
+  // settle time over a scan of delays): 1.92 s at 3.6 ms against 1.95 s at 0.6 ms. What grows
+  // with the delay, steadily, is the first swing: 43.42 against 43.23 kN (6.6 ms: 43.56 kN).
   EXPECT_GT(late.decay.force_amplitude_N, live.decay.force_amplitude_N);
 }
 

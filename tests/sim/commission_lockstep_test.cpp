@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/sim/commission.hpp"
@@ -85,14 +86,27 @@ TEST(CommissionLockstep, TheSuggestionDampsAKnockAsWellAsTunesOptimum) {
   EXPECT_GE(suggested, 0.9 * optimum) << suggested << " against " << optimum;
   // And it settles, in the band the README's figures use: the decay rate is the first swings',
   // and the linear optimum on d_min (9e5, before commissioning.suggest_d_min) decayed as fast
-  // but rang on for 87 s at small amplitude (1.47 s with d = 1.2e6).
+  // but rang on for 85 s at small amplitude in 5 of 8 loop delays. The knock ends either at rest
+  // (settled in ~2 s) or in a hunting limit cycle of 5-6 mm at the tip that keeps the force above
+  // the 5 % band for 30-85 s, and which one changes with 0.2 ms of delay: so the settle time is
+  // the median over eight delays, 0.6-2.0 ms (the suggestion: 1.91 s; 9e5: 85 s; fixed: 1.40 s).
   RunOptions fixed;
   fixed.config_path = a.config_path;
   fixed.damping = true;
-  const double fixed_settle_s = run_lockstep(plant, knock, fixed).decay.settle_time_s;
-  ASSERT_TRUE(with_suggestion.decay.settled);
-  EXPECT_LE(with_suggestion.decay.settle_time_s, 2.0 * fixed_settle_s)
-      << "fixed c, d settle in " << fixed_settle_s << " s";
+  const auto median_settle_s = [&](RunOptions o) {
+    std::vector<double> s;
+    for (int i = 0; i < 8; ++i) {
+      o.extra_delay_ms = 0.2 * i;
+      const RunResult res = run_lockstep(plant, knock, o);
+      s.push_back(res.decay.settled ? res.decay.settle_time_s : 1e9);
+    }
+    std::sort(s.begin(), s.end());
+    return 0.5 * (s[3] + s[4]);
+  };
+  const double fixed_settle_s = median_settle_s(fixed);
+  const double suggested_settle_s = median_settle_s(a);
+  EXPECT_LE(suggested_settle_s, 2.0 * fixed_settle_s)
+      << "fixed c, d settle in " << fixed_settle_s << " s (medians over the delays)";
   EXPECT_GE(r.suggestion.d_Ns_per_m, p.suggest_d_min_Ns_per_m);
 }
 

@@ -25,7 +25,7 @@ struct CommissionOptions {
   // start of the run), and the technician letting go of the hold-to-run control at this time.
   std::vector<std::string> faults;
   std::optional<double> release_at_s;
-  double extra_delay_ms = 0;  // sensor-to-valve delay beyond one period (as `run`)
+  double extra_delay_ms = 0;  // sensor-to-valve delay beyond the live loop's (as `run`)
   // Every cycle of the tests (the daemon's record, with the truth beside it), empty = none.
   std::string csv_path;
 };

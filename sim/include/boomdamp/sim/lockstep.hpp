@@ -3,8 +3,9 @@
 //
 // A run on the boom (damping off or on) goes through what the truck runs: the plant as its CAN
 // node (sim/serve/plant_node) and DaemonLoop::cycle (decode and check every frame, the watchdog,
-// the law, the output check, the supervisor) on an in-process bus, the valve acting one loop
-// period after the sample it answers (what the live system measures) plus --extra-delay-ms. A
+// the law, the output check, the supervisor) on an in-process bus, the valve acting on the command
+// as the live loop delivers it (locked to the sensor frames: 0.6 ms after the sample; free-running:
+// one period, its worst case) plus --extra-delay-ms. A
 // fault the watchdog raises holds the valve, as on the truck, and is named in `faults`. Bench
 // runs (the valve on a test rig) and the ideal element run the law, or nothing, directly.
 #pragma once
@@ -29,8 +30,8 @@ struct RunOptions {
   std::string config_path;           // daemon config (controller parameters)
   std::string csv_path;              // time series, empty = none
   double settle_before_s = 0;        // untouched rest before t = 0 (not recorded)
-  // More sensor-to-valve delay than the live system's one period (rounded up to whole periods:
-  // the valve takes commands at its ticks).
+  // More sensor-to-valve delay than the live loop's (lockstep_delay_ns in truck_loop.hpp: locked
+  // to the frames, the lag plus 0.3 ms; free-running, one period). The valve acts on arrival.
   double extra_delay_ms = 0;
   // Faults of the machine's CAN node, in `boomdamp-sim serve --fault` syntax (drop:cyl_state@5).
   std::vector<std::string> faults;

@@ -24,7 +24,7 @@ struct LoopConfig {
   // The deadlines locked to the cylinder frames' arrival (loop/phase_lock.hpp): the loop wakes
   // phase_lock_lag_us after each CYL_STATE frame, nudging a deadline by at most
   // phase_lock_max_step_us a cycle; false: free-running on the daemon's clock.
-  bool phase_lock = false;  // off until the fault suite's races with it are understood
+  bool phase_lock = true;
   double phase_lock_lag_us = 200;
   double phase_lock_max_step_us = 50;
 };
