@@ -228,6 +228,11 @@ int main(int argc, char** argv) try {
     }
   }
 
+  // Before any thread starts: they inherit it (the RT thread pins itself to [loop] cpu).
+  if (!no_rt) {
+    const std::string w = boomdamp::loop::keep_off_rt_cpu(cfg.loop);
+    if (!w.empty()) std::fprintf(stderr, "boomdampd: warning: %s\n", w.c_str());
+  }
   boomdamp::store::SessionStore store(
       cfg.store, {BOOMDAMP_VERSION, cfg.file, cfg.file_hash, cfg.store.machine_id, t0, t0_unix_s});
   boomdamp::server::IpcServer ipc(cfg, *loop, store, t0, BOOMDAMP_VERSION);

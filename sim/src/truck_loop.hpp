@@ -23,17 +23,6 @@
 
 namespace boomdamp::sim {
 
-// What the truck runs, in simulated time: the machine as its CAN node (sim/serve/plant_node: the
-// sensors with their counters and CRC, a valve that takes only valid commands and goes neutral on
-// its own timeout, VALVE_STATUS) and the daemon's own cycle (DaemonLoop: decode and check every
-// frame, the watchdog, the law, the output check, the supervisor), on an in-process loopback bus.
-// The operator is a request queue like the IPC server's and a panel that sends heartbeats.
-//
-// Timing, as the live system has it: the node samples at t_k and sends; the daemon's cycle reads
-// those frames and sends its command; the valve acts on it when it arrives (PlantNode), delay_ns
-// after the sample, and holds it until the next. The delay is what the live loop measures
-// (lockstep_delay_ns): a loop locked to the sensor frames answers lag + its work after the frame,
-// a free-running one at a random phase, up to one period (taken whole: the safe side).
 // Sample -> valve acting, as the live loop has it with this config: locked to the frames
 // ([loop] phase_lock), the lag plus the cycle's work and the two frames on a 1 Mbit/s bus
 // (kLockedWorkNs: the locked loop's p99 end-to-end in scripts/bench is 0.24-0.49 ms with the
@@ -50,6 +39,17 @@ inline std::uint64_t lockstep_delay_ns(const daemon::DaemonConfig& dcfg, double 
   return base + static_cast<std::uint64_t>(std::llround(extra_ms * 1e6));
 }
 
+// What the truck runs, in simulated time: the machine as its CAN node (sim/serve/plant_node: the
+// sensors with their counters and CRC, a valve that takes only valid commands and goes neutral on
+// its own timeout, VALVE_STATUS) and the daemon's own cycle (DaemonLoop: decode and check every
+// frame, the watchdog, the law, the output check, the supervisor), on an in-process loopback bus.
+// The operator is a request queue like the IPC server's and a panel that sends heartbeats.
+//
+// Timing, as the live system has it: the node samples at t_k and sends; the daemon's cycle reads
+// those frames and sends its command; the valve acts on it when it arrives (PlantNode), delay_ns
+// after the sample, and holds it until the next. The delay is what the live loop measures
+// (lockstep_delay_ns): a loop locked to the sensor frames answers lag + its work after the frame,
+// a free-running one at a random phase, up to one period (taken whole: the safe side).
 class TruckLoop {
  public:
   TruckLoop(const PlantConfig& config, const daemon::DaemonConfig& dcfg,

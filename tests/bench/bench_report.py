@@ -199,7 +199,18 @@ def main():
             "period_fraction_pct": num(cyc_ns / (period_us * 1e3) * 100) if cyc_ns else None,
             "target_pct": 1.0}
 
-    lat = {t: latency(raw, t, period_us) for t in ("idle", "loaded")}
+    lat = {"idle": latency(raw, "idle", period_us)}
+    # The loaded run, repeated (scripts/bench): the worst by the p99.9 ratio stands for it.
+    n_loaded = int(read(f"{raw}/loaded-runs.txt").strip() or 0)
+    loaded_runs = [latency(raw, f"loaded-{r}", period_us) for r in range(1, n_loaded + 1)]
+    if not loaded_runs:  # a raw directory of before the repeats
+        loaded_runs = [latency(raw, "loaded", period_us)]
+
+    def worst_key(L):
+        v = L["ratio"]["p999"]
+        return v if v is not None else -1.0
+
+    lat["loaded"] = max(loaded_runs, key=worst_key)
     # The loop as configured (the idle and loaded runs) and in the other timing mode (its own
     # run, scripts/bench): locked to the frames and free-running, side by side.
     idle_d = load_json(f"{raw}/idle-daemon.json")
@@ -307,7 +318,7 @@ def main():
 
     rows = []
     for tag, what in (("idle", "idle (no client, no store)"),
-                      ("loaded", "HMI subscribed + store writing")):
+                      ("loaded", "HMI subscribed + store writing, worst of %d runs" % len(loaded_runs))):
         L = lat[tag]
         d, c, r = L["boomdampd"], L["cyclictest"], L["ratio"]
         rows.append((f"wake-up, {what}, load {lstr(L['load'])}", ""))
@@ -392,6 +403,7 @@ def main():
                  "kernel": os.uname().release, "cpu_mhz": ctx.get("mhz_per_cpu")},
         "loop": {"period_us": period_us, "rt_priority": a.priority},
         "latency": lat,
+        "loaded_runs": [{"ratio": L["ratio"], "load": L["load"]} for L in loaded_runs],
         "cost_per_cycle": cost,
         "allocations_in_loop": alloc,
         "end_to_end_us": lat["idle"]["end_to_end_us"],

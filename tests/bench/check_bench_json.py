@@ -25,7 +25,7 @@ logger.rows_per_s* logger.needed_rows_per_s* logger.headroom* logger.rows_per_co
 logger.batch_interval_ms logger.ring_high_water* logger.ring_capacity* logger.rows_written_in_loaded_run*
 logger.dropped_in_loaded_run*
 bus_load.1000_kbit_pct* bus_load.500_kbit_pct* bus_load.250_kbit_pct*
-table
+loaded_runs table
 """.split()
 PER_RUN = """
 load* boomdampd.p50* boomdampd.p99* boomdampd.p999* boomdampd.max* boomdampd.overruns* boomdampd.cycles*

@@ -75,6 +75,20 @@ RealtimeReport setup_realtime(const daemon::LoopConfig& config) {
   return r;
 }
 
+std::string keep_off_rt_cpu(const daemon::LoopConfig& config) {
+  if (config.cpu < 0) return {};
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof(set), &set) != 0) {
+    return std::string("CPU affinity of the other threads: ") + std::strerror(errno);
+  }
+  if (!CPU_ISSET(config.cpu, &set) || CPU_COUNT(&set) < 2) return {};
+  CPU_CLR(config.cpu, &set);
+  const int e = pthread_setaffinity_np(pthread_self(), sizeof(set), &set);
+  return e == 0 ? std::string()
+                : std::string("CPU affinity of the other threads: ") + std::strerror(e);
+}
+
 PhaseLockConfig phase_lock_config(const daemon::LoopConfig& config) {
   PhaseLockConfig c;
   c.period_ns = static_cast<std::uint64_t>(1e9 / config.rate_hz);

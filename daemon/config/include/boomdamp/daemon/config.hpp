@@ -17,9 +17,10 @@
 namespace boomdamp::daemon {
 
 struct LoopConfig {
-  double rate_hz = 500;     // control loop; every sensor and command message runs at this rate
-  int rt_priority = 80;     // SCHED_FIFO priority when permitted (1..99)
-  int cpu = -1;             // pin the RT thread to this CPU, -1 = no pinning
+  double rate_hz = 500;  // control loop; every sensor and command message runs at this rate
+  int rt_priority = 80;  // SCHED_FIFO priority when permitted (1..99)
+  // Pin the RT thread to this CPU, -1 = no pinning; the daemon's other threads then keep off it.
+  int cpu = -1;
   bool lock_memory = true;  // mlockall + prefaulted stack when permitted
   // The deadlines locked to the cylinder frames' arrival (loop/phase_lock.hpp): the loop wakes
   // phase_lock_lag_us after each CYL_STATE frame, nudging a deadline by at most

@@ -25,6 +25,11 @@ struct RealtimeReport {
 // warning, and the loop runs without it.
 RealtimeReport setup_realtime(const daemon::LoopConfig& config);
 
+// The calling thread, and every thread it starts from then on, off the RT thread's CPU
+// ([loop] cpu): the daemon's own threads (IPC server, store, hub) then never share it with the
+// loop. Nothing when cpu < 0 or the machine has one CPU. Returns a warning, empty when fine.
+std::string keep_off_rt_cpu(const daemon::LoopConfig& config);
+
 // Runs cycles until `stop`, or `max_cycles` (0 = no limit). `stall_ns` is a test hook: a nonzero
 // value makes the next cycle busy-wait that long (an RT thread stalled by something else).
 // `phase_lock` (nullptr: free-running) steers each deadline to the cylinder frames.
