@@ -37,9 +37,9 @@ struct TestRun {
   std::string state;              // done | aborted (commission::state_name)
   std::string abort_reason;       // commission::abort_name
   double start_s = 0, end_s = 0;  // run time
-  // An abort: when the valve took its first held command after the cause (the run's time; the
-  // valve's own view, one period after the daemon's cycle sent it), and how long after the
-  // cause that was (the watchdog raising a condition, the control released). < 0: no abort.
+  // An abort: when the valve took its first held command after the cause (the run's time, to
+  // the period: the valve's own view of the command the daemon's cycle sent), and how long after
+  // the cause that was (the watchdog raising a condition, the control released). < 0: no abort.
   double hold_s = -1;
   double hold_after_cause_s = -1;
 };
