@@ -95,11 +95,7 @@ void PlantNode::advance_to(std::uint64_t t_ns) noexcept {
   // The period that ends at now_ns() began at the last tick (0 before the first: nothing to do).
   if (k_ == 0) return;
   const std::uint64_t start_ns = (k_ - 1) * opt_.period_ns;
-  const std::uint64_t step_ns = substep_ns();
-  const std::uint64_t want =
-      t_ns <= start_ns
-          ? 0
-          : std::min<std::uint64_t>(substeps_, (t_ns - start_ns + step_ns - 1) / step_ns);
+  const std::uint64_t want = t_ns <= start_ns ? 0 : substeps_before(t_ns - start_ns);
   for (; substeps_done_ < want; ++substeps_done_) plant_.step(substep_s_, inputs_);
 }
 

@@ -24,6 +24,7 @@
 // Plant::step() re-reduces the model when the C-joint turns far: see the report in tests/serve.)
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -144,6 +145,11 @@ class PlantNode {
   double period_s() const noexcept { return static_cast<double>(opt_.period_ns) * 1e-9; }
   // The plant's integration sub-step within a period: when a command mid-period can act.
   std::uint64_t substep_ns() const noexcept { return opt_.period_ns / substeps_; }
+  // How many of a period's sub-steps lie before a command that arrives offset_ns into it acts:
+  // the first boundary at or after the arrival, at most the whole period.
+  std::uint64_t substeps_before(std::uint64_t offset_ns) const noexcept {
+    return std::min<std::uint64_t>(substeps_, (offset_ns + substep_ns() - 1) / substep_ns());
+  }
   // Sim time of the last tick, the time truth() and valve() refer to (0 before the first).
   double last_tick_s() const noexcept {
     return k_ == 0 ? 0.0 : static_cast<double>((k_ - 1) * opt_.period_ns) / 1e9;

@@ -130,10 +130,9 @@ class TruckLoop {
   std::uint64_t now_ns() const { return kT0Ns + node_.ticks() * period_ns_; }
   // Sample -> valve acting: the delay, up to the plant's next sub-step boundary (PlantNode).
   double delay_ms() const {
-    const std::uint64_t sub = node_.substep_ns();
     const std::uint64_t whole = delay_ns_ / period_ns_ * period_ns_;
-    const std::uint64_t rest = (delay_ns_ - whole + sub - 1) / sub * sub;
-    return static_cast<double>(whole + std::min(rest, period_ns_)) * 1e-6;
+    const std::uint64_t rest = node_.substeps_before(delay_ns_ - whole) * node_.substep_ns();
+    return static_cast<double>(whole + rest) * 1e-6;
   }
 
  private:

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <numbers>
 #include <optional>
 #include <string>
@@ -37,6 +38,11 @@ struct Rig {
 
   void command(bool enable, double u) { command_raw(can::encode(cmd(enable, u), counter++)); }
   void command_raw(const can::Frame& f) { node->on_frame(f, node->now_ns(), node->now_ns()); }
+  // A command arriving offset_ns after the last tick (before the next one).
+  void command_after_tick(bool enable, double u, std::uint64_t offset_ns) {
+    const std::uint64_t t = node->now_ns() - static_cast<std::uint64_t>(kTickS * 1e9) + offset_ns;
+    node->on_frame(can::encode(cmd(enable, u), counter++), t, t);
+  }
   static can::ValveCmd cmd(bool enable, double u) {
     return can::ValveCmd{static_cast<std::uint8_t>(enable ? 1 : 0), u};
   }
@@ -203,6 +209,35 @@ TEST(PlantNode, ValidCommandsActivateAndTheTimeoutNeutralisesOnTheExactTick) {
   EXPECT_EQ(rig.last_status()->valve_state, can::ValveStatus::kValveStateNeutral);
   rig.run(0.3);
   EXPECT_LT(std::abs(rig.node->truth().spool), 0.05);
+}
+
+// A command acts when it arrives, at the plant's first 0.2 ms sub-step boundary at or after it,
+// not at the next 2 ms tick (the loop locked to the frames answers 0.2-0.5 ms after its sample).
+TEST(PlantNode, ACommandActsWhenItArrivesOnThePlantsSubSteps) {
+  auto rig_at = [](std::uint64_t offset_ns) {
+    auto r = std::make_unique<Rig>();
+    r->run(0.1, true, true, 0.0);  // enabled, at rest
+    r->command_after_tick(true, 0.5, offset_ns);
+    r->tick();
+    return r;
+  };
+  EXPECT_EQ(rig_at(0)->node->substep_ns(), 200'000U);
+  const auto at_0_5ms = rig_at(500'000), at_0_6ms = rig_at(600'000);
+  const auto at_1_2ms = rig_at(1'200'000), at_tick = rig_at(2'000'000);
+  // 0.5 and 0.6 ms act at the same boundary, 0.6 ms: the same plant, bit for bit.
+  EXPECT_EQ(at_0_5ms->node->truth().spool, at_0_6ms->node->truth().spool);
+  EXPECT_EQ(at_0_5ms->node->truth().p_A_Pa, at_0_6ms->node->truth().p_A_Pa);
+  // Earlier is further on: the spool has had 1.4 ms, 0.8 ms and nothing of the new command.
+  EXPECT_GT(at_0_6ms->node->truth().spool, at_1_2ms->node->truth().spool);
+  EXPECT_GT(at_1_2ms->node->truth().spool, at_tick->node->truth().spool);
+  EXPECT_GT(at_0_6ms->node->truth().spool, 1e-3);
+  // A command at the tick is one the plant sees from that tick on, as before: nothing yet.
+  EXPECT_LT(std::abs(at_tick->node->truth().spool), 1e-6);
+  // A held command acts on arrival too.
+  const auto held = rig_at(600'000);
+  held->run(0.02, true, true, 0.5);
+  held->command_after_tick(false, 0.0, 200'000);
+  EXPECT_FALSE(held->node->inputs().valve_enable);
 }
 
 TEST(PlantNode, TheTimeoutIsConfigurable) {
