@@ -3,6 +3,11 @@
 // window). Both include everything a frame costs: NewFrame, drawing, Render, the GL draw and a
 // glFinish. Prints both means, and the ratio, which the HMI keeps at or below 2.
 //
+// Also the frame's work as a software rasteriser sees it, which no neighbour's load changes:
+// its triangles and the 4x4 pixel blocks they touch. On llvmpipe here a frame costs about a
+// microsecond per triangle and 50 ns per block (a full-screen window is 2 triangles and 64000
+// blocks, 3.4 ms), so these two say where a change went when the milliseconds are noise.
+//
 //   boomdamp-hmi-bench [--frames N] [--scene NAME] [--size WxH] [--max-ratio R]
 // Exit 1 if --max-ratio is given and exceeded (not used by ctest: timing on a shared machine is
 // no test).
@@ -30,6 +35,58 @@ namespace {
 double Median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
+}
+
+struct Work {
+  long triangles = 0;
+  long blocks = 0;  // 4x4 pixel blocks a triangle overlaps, summed over the triangles
+};
+
+// A block counts for a triangle unless one of its edges has all four block corners outside
+// (conservative, as a rasteriser's block test is); cut to the command's clip rectangle.
+Work CountWork(const ImDrawData& dd) {
+  Work w;
+  for (int n = 0; n < dd.CmdListsCount; ++n) {
+    const ImDrawList& l = *dd.CmdLists[n];
+    for (const ImDrawCmd& c : l.CmdBuffer) {
+      for (unsigned t = 0; t + 2 < c.ElemCount; t += 3) {
+        ImVec2 v[3];
+        for (unsigned k = 0; k < 3; ++k) {
+          const unsigned i = l.IdxBuffer[static_cast<int>(c.IdxOffset + t + k)] + c.VtxOffset;
+          v[k] = l.VtxBuffer[static_cast<int>(i)].pos;
+        }
+        const double area2 =
+            (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y);
+        const float x0 = std::max(c.ClipRect.x, std::min({v[0].x, v[1].x, v[2].x}));
+        const float x1 = std::min(c.ClipRect.z, std::max({v[0].x, v[1].x, v[2].x}));
+        const float y0 = std::max(c.ClipRect.y, std::min({v[0].y, v[1].y, v[2].y}));
+        const float y1 = std::min(c.ClipRect.w, std::max({v[0].y, v[1].y, v[2].y}));
+        if (area2 == 0 || x1 <= x0 || y1 <= y0) continue;
+        ++w.triangles;
+        const double sign = area2 > 0 ? 1 : -1;
+        for (int by = static_cast<int>(y0) / 4; by * 4 < y1; ++by) {
+          for (int bx = static_cast<int>(x0) / 4; bx * 4 < x1; ++bx) {
+            bool outside = false;
+            for (int e = 0; e < 3 && !outside; ++e) {
+              const ImVec2 a = v[e], b = v[(e + 1) % 3];
+              int corners_out = 0;
+              for (int cy = 0; cy < 2; ++cy) {
+                for (int cx = 0; cx < 2; ++cx) {
+                  const double px = 4.0 * (bx + cx), py = 4.0 * (by + cy);
+                  if (sign * ((b.x - a.x) * (py - a.y) - (b.y - a.y) * (px - a.x)) < 0) {
+                    ++corners_out;
+                  }
+                }
+              }
+              outside = corners_out == 4;
+            }
+            if (!outside) ++w.blocks;
+          }
+        }
+      }
+    }
+  }
+  return w;
 }
 
 }  // namespace
@@ -117,6 +174,10 @@ int main(int argc, char** argv) {
       (k == 0 ? bare_ms : hmi_ms).push_back(ms);
     }
   }
+  bare_frame();
+  const Work bare_work = CountWork(*ImGui::GetDrawData());
+  hmi_frame();
+  const Work hmi_work = CountWork(*ImGui::GetDrawData());
   const double bare = Median(bare_ms), full = Median(hmi_ms);
   const double ratio = full / bare;
   std::printf("renderer: %s\n", backend->RendererInfo().c_str());
@@ -130,6 +191,9 @@ int main(int argc, char** argv) {
   std::printf("HMI frame: %d vertices, %d indices, %d draw calls; font atlas %dx%d\n",
               dd->TotalVtxCount, dd->TotalIdxCount, cmds, ImGui::GetIO().Fonts->TexWidth,
               ImGui::GetIO().Fonts->TexHeight);
+  std::printf(
+      "work: HMI frame %ld triangles, %ld 4x4 blocks; bare frame %ld triangles, %ld blocks\n",
+      hmi_work.triangles, hmi_work.blocks, bare_work.triangles, bare_work.blocks);
   std::printf("ratio: %.2f\n", ratio);
   if (max_ratio > 0 && ratio > max_ratio) {
     std::fprintf(stderr, "ratio %.2f above %.2f\n", ratio, max_ratio);

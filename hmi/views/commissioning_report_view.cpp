@@ -113,7 +113,7 @@ void DrawValve(const CommissioningData& c, ViewContext& ctx, ImVec2 p0, ImVec2 p
       "17, from the speed)",
       "");
   plot.HLine(0, p.text_dim, ctx.Px(1), false);
-  const float thick = std::max(1.0f, ctx.Px(2));
+  const float thick = StrokePx(ctx.Px(2));
   // The config's curve (what the daemon compensated with) and the proposed one.
   if (!v.config_command.empty()) {
     plot.Line(v.config_command.data(), v.config_opening.data(), v.config_command.size(),
@@ -150,7 +150,7 @@ void DrawValve(const CommissioningData& c, ViewContext& ctx, ImVec2 p0, ImVec2 p
     if (s <= 1) {
       dl->AddCircleFilled(q, ctx.Px(3.5f), col);
     } else {
-      dl->AddCircle(q, ctx.Px(4.5f), col, 0, std::max(1.0f, ctx.Px(1.5f)));
+      dl->AddCircle(q, ctx.Px(4.5f), col, 0, StrokePx(ctx.Px(1.5f)));
     }
   }
   dl->PopClipRect();

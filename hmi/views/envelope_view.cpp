@@ -114,7 +114,7 @@ void DrawEnvelopeReport(const EnvelopeData& e, ViewContext& ctx, ImVec2 d) {
         dl->AddRectFilled(a, b, bg);
         const ImU32 ink = IM_COL32(32, 32, 32, 255);
         if (c != nullptr && c->run && !c->first_fault_on.empty()) {
-          dl->AddRect(a, b, ink, 0, 0, ctx.Px(3));  // a fault stopped the damping run
+          dl->AddRect(a, b, ink, 0, 0, StrokePx(ctx.Px(3)));  // a fault stopped the damping run
         }
         const ImVec2 ls = TextSize(ctx.fonts.bold, label.c_str());
         TextAt(dl, ctx.fonts.bold, ImVec2((a.x + b.x - ls.x) / 2, a.y + ctx.Px(4)), ink,
@@ -164,7 +164,8 @@ void DrawEnvelopeReport(const EnvelopeData& e, ViewContext& ctx, ImVec2 d) {
   }
   for (const double mark : {1.0, 3.0, 10.0}) {
     const float x = m + static_cast<float>(std::log10(mark) / 1.2) * lw;
-    dl->AddLine(ImVec2(x, fy - ctx.Px(2)), ImVec2(x, fy + lh + ctx.Px(2)), p.text, ctx.Px(1.5f));
+    dl->AddLine(ImVec2(x, fy - ctx.Px(2)), ImVec2(x, fy + lh + ctx.Px(2)), p.text,
+                StrokePx(ctx.Px(1.5f)));
     const std::string t = RatioText(mark);
     TextAt(dl, ctx.fonts.small,
            ImVec2(x - TextSize(ctx.fonts.small, t.c_str()).x / 2, fy + lh + ctx.Px(3)), p.text_dim,

@@ -135,7 +135,8 @@ void DrawForcePanel(AppModel& m, ViewContext& ctx, Rect r) {
     dl->AddRectFilled(ImVec2(mid.x - m_px, mid.y - m_px),
                       ImVec2(mid.x + ts.x + m_px, mid.y + ts.y + m_px), p.panel);
     dl->AddRect(ImVec2(mid.x - m_px, mid.y - m_px),
-                ImVec2(mid.x + ts.x + m_px, mid.y + ts.y + m_px), p.stale, 0, 0, ctx.Px(3));
+                ImVec2(mid.x + ts.x + m_px, mid.y + ts.y + m_px), p.stale, 0, 0,
+                StrokePx(ctx.Px(3)));
     TextAt(dl, ctx.fonts.value, mid, p.stale, buf);
   }
   if (ctx.drawn) ctx.drawn->texts["force"] = ctx.live ? now_kN : "stale";

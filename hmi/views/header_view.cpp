@@ -201,7 +201,7 @@ void DrawHeader(AppModel& m, ViewContext& ctx, Rect r) {
   const ImVec2 l0(b1.x + ctx.gap_px, r.pos.y);
   const ImVec2 l1(r.pos.x + r.size.x, r.pos.y + r.size.y);
   dl->AddRectFilled(l0, l1, p.panel);
-  dl->AddRect(l0, l1, p.panel_border, 0, 0, ctx.Px(2));
+  dl->AddRect(l0, l1, p.panel_border, 0, 0, StrokePx(ctx.Px(2)));
   char link_word[64], link_detail[128];
   const LinkStatus& link = m.link();
   ImU32 dot = p.stale;

@@ -84,7 +84,7 @@ void DrawSchedulePanel(AppModel& m, ViewContext& ctx, Rect r, bool with_close) {
   header(col_d, d_unit.label.c_str());
   header(col_share, "share here");
   y += ctx.fonts.small->FontSize + ctx.Px(2);
-  dl->AddLine(ImVec2(c.x, y), ImVec2(right, y), p.grid, ctx.Px(1));
+  dl->AddLine(ImVec2(c.x, y), ImVec2(right, y), p.grid, StrokePx(ctx.Px(1)));
   y += ctx.Px(2);
 
   const std::vector<SchedulePointInfo>& pts = m.schedule();

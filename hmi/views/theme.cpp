@@ -112,6 +112,9 @@ void ApplyStyle(Theme t, float scale) {
   style.AntiAliasedLines = true;
   style.AntiAliasedFill = true;
   style.ScaleAllSizes(scale);
+  // Whole pixels, or ImGui strokes the border with six triangles a side instead of two
+  // (StrokePx in widgets.hpp).
+  style.ChildBorderSize = std::max(1.0f, std::round(style.ChildBorderSize));
   style.ScrollbarSize = std::max(style.ScrollbarSize, 24.0f);
   auto c = [](ImU32 v) { return ImGui::ColorConvertU32ToFloat4(v); };
   ImVec4* col = style.Colors;

@@ -103,7 +103,8 @@ static void DrawButtonFace(const ViewContext& ctx, const char* target, const cha
   dl->AddRectFilled(a, b, fill, r);
   // A thick inner outline while pressed: the operator sees the tap registered even when the
   // fill colour hardly changes in sunlight.
-  dl->AddRect(a, b, pressed ? ctx.pal->text : c.border, r, 0, pressed ? ctx.Px(5) : ctx.Px(2));
+  dl->AddRect(a, b, pressed ? ctx.pal->text : c.border, r, 0,
+              StrokePx(pressed ? ctx.Px(5) : ctx.Px(2)));
   ImFont* f = font != nullptr ? font : ctx.fonts.bold;
   const float wrap = b.x - a.x - ctx.Px(12);
   const ImVec2 ts = TextSize(f, label, wrap);
@@ -238,7 +239,7 @@ ImVec2 TimePlot::Map(double t_s, double y) const {
 
 void TimePlot::YTicks() {
   ImFont* f = ctx_.fonts.small;
-  const float thick = std::max(1.0f, ctx_.Px(1.5f));
+  const float thick = StrokePx(ctx_.Px(1.5f));
   double lo = y_lo_, hi = y_hi_;
   const double y_step =
       NiceRange(&lo, &hi, std::max(2, static_cast<int>((p1_.y - p0_.y) / ctx_.Px(55))));
@@ -259,12 +260,12 @@ void TimePlot::Frame(const char* y_unit) {
     TextAt(dl_, ctx_.fonts.small, ImVec2(p0_.x + ctx_.Px(6), p0_.y + ctx_.Px(2)),
            ctx_.pal->text_dim, y_unit);
   }
-  dl_->AddRect(p0_, p1_, ctx_.pal->panel_border, 0, 0, std::max(1.0f, ctx_.Px(1.5f)));
+  dl_->AddRect(p0_, p1_, ctx_.pal->panel_border, 0, 0, StrokePx(ctx_.Px(1.5f)));
 }
 
 void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
   ImFont* f = ctx_.fonts.small;
-  const float thick = std::max(1.0f, ctx_.Px(1.5f));
+  const float thick = StrokePx(ctx_.Px(1.5f));
   YTicks();
   // t ticks
   // In minutes from 5 minutes of span on: "-10 min" reads better than "-600 s".
@@ -293,7 +294,7 @@ void TimePlot::Axes(const char* y_unit, double t_ref_s, bool relative_time) {
 
 void TimePlot::XyAxes(const char* y_unit, const char* x_unit) {
   ImFont* f = ctx_.fonts.small;
-  const float thick = std::max(1.0f, ctx_.Px(1.5f));
+  const float thick = StrokePx(ctx_.Px(1.5f));
   YTicks();
   double x_lo = t0_, x_hi = t1_;
   const double x_step =
@@ -357,11 +358,58 @@ class Decimator {
   ImVec2 first_, lo_, hi_, last_;
 };
 
-void DrawPolyline(ImDrawList* dl, const std::vector<ImVec2>& pts, ImU32 colour, float thickness) {
+// Drops the points that bend the line by less than kSimplify_px (Ramer-Douglas-Peucker), in
+// place. After the min/max decimation a smooth stretch of a trace is still about one point per
+// pixel column; each point is two triangles, and on llvmpipe a frame's cost is its triangles and
+// the 4x4 pixel blocks they touch, so a sub-pixel segment under a 2-3 px wide line costs as much
+// as a long one and shows nothing. A half pixel is below what anti-aliasing shows of a shift.
+constexpr float kSimplify_px = 0.5f;
+
+void Simplify(std::vector<ImVec2>* pts) {
+  const std::size_t n = pts->size();
+  if (n < 3) return;
+  static thread_local std::vector<unsigned char> keep;
+  static thread_local std::vector<std::pair<std::size_t, std::size_t>> todo;
+  keep.assign(n, 0);
+  keep[0] = keep[n - 1] = 1;
+  todo.clear();
+  todo.emplace_back(0, n - 1);
+  const std::vector<ImVec2>& p = *pts;
+  while (!todo.empty()) {
+    const auto [a, b] = todo.back();
+    todo.pop_back();
+    if (b <= a + 1) continue;
+    // The farthest point from the chord a-b (the segment, not its line: a trace can turn back).
+    const float dx = p[b].x - p[a].x, dy = p[b].y - p[a].y;
+    const float len2 = dx * dx + dy * dy;
+    float worst2 = -1;
+    std::size_t at = a;
+    for (std::size_t i = a + 1; i < b; ++i) {
+      float t = len2 > 0 ? ((p[i].x - p[a].x) * dx + (p[i].y - p[a].y) * dy) / len2 : 0;
+      t = std::clamp(t, 0.0f, 1.0f);
+      const float ex = p[a].x + t * dx - p[i].x, ey = p[a].y + t * dy - p[i].y;
+      const float d2 = ex * ex + ey * ey;
+      if (d2 > worst2) worst2 = d2, at = i;
+    }
+    if (worst2 > kSimplify_px * kSimplify_px) {
+      keep[at] = 1;
+      todo.emplace_back(a, at);
+      todo.emplace_back(at, b);
+    }
+  }
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (keep[i]) (*pts)[out++] = p[i];
+  }
+  pts->resize(out);
+}
+
+void DrawPolyline(ImDrawList* dl, std::vector<ImVec2>& pts, ImU32 colour, float thickness) {
+  Simplify(&pts);
   // Integer thickness: ImGui then anti-aliases with its baked line texture, two triangles per
   // segment. Segment by segment rather than one polyline: ImGui's joins break up on the sharp
   // reversals of a noisy trace (its miters are clamped), leaving gaps in the line.
-  thickness = std::max(1.0f, std::round(thickness));
+  thickness = StrokePx(thickness);
   for (std::size_t i = 0; i + 1 < pts.size(); ++i)
     dl->AddLine(pts[i], pts[i + 1], colour, thickness);
 }
@@ -411,12 +459,13 @@ void TimePlot::HLine(double y, ImU32 colour, float thickness_px, bool dashed) {
   const float py = Map(t0_, y).y;
   if (py < p0_.y || py > p1_.y) return;
   if (!dashed) {
-    dl_->AddLine(ImVec2(p0_.x, py), ImVec2(p1_.x, py), colour, thickness_px);
+    dl_->AddLine(ImVec2(p0_.x, py), ImVec2(p1_.x, py), colour, StrokePx(thickness_px));
     return;
   }
   const float dash = ctx_.Px(14), gap = ctx_.Px(8);
   for (float x = p0_.x; x < p1_.x; x += dash + gap) {
-    dl_->AddLine(ImVec2(x, py), ImVec2(std::min(x + dash, p1_.x), py), colour, thickness_px);
+    dl_->AddLine(ImVec2(x, py), ImVec2(std::min(x + dash, p1_.x), py), colour,
+                 StrokePx(thickness_px));
   }
 }
 
@@ -462,7 +511,7 @@ void DrawBoomSilhouette(ImDrawList* dl, const ViewContext& ctx,
   dl->AddRectFilled(ImVec2(base.x - 2 * w, base.y), ImVec2(base.x + 2 * w, base.y + 2 * w), col);
   for (std::size_t i = 0; i < 4; ++i) {
     // C, the damped joint, marked: the arm it drives (index 2) starts there.
-    dl->AddLine(at(i), at(i + 1), col, i == 2 ? w * 4 / 3 : w);
+    dl->AddLine(at(i), at(i + 1), col, StrokePx(i == 2 ? w * 4 / 3 : w));
     dl->AddCircleFilled(at(i), i == 2 ? w * 1.5f : w, col);
   }
 }

@@ -5,13 +5,23 @@
 
 #include <imgui.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <string>
 
 #include "app/time_series.hpp"
 #include "view_context.hpp"
 
 namespace boomdamp::hmi {
+
+// A stroke's width in whole pixels, at least 1: what every line and outline of the HMI is drawn
+// with. ImGui 1.86 anti-aliases a line of integer width with its baked line texture, two
+// triangles a segment; any other width takes its geometry path, six triangles, each as long as
+// the segment. On llvmpipe a frame costs about a microsecond per triangle plus its partly
+// covered 4x4 pixel blocks: a 1.5 px grid line across a plot touched ~1100 blocks, a 2 px one
+// ~370 (boomdamp-hmi-bench).
+inline float StrokePx(float px) { return std::max(1.0f, std::round(px)); }
 
 // A bordered child region at an absolute screen position with a title line. Draw inside between
 // BeginPanel and EndPanel; returns the content's top-left.
