@@ -253,6 +253,9 @@ int main(int argc, char** argv) try {
   std::atomic<bool> rt_started{false};
 
   std::thread rt_thread([&] {
+    // Named, as each of the daemon's threads, so that perf, top -H and scripts/rt-trace can
+    // tell them apart.
+    pthread_setname_np(pthread_self(), "boomdamp-rt");
     if (!no_rt) rt = boomdamp::loop::setup_realtime(cfg.loop);
     rt_started.store(true);
     const boomdamp::loop::PhaseLockConfig lock = boomdamp::loop::phase_lock_config(cfg.loop);
@@ -288,6 +291,7 @@ int main(int argc, char** argv) try {
   std::thread hook_thread;
   if (test_hooks) {
     hook_thread = std::thread([&] {
+      pthread_setname_np(pthread_self(), "boomdamp-hook");
       // Just below the RT thread where permitted, so that a busy machine does not delay re-arming.
       if (!no_rt) {
         sched_param sp{};

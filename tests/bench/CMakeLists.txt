@@ -18,3 +18,8 @@ add_test(NAME bench.script_smoke
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_smoke.sh ${CMAKE_SOURCE_DIR}
                  $<TARGET_FILE_DIR:boomdampd> ${CMAKE_CURRENT_BINARY_DIR}/bench-smoke)
 set_tests_properties(bench.script_smoke PROPERTIES LABELS bench TIMEOUT 120 RUN_SERIAL ON)
+
+# scripts/rt-trace's report, on a made-up scheduler trace with one late wake-up of each kind.
+add_test(NAME bench.rt_trace_report
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/rt_trace_report_test.py)
+set_tests_properties(bench.rt_trace_report PROPERTIES LABELS bench)

@@ -6,6 +6,7 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -251,7 +252,10 @@ void IpcServer::listen() {
 
 void IpcServer::start() {
   if (thread_.joinable() || unix_fd_ < 0) return;
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "boomdamp-ipc");
+    run();
+  });
 }
 
 void IpcServer::stop() {

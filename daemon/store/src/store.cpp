@@ -1,6 +1,7 @@
 #include "boomdamp/store/store.hpp"
 
 #include <poll.h>
+#include <pthread.h>
 #include <sys/eventfd.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -154,7 +155,10 @@ SessionStore::~SessionStore() {
 void SessionStore::start() {
   if (!config_.enabled || thread_.joinable()) return;
   wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "boomdamp-store");
+    run();
+  });
 }
 
 void SessionStore::stop() {
