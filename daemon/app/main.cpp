@@ -368,6 +368,17 @@ int main(int argc, char** argv) try {
       if (const auto n = wd.episodes(info.fault)) faults[info.name] = n;
     }
     auto us = [](std::uint64_t ns) { return ns * 1e-3; };
+    // The wake-up histogram's non-empty buckets as [upper edge in us, count]: scripts/bench
+    // pools its loaded runs with these.
+    json wake_hist = json::array();
+    for (int b = 0; b < boomdamp::loop::LatencyHistogram::kBuckets; ++b) {
+      if (const std::uint64_t n = timing.wake.count_in(b)) {
+        const std::uint64_t edge = b + 1 == boomdamp::loop::LatencyHistogram::kBuckets
+                                       ? timing.wake.max_ns()
+                                       : boomdamp::loop::LatencyHistogram::upper_edge_ns(b);
+        wake_hist.push_back(json::array({us(edge), n}));
+      }
+    }
     // What the IPC status says of the loop, the store and the server (server/status.hpp), and
     // what only the end of the run knows: the loop's timing, the rings, the fault episodes.
     json j = boomdamp::server::loop_status_json(loop->status());
@@ -386,7 +397,8 @@ int main(int argc, char** argv) try {
           {"p99", us(timing.wake.percentile_ns(0.99))},
           {"p999", us(timing.wake.percentile_ns(0.999))},
           {"max", us(timing.wake.max_ns())},
-          {"mean", timing.wake.mean_ns() * 1e-3}}},
+          {"mean", timing.wake.mean_ns() * 1e-3},
+          {"histogram", wake_hist}}},
         {"cycle_time_us",
          {{"p50", us(timing.cycle.percentile_ns(0.5))},
           {"p99", us(timing.cycle.percentile_ns(0.99))},

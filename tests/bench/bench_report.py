@@ -73,6 +73,45 @@ def cyclictest(path, period_us):
             "overruns": over, "samples": total}
 
 
+def pct_of(hist, q):
+    """Quantile q of [(value, count), ...] sorted by value; None when empty."""
+    total = sum(c for _, c in hist)
+    if total == 0:
+        return None
+    need, seen = q * total, 0
+    for v, c in hist:
+        seen += c
+        if seen >= need:
+            return float(v)
+    return float(hist[-1][0])
+
+
+def pooled(raw, tags):
+    """The loaded runs' wake-up histograms summed, boomdampd's (its status JSON's buckets, upper
+    edges) and cyclictest's (1 us buckets): the percentiles of all their samples together. At
+    30,000 samples a run's p99.9 is its 30th-worst wake-up, and which program sits on the
+    virtual CPU its host stops decides it (README, "Benchmarks"); pooled, the runs' luck
+    averages out instead of the worst ratio picking the luckiest cyclictest."""
+    dh, ch = {}, {}
+    for tag in tags:
+        h = load_json(f"{raw}/{tag}-daemon.json").get("wake_latency_us", {}).get("histogram")
+        if not h:
+            return None
+        for edge, n in h:
+            dh[edge] = dh.get(edge, 0) + n
+        for line in read(f"{raw}/{tag}-cyclictest.txt").splitlines():
+            p = line.split()
+            if len(p) >= 2 and p[0].isdigit() and int(p[1]):
+                ch[int(p[0])] = ch.get(int(p[0]), 0) + int(p[1])
+    d, c = sorted(dh.items()), sorted(ch.items())
+    daemon = {k: pct_of(d, q) for k, q in (("p50", 0.5), ("p99", 0.99), ("p999", 0.999))}
+    cyc = {k: pct_of(c, q) for k, q in (("p50", 0.5), ("p99", 0.99), ("p999", 0.999))}
+    daemon["samples"] = sum(n for _, n in d)
+    cyc["samples"] = sum(n for _, n in c)
+    return {"runs": len(tags), "boomdampd": daemon, "cyclictest": cyc,
+            "ratio": {k: ratio(daemon[k], cyc[k]) for k in ("p50", "p99", "p999")}}
+
+
 def latency(raw, tag, period_us):
     d = load_json(f"{raw}/{tag}-daemon.json")
     w = d.get("wake_latency_us", {})
@@ -211,6 +250,8 @@ def main():
         return v if v is not None else -1.0
 
     lat["loaded"] = max(loaded_runs, key=worst_key)
+    loaded_tags = [f"loaded-{r}" for r in range(1, n_loaded + 1)] or ["loaded"]
+    loaded_pooled = pooled(raw, loaded_tags)
     # The loop as configured (the idle and loaded runs) and in the other timing mode (its own
     # run, scripts/bench): locked to the frames and free-running, side by side.
     idle_d = load_json(f"{raw}/idle-daemon.json")
@@ -332,6 +373,16 @@ def main():
         rows.append(("  overruns: boomdampd / cyclictest",
                      "%s / %s  (of %s / %s cycles)" % (f(d["overruns"], "%d"), f(c["overruns"], "%d"),
                                                        f(d["cycles"], "%d"), f(c["samples"], "%d"))))
+    if loaded_pooled:
+        P = loaded_pooled
+        rows.append((f"  the {P['runs']} loaded runs pooled ({P['boomdampd']['samples']} / "
+                     f"{P['cyclictest']['samples']} wake-ups)", ""))
+        for k, lab in (("p50", "p50"), ("p99", "p99"), ("p999", "p99.9")):
+            r = P["ratio"][k]
+            ok = (r <= 1.5) if (k == "p999" and r is not None) else None
+            rows.append((f"    {lab}: boomdampd / cyclictest",
+                         "%s / %s us  (ratio %s)%s" % (f(P["boomdampd"][k]), f(P["cyclictest"][k]),
+                                                      f(r, "%.2f"), mark(ok))))
     rows.append(("cost per cycle: controller step", f(ctl_ns, "%.0f ns")))
     pf = cost["period_fraction_pct"]
     rows.append(("cost per cycle: daemon cycle (in-process bus)",
@@ -409,7 +460,11 @@ def main():
                  "kernel": os.uname().release, "cpu_mhz": ctx.get("mhz_per_cpu")},
         "loop": {"period_us": period_us, "rt_priority": a.priority},
         "latency": lat,
-        "loaded_runs": [{"ratio": L["ratio"], "load": L["load"]} for L in loaded_runs],
+        "loaded_runs": [{"ratio": L["ratio"], "load": L["load"],
+                         "boomdampd": {k: L["boomdampd"][k] for k in ("p999", "max", "overruns")},
+                         "cyclictest": {k: L["cyclictest"][k] for k in ("p999", "max", "overruns")}}
+                        for L in loaded_runs],
+        "loaded_pooled": loaded_pooled,
         "cost_per_cycle": cost,
         "allocations_in_loop": alloc,
         "end_to_end_us": lat["idle"]["end_to_end_us"],

@@ -25,7 +25,8 @@ logger.rows_per_s* logger.needed_rows_per_s* logger.headroom* logger.rows_per_co
 logger.batch_interval_ms logger.ring_high_water* logger.ring_capacity* logger.rows_written_in_loaded_run*
 logger.dropped_in_loaded_run*
 bus_load.1000_kbit_pct* bus_load.500_kbit_pct* bus_load.250_kbit_pct*
-loaded_runs table
+loaded_runs table loaded_pooled.runs* loaded_pooled.boomdampd.p999* loaded_pooled.cyclictest.p999*
+loaded_pooled.ratio.p999* loaded_pooled.boomdampd.samples* loaded_pooled.cyclictest.samples*
 """.split()
 PER_RUN = """
 load* boomdampd.p50* boomdampd.p99* boomdampd.p999* boomdampd.max* boomdampd.overruns* boomdampd.cycles*

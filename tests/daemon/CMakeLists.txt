@@ -1,5 +1,5 @@
 add_executable(daemon_loop_tests loop_test.cpp phase_lock_test.cpp commission_loop_test.cpp
-               realtime_test.cpp)
+               realtime_test.cpp timing_test.cpp)
 target_link_libraries(daemon_loop_tests PRIVATE boomdamp_loop GTest::gtest_main)
 target_compile_definitions(daemon_loop_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 gtest_discover_tests(daemon_loop_tests PROPERTIES LABELS daemon)

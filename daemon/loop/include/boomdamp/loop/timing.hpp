@@ -20,10 +20,13 @@ class LatencyHistogram {
   std::uint64_t count() const noexcept { return count_; }
   std::uint64_t max_ns() const noexcept { return max_ns_; }
   double mean_ns() const noexcept { return count_ ? static_cast<double>(sum_ns_) / count_ : 0; }
+  // The buckets themselves, so that runs can be pooled (scripts/bench): bucket b holds
+  // count_in(b) samples up to upper_edge_ns(b) (the last one: up to max_ns()).
+  std::uint64_t count_in(int bucket) const noexcept { return buckets_[bucket]; }
+  static std::uint64_t upper_edge_ns(int bucket) noexcept;
 
  private:
   static int bucket_of(std::uint64_t ns) noexcept;
-  static std::uint64_t upper_edge_ns(int bucket) noexcept;
   std::array<std::uint64_t, kBuckets> buckets_{};
   std::uint64_t count_ = 0, max_ns_ = 0, sum_ns_ = 0;
 };
