@@ -43,6 +43,19 @@ def ratio(a, b):
     return num(a / b) if a is not None and b else None
 
 
+def pct_of(hist, q):
+    """Quantile q of [(value, count), ...] sorted by value; None when empty."""
+    total = sum(c for _, c in hist)
+    if total == 0:
+        return None
+    need, seen = q * total, 0
+    for v, c in hist:
+        seen += c
+        if seen >= need:
+            return float(v)
+    return float(hist[-1][0])
+
+
 def cyclictest(path, period_us):
     """cyclictest -h: one line per microsecond bucket "us count", '#' comments."""
     hist, mx = [], None
@@ -57,33 +70,13 @@ def cyclictest(path, period_us):
     total = sum(c for _, c in hist)
 
     def pct(q):
-        if total == 0:
-            return None
-        need, seen = q * total, 0
-        for us, c in hist:
-            seen += c
-            if seen >= need:
-                return float(us)
-        return float(hist[-1][0])
+        return pct_of(hist, q)
 
     # Overruns as the daemon counts them: deadlines passed before the thread woke.
     over = sum(c * (us // period_us) for us, c in hist) if hist else None
     return {"p50": pct(0.5), "p99": pct(0.99), "p999": pct(0.999),
             "max": mx if mx is not None else (float(hist[-1][0]) if hist else None),
             "overruns": over, "samples": total}
-
-
-def pct_of(hist, q):
-    """Quantile q of [(value, count), ...] sorted by value; None when empty."""
-    total = sum(c for _, c in hist)
-    if total == 0:
-        return None
-    need, seen = q * total, 0
-    for v, c in hist:
-        seen += c
-        if seen >= need:
-            return float(v)
-    return float(hist[-1][0])
 
 
 def pooled(raw, tags):
