@@ -7,5 +7,6 @@ foreach(name decay kill9 faults replay pumping valve_adaptation commission)
                    ${CMAKE_BINARY_DIR}/bin ${BOOMDAMP_ASSETS_DIR} ${name})
   set_tests_properties(integration.${name} PROPERTIES LABELS integration RUN_SERIAL TRUE TIMEOUT 180)
 endforeach()
-# Commissioning retries a test a sensor stall aborted, up to five times with growing pauses.
-set_tests_properties(integration.commission PROPERTIES TIMEOUT 420)
+# Commissioning retries a test that a sensor stall aborted, each time after waiting for a quiet
+# machine, for up to 300 s per test (valve, boom): about 60 s when nothing stalls.
+set_tests_properties(integration.commission PROPERTIES TIMEOUT 900)

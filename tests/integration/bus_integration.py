@@ -263,37 +263,59 @@ def test_commission(bin_dir, assets, _):
     ctl = [f"{bin_dir}/boomdampctl", "--socket", os.path.join(rig.dir, "boomdampd.sock")]
     expected_rows = []  # the commissioning events the store must hold, retried aborts included
 
+    def raised_count():
+        return sum(1 for e in rig.event_list() if e["kind"] == "fault_raised")
+
+    def wait_quiet(quiet_s, limit_s):
+        """Until no watchdog condition has been raised for quiet_s (a spell of host stalls has
+        passed: the daemon's watchdog runs in standby too), at most limit_s. Returns the seconds
+        waited and the conditions raised meanwhile."""
+        t0 = last_change = time.time()
+        n0 = n = raised_count()
+        while time.time() - last_change < quiet_s and time.time() - t0 < limit_s:
+            time.sleep(0.25)
+            m = raised_count()
+            if m != n:
+                n, last_change = m, time.time()
+        return time.time() - t0, n - n0
+
     def commission(kind):
-        # A test that a watchdog condition ends (a late sensor frame when the machine is loaded:
-        # CI runs this beside the other live tests) is stopped as on the truck, valve held; the
-        # technician starts it again. Up to five attempts, waiting longer each time (the stalls
-        # come in spells of tens of seconds: after a build, three in a row were seen); each
-        # abort's conditions printed with the sensor node's and the daemon's own timing, so that
-        # a spell says where it came from. Any other failure fails at once.
-        attempts = 5
-        for attempt in range(attempts):
+        # A test that a watchdog condition ends (a sensor frame later than its 10 ms timeout: on
+        # this shared VM the host stops both virtual CPUs now and then, even the SCHED_FIFO
+        # sensor node; stop 34's CI saw a spell of 15-20 ms stalls that lasted a minute) is
+        # stopped as on the truck, valve held; the technician starts it again once the machine
+        # is quiet. So each attempt waits first until no condition has been raised for a while
+        # (longer each time), and attempts go on while the budget lasts; each abort's conditions
+        # are printed with the sensor node's and the daemon's own timing, so that a spell says
+        # where it came from. Any other failure fails at once.
+        deadline = time.time() + 300
+        attempt = 0
+        while True:
+            attempt += 1
+            waited, seen = wait_quiet(5.0 * attempt, 60.0)
+            if seen:
+                print(f"{kind} test attempt {attempt}: waited {waited:.0f} s for a quiet machine "
+                      f"({seen} conditions raised meanwhile)")
             n_before = len(rig.event_list())
             out = subprocess.run([*ctl, "commission", kind, "--json"], capture_output=True,
                                  text=True, timeout=120)
             c = json.loads(out.stdout[out.stdout.index("\n{") + 1:]) if "\n{" in out.stdout else {}
-            if (out.returncode != 0 and attempt < attempts - 1 and
+            if (out.returncode != 0 and time.time() < deadline and
                     (c.get("test") or {}).get("abort_reason") == "condition_active"):
                 raised = [e.get("fault") for e in rig.event_list()[n_before:]
                           if e["kind"] == "fault_raised"]
                 sim_loop = rig.sim_status().get("loop", {})
                 daemon = json.loads(subprocess.check_output([*ctl, "status", "--json"], timeout=10))
-                print(f"{kind} test attempt {attempt + 1} ended by a watchdog condition: {raised}; "
+                print(f"{kind} test attempt {attempt} ended by a watchdog condition: {raised}; "
                       f"sensor node: overruns {sim_loop.get('overruns')}, latest "
                       f"{sim_loop.get('max_lateness_us')} us; daemon: overruns "
                       f"{daemon.get('overruns')}")
                 expected_rows.append((kind, "aborted"))
                 rig.wait_state("standby", 10)
-                time.sleep(2.0 * 2 ** attempt)
                 continue
             assert out.returncode == 0, (out.returncode, out.stdout[-2000:], out.stderr)
             expected_rows.append((kind, "done"))
             return c
-        raise AssertionError("unreachable")
 
     try:
         rig.wait_state("standby", 10)
@@ -344,8 +366,13 @@ def test_commission(bin_dir, assets, _):
 
         # Killed mid-test: nobody holds the control, the daemon holds the valve. A watchdog
         # condition before the kill (a late sensor frame, as above; seen once here) ends
-        # that test first: it is tried again, its abort one more store row.
-        for attempt in range(3):
+        # that test first: it is tried again once the machine is quiet, its abort one more
+        # store row.
+        for attempt in range(6):
+            waited, seen = wait_quiet(5.0 * (attempt + 1), 60.0)
+            if seen:
+                print(f"kill test attempt {attempt + 1}: waited {waited:.0f} s for a quiet "
+                      f"machine ({seen} conditions raised meanwhile)")
             n_before = len(rig.event_list())
             p = subprocess.Popen([*ctl, "commission", "valve"], stdout=subprocess.DEVNULL,
                                  stderr=subprocess.DEVNULL)
@@ -355,13 +382,12 @@ def test_commission(bin_dir, assets, _):
             time.sleep(1.0)
             c = json.loads(subprocess.check_output([*ctl, "commission", "show", "--json"]))
             print("killed mid-test: %s" % c["last"])
-            if c["last"] != "valve aborted: condition_active" or attempt == 2:
+            if c["last"] != "valve aborted: condition_active" or attempt == 5:
                 break
             print("  ended by a watchdog condition before the kill: %s; again" % [
                 e.get("fault") for e in rig.event_list()[n_before:] if e["kind"] == "fault_raised"])
             expected_rows.append(("valve", "aborted"))
             rig.wait_state("standby", 10)
-            time.sleep(2.0)
         assert c["last"] == "valve aborted: hold_to_run_released", c
         assert rig.truth()[-1]["valve_enable"] == 0, rig.truth()[-1]
 
