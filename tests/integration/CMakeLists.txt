@@ -10,3 +10,5 @@ endforeach()
 # Commissioning retries a test that a sensor stall aborted, each time after waiting for a quiet
 # machine, for up to 300 s per test (valve, boom): about 60 s when nothing stalls.
 set_tests_properties(integration.commission PROPERTIES TIMEOUT 900)
+# The decay's and the pumping's retries wait longer each time (10-40 s, 15-30 s).
+set_tests_properties(integration.decay integration.pumping PROPERTIES TIMEOUT 360)

@@ -92,7 +92,10 @@ def test_decay(bin_dir, assets, _):
     # Five tries: a sensor-node stall past the 10 ms timeout latches a fault now and then on a
     # loaded 2-core machine (three in a row were seen in a full parallel ctest); issue 19's
     # ride-through is what removes the cause.
+    # The stalls come in spells (stop 34's CI: a minute of them): each retry waits longer first.
     for _attempt in range(5):
+        if _attempt:
+            time.sleep(10.0 * _attempt)
         live = decay_run(bin_dir, assets, shake_s, band_N)
         if live is not None:
             break
@@ -463,6 +466,8 @@ def test_pumping(bin_dir, assets, _):
         ref[damping] = json.loads(out)["tip_rms_m"]
     runs = []  # (hold time in the pumping, tip rms, its holds' causes, state changes)
     for _attempt in range(3):  # as test_decay: a sensor-node stall can latch a fault on this VM
+        if _attempt:
+            time.sleep(15.0 * _attempt)  # as test_decay: past a spell of stalls
         rig = Rig(bin_dir, assets, daemon_args=["--engage"], sim_args=["--scenario", scenario])
         try:
             rig.wait_state("damping", 10)
