@@ -6,7 +6,8 @@
 // Also the frame's work as a software rasteriser sees it, which no neighbour's load changes:
 // its triangles and the 4x4 pixel blocks they touch. On llvmpipe here a frame costs about a
 // microsecond per triangle and 50 ns per block (a full-screen window is 2 triangles and 64000
-// blocks, 3.4 ms), so these two say where a change went when the milliseconds are noise.
+// blocks, 3.4 ms), so these two say where a change went when the milliseconds are noise; and the
+// triangles by kind (fills, lines, glyphs), which says which drawing they came from.
 //
 //   boomdamp-hmi-bench [--frames N] [--scene NAME] [--size WxH] [--max-ratio R]
 // Exit 1 if --max-ratio is given and exceeded (not used by ctest: timing on a shared machine is
@@ -40,7 +41,30 @@ double Median(std::vector<double> v) {
 struct Work {
   long triangles = 0;
   long blocks = 0;  // 4x4 pixel blocks a triangle overlaps, summed over the triangles
+  // The triangles by what they sample of the font atlas: its white pixel (fills, and the
+  // anti-aliasing fringes of fills), its baked line strips (lines), or anything else (glyphs).
+  long fill_triangles = 0, line_triangles = 0, text_triangles = 0;
 };
+
+enum class TriangleKind { kFill, kLine, kText };
+
+TriangleKind KindOf(const ImDrawVert* const v[3]) {
+  const ImFontAtlas& atlas = *ImGui::GetIO().Fonts;
+  const ImVec2 white = atlas.TexUvWhitePixel;
+  bool all_white = true, in_lines = true;
+  // The line strips' rectangle in the atlas: the union of TexUvLines' rows.
+  float u0 = 1, v0 = 1, u1 = 0, v1 = 0;
+  for (const ImVec4& r : atlas.TexUvLines) {
+    u0 = std::min({u0, r.x, r.z}), v0 = std::min({v0, r.y, r.w});
+    u1 = std::max({u1, r.x, r.z}), v1 = std::max({v1, r.y, r.w});
+  }
+  for (int k = 0; k < 3; ++k) {
+    const ImVec2 uv = v[k]->uv;
+    all_white = all_white && uv.x == white.x && uv.y == white.y;
+    in_lines = in_lines && uv.x >= u0 && uv.x <= u1 && uv.y >= v0 && uv.y <= v1;
+  }
+  return all_white ? TriangleKind::kFill : in_lines ? TriangleKind::kLine : TriangleKind::kText;
+}
 
 // A block counts for a triangle unless one of its edges has all four block corners outside
 // (conservative, as a rasteriser's block test is); cut to the command's clip rectangle.
@@ -51,9 +75,11 @@ Work CountWork(const ImDrawData& dd) {
     for (const ImDrawCmd& c : l.CmdBuffer) {
       for (unsigned t = 0; t + 2 < c.ElemCount; t += 3) {
         ImVec2 v[3];
+        const ImDrawVert* vert[3];
         for (unsigned k = 0; k < 3; ++k) {
           const unsigned i = l.IdxBuffer[static_cast<int>(c.IdxOffset + t + k)] + c.VtxOffset;
-          v[k] = l.VtxBuffer[static_cast<int>(i)].pos;
+          vert[k] = &l.VtxBuffer[static_cast<int>(i)];
+          v[k] = vert[k]->pos;
         }
         const double area2 =
             (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y);
@@ -63,6 +89,17 @@ Work CountWork(const ImDrawData& dd) {
         const float y1 = std::min(c.ClipRect.w, std::max({v[0].y, v[1].y, v[2].y}));
         if (area2 == 0 || x1 <= x0 || y1 <= y0) continue;
         ++w.triangles;
+        switch (KindOf(vert)) {
+          case TriangleKind::kFill:
+            ++w.fill_triangles;
+            break;
+          case TriangleKind::kLine:
+            ++w.line_triangles;
+            break;
+          case TriangleKind::kText:
+            ++w.text_triangles;
+            break;
+        }
         const double sign = area2 > 0 ? 1 : -1;
         for (int by = static_cast<int>(y0) / 4; by * 4 < y1; ++by) {
           for (int bx = static_cast<int>(x0) / 4; bx * 4 < x1; ++bx) {
@@ -194,6 +231,8 @@ int main(int argc, char** argv) {
   std::printf(
       "work: HMI frame %ld triangles, %ld 4x4 blocks; bare frame %ld triangles, %ld blocks\n",
       hmi_work.triangles, hmi_work.blocks, bare_work.triangles, bare_work.blocks);
+  std::printf("work: HMI frame's triangles: %ld fills, %ld lines, %ld glyphs\n",
+              hmi_work.fill_triangles, hmi_work.line_triangles, hmi_work.text_triangles);
   std::printf("ratio: %.2f\n", ratio);
   if (max_ratio > 0 && ratio > max_ratio) {
     std::fprintf(stderr, "ratio %.2f above %.2f\n", ratio, max_ratio);

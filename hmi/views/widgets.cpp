@@ -362,8 +362,10 @@ class Decimator {
 // place. After the min/max decimation a smooth stretch of a trace is still about one point per
 // pixel column; each point is two triangles, and on llvmpipe a frame's cost is its triangles and
 // the 4x4 pixel blocks they touch, so a sub-pixel segment under a 2-3 px wide line costs as much
-// as a long one and shows nothing. A half pixel is below what anti-aliasing shows of a shift.
-constexpr float kSimplify_px = 0.5f;
+// as a long one and shows nothing. Three quarters of a pixel: at 4x the damping scene's trace
+// looks the same as at half a pixel, with 14 % fewer triangles in the frame (2826 -> 2424); at
+// a whole pixel the peaks show corners.
+constexpr float kSimplify_px = 0.75f;
 
 void Simplify(std::vector<ImVec2>* pts) {
   const std::size_t n = pts->size();

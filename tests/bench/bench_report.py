@@ -321,6 +321,9 @@ def main():
            "triangles": grab(r"work: HMI frame (\d+) triangles"),
            "blocks_4x4": grab(r"work: HMI frame \d+ triangles, (\d+) 4x4 blocks"),
            "bare_blocks_4x4": grab(r"bare frame \d+ triangles, (\d+) blocks"),
+           "triangles_by_kind": {
+               "fills": grab(r"triangles: (\d+) fills"), "lines": grab(r"(\d+) lines, \d+ glyphs"),
+               "glyphs": grab(r"lines, (\d+) glyphs")},
            "renderer": rend.group(1).strip() if rend else None,
            "window_idle_cpu_pct": win_cpu, "xvfb_idle_cpu_pct": xvfb_cpu,
            "window_alive": win_alive}
@@ -421,9 +424,12 @@ def main():
                  "%s / %s ms (ratio %s)%s" % (f(hmi["hmi_frame_ms"], "%.2f"), f(hmi["bare_frame_ms"], "%.2f"),
                                                f(hmi["ratio"], "%.2f"),
                                                mark(hmi["ratio"] <= 2 if hmi["ratio"] is not None else None))))
-    rows.append(("  its work: triangles, 4x4 pixel blocks touched (bare: 2 triangles)",
-                 "%s, %s (bare %s)" % (f(hmi["triangles"], "%.0f"), f(hmi["blocks_4x4"], "%.0f"),
-                                       f(hmi["bare_blocks_4x4"], "%.0f"))))
+    kinds = hmi["triangles_by_kind"]
+    rows.append(("  its work: triangles (lines, glyphs), 4x4 pixel blocks touched (bare: 2 triangles)",
+                 "%s (%s, %s), %s (bare %s)" % (
+                     f(hmi["triangles"], "%.0f"), f(kinds["lines"], "%.0f"),
+                     f(kinds["glyphs"], "%.0f"), f(hmi["blocks_4x4"], "%.0f"),
+                     f(hmi["bare_blocks_4x4"], "%.0f"))))
     rows.append(("HMI window idle, live daemon (Xvfb): CPU of the HMI / of Xvfb",
                  "%s %% / %s %% of one core" % (f(win_cpu, "%.1f"), f(xvfb_cpu, "%.1f"))))
     rows.append(("logger: rows/s sustained vs needed",

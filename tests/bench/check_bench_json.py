@@ -19,7 +19,7 @@ phase_lock.end_to_end_us_locked.p99* phase_lock.end_to_end_us_free.p50* phase_lo
 simulator.load* simulator.lockstep_rtf* simulator.lockstep_cpu_rtf* simulator.lockstep_cpu_rtf_damping_off* simulator.lockstep_rtf_damping_off* simulator.plant_alone_rtf* simulator.target
 simulator.scaling simulator.callgrind.total_Ir simulator.callgrind.Ir_per_simulated_s
 simulator.callgrind.top_self simulator.callgrind.inclusive
-hmi.load* hmi.bare_frame_ms* hmi.hmi_frame_ms* hmi.ratio* hmi.triangles* hmi.blocks_4x4* hmi.renderer hmi.window_idle_cpu_pct*
+hmi.load* hmi.bare_frame_ms* hmi.hmi_frame_ms* hmi.ratio* hmi.triangles* hmi.blocks_4x4* hmi.triangles_by_kind.lines* hmi.triangles_by_kind.glyphs* hmi.renderer hmi.window_idle_cpu_pct*
 hmi.xvfb_idle_cpu_pct* hmi.window_alive
 logger.rows_per_s* logger.needed_rows_per_s* logger.headroom* logger.rows_per_commit
 logger.batch_interval_ms logger.ring_high_water* logger.ring_capacity* logger.rows_written_in_loaded_run*
