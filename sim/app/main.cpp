@@ -187,6 +187,7 @@ json run_json(const sim::RunResult& r) {
               {"final_tip_z_m", r.final_tip_z_m},
               {"final_piston_position_m", r.final_piston_position_m},
               {"relinearisations", r.relinearisations},
+              {"plant_step_s", r.plant_step_s},
               {"damping_episodes", r.damping_episodes},
               {"nonfinite_events", r.nonfinite_events}};
 }

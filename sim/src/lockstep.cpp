@@ -335,6 +335,7 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
   res.final_piston_position_m = last.piston_position_m;
   res.relinearisations =
       truck ? truck->node().plant().relinearisations() : plant->relinearisations();
+  res.plant_step_s = truck ? truck->node().plant().step_s() : plant->step_s();
   if (truck) res.faults = truck->faults();
   return res;
 }

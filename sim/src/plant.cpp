@@ -117,6 +117,7 @@ Plant::Plant(const PlantConfig& config, PlantOptions options) : cfg_(config), op
 
 void Plant::prepare_linearisation() {
   arrow_mass_ = false;
+  bound_step_by_friction();
   if (opt_.bench) return;
   if (cfg_.cylinder) {
     const LinkageConfig& lk = cfg_.cylinder->linkage;
@@ -144,6 +145,26 @@ void Plant::prepare_linearisation() {
     hinge_schur_inv_ = 1.0 / schur;
   }
   arrow_mass_ = true;
+}
+
+void Plant::bound_step_by_friction() {
+  step_max_s_ = cfg_.time_step_s;
+  if (!cfg_.cylinder || opt_.ideal || !opt_.friction || !opt_.coulomb_friction) return;
+  const CylinderConfig& c = *cfg_.cylinder;
+  // The friction's slope at rest, d F / d v at v = 0 (the Stribeck term's own slope is 0 there).
+  const double slope_Ns_per_m =
+      c.viscous_friction_Ns_per_m +
+      (c.coulomb_friction_N + c.stribeck_friction_N) / c.friction_smoothing_m_s;
+  // The smallest mass the piston drives: the hinge's, the modes free, seen at the rod.
+  double mass_kg = cfg_.bench.load_mass_kg;
+  if (!opt_.bench) {
+    if (!model_.frame.has_hinge || model_.M_r_inv.rows() < 1) return;
+    double stroke_m = 0, lever_arm_m = 0;
+    linkage(theta_ref_, stroke_m, lever_arm_m);
+    mass_kg = 1.0 / (lever_arm_m * lever_arm_m * model_.M_r_inv(0, 0));
+  }
+  if (!(slope_Ns_per_m > 0) || !(mass_kg > 0)) return;
+  step_max_s_ = std::min(step_max_s_, kFrictionStepBound / (slope_Ns_per_m / mass_kg));
 }
 
 void Plant::linkage_at(double cos_dq, double sin_dq, double& stroke_m, double& lever_arm_m) const {
@@ -463,7 +484,7 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
 void Plant::step(double dt_s, const PlantInputs& in) {
   // An ideal damper on the hinge is a stiff term (d r^2 over the smallest effective inertia of the
   // reduced model): the reference runs with it take ten times finer steps.
-  const double h_max = opt_.ideal ? 0.1 * cfg_.time_step_s : cfg_.time_step_s;
+  const double h_max = opt_.ideal ? 0.1 * cfg_.time_step_s : step_max_s_;
   const int n = std::max(1, static_cast<int>(std::ceil(dt_s / h_max - 1e-9)));
   const double h = dt_s / n;
   for (int i = 0; i < n; ++i) {

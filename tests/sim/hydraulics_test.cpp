@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "boomdamp/sim/plant.hpp"
 
@@ -261,6 +262,49 @@ TEST(SealFriction, PistonBreaksAwayAtTheBreakawayForce) {
   // what the preload balanced at rest), and not much more: the sled's inertia lags the jump.
   EXPECT_GT(F_at_breakaway - F0, 0.97 * 9000);
   EXPECT_LT(F_at_breakaway - F0, 1.08 * 9000);
+}
+
+// The rod force, damping off, through a knock (3 kN at the tip for 0.3 s) and 4 s of ringing,
+// sampled at the cylinder frames' 2 ms.
+std::vector<double> knock_rod_force_N(const PlantConfig& p) {
+  Plant plant(p);
+  PlantInputs in;
+  std::vector<double> f;
+  for (int i = 0; i < 2150; ++i) {
+    in.tip_force_N = (i >= 0 && i < 150) ? 3000.0 : 0.0;
+    plant.step(0.002, in);
+    f.push_back(plant.truth(false).rod_force_N);
+  }
+  return f;
+}
+
+TEST(SealFriction, HighFrictionCutsTheStepInsteadOfChattering) {
+  // 18 kN of Coulomb friction (the uncertainty set's high corner) through the tanh's 12 mm/s is a
+  // damper of 1.6e6 N*s/m on the hinge's ~70 kg at the rod: at the file's 0.2 ms the explicit step
+  // was unstable there and the rod force chattered by tens of kN a frame, which the watchdog called
+  // force_noisy with the valve closed. The plant cuts its sub-step instead.
+  PlantConfig p = load_plant(kAssets + "/plants/default.toml");
+  EXPECT_EQ(Plant(p).step_s(), p.time_step_s);  // the default plant keeps its step
+  p.cylinder->coulomb_friction_N = 18000;
+  const double step_s = Plant(p).step_s();
+  EXPECT_LT(step_s, 0.5 * p.time_step_s);
+  EXPECT_GT(step_s, 0.25 * p.time_step_s);
+  const std::vector<double> f = knock_rod_force_N(p);
+  double step_max_N = 0;
+  for (std::size_t i = 1; i < f.size(); ++i)
+    step_max_N = std::max(step_max_N, std::abs(f[i] - f[i - 1]));
+  // The knock's own force steps are ~2 kN a frame; the watchdog's limit is 10 kN.
+  EXPECT_LT(step_max_N, 5e3);
+  // And it is converged: a file step a quarter as long gives the same force to 0.1 % of its swing.
+  PlantConfig fine = p;
+  fine.time_step_s = p.time_step_s / 4;
+  const std::vector<double> g = knock_rod_force_N(fine);
+  double diff_N = 0, swing_N = 0;
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    diff_N = std::max(diff_N, std::abs(f[i] - g[i]));
+    swing_N = std::max(swing_N, std::abs(g[i] - g[0]));
+  }
+  EXPECT_LT(diff_N, 1e-3 * swing_N) << "swing " << swing_N << " N";
 }
 
 TEST(Valve, HysteresisWidth) {

@@ -100,6 +100,9 @@ class Plant {
   bool has_cylinder() const { return cfg_.cylinder.has_value(); }
   bool bench() const { return opt_.bench; }
   int relinearisations() const { return relinearisations_; }
+  // The RK4 sub-step in use: the file's time_step_s, or less where the seals' friction needs it
+  // (bound_step_by_friction).
+  double step_s() const { return step_max_s_; }
 
   // State vector and its time derivative, for linear analysis and tests.
   const Eigen::VectorXd& state() const { return x_; }
@@ -144,6 +147,15 @@ class Plant {
   // linearisation: the linkage's constant angles and the mass matrix's arrow structure. Call
   // whenever model_ or theta_ref_ change.
   void prepare_linearisation();
+  // The seals' tanh friction is a damper of slope (F_C + F_S) / friction_smoothing_m_s at rest,
+  // acting on the smallest mass the piston drives (the hinge's, modes free, at the rod): an
+  // eigenvalue of -slope / mass, on the real axis, where explicit RK4 is stable only for
+  // |lambda| h < 2.785. On the default plant |lambda| h = 1.76 at 0.2 ms; 18 kN of Coulomb friction
+  // makes it 4.7 and the plant chatters (force steps of tens of kN that the watchdog calls
+  // force_noisy, damping off as on), where 0.1 and 0.05 ms agree to four digits. So the sub-step
+  // is cut to keep |lambda| h <= kFrictionStepBound. Called by prepare_linearisation().
+  void bound_step_by_friction();
+  static constexpr double kFrictionStepBound = 2.0;
   // linkage() and the gravity moment at theta_ref_ + dq, given cos(dq) and sin(dq).
   void linkage_at(double cos_dq, double sin_dq, double& stroke_m, double& lever_arm_m) const;
   // out = M_r^-1 * Q, in O(n) when M_r is [[m, b^T], [b, I]] (M-normalised modes).
@@ -171,6 +183,7 @@ class Plant {
   };
   OilReference oil_ref_A_, oil_ref_B_;
   int relinearisations_ = 0;
+  double step_max_s_ = 0;  // bound_step_by_friction()
   // prepare_linearisation()'s cache.
   Eigen::Vector2d lk_base_m_{0, 0};         // the cylinder's base pivot
   double lk_rod_cos_ = 1, lk_rod_sin_ = 0;  // of the rod arm's angle at theta_ref_
