@@ -867,6 +867,7 @@ WatchdogConfig exact_geometry() {
   WatchdogConfig c;
   c.area_A_m2 = 0.015625;   // 2^-6
   c.area_B_m2 = 0.0078125;  // 2^-7
+  c.force_tolerance_N = 10000;
   c.force_tolerance_fraction = 0.125;
   return c;
 }

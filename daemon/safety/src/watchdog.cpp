@@ -97,7 +97,8 @@ const std::array<WatchdogThreshold, 30> kWatchdogThresholds = {{
     real("position_frozen_min_speed_m_s", &W::position_frozen_min_speed_m_s, 1e-4, 1, "m/s",
          "driven at least this fast, and the frames at it must cover 10 encoder steps"),
     real("force_tolerance_N", &W::force_tolerance_N, 0, 1e6, "N",
-         "gauges vs p_A*A_A - p_B*A_B: friction, zero error, noise and skew fit in it"),
+         "gauges vs p_A*A_A - p_B*A_B: seal friction (to 3 % of the maximum force), zero error, "
+         "noise and skew fit in it"),
     real("force_tolerance_fraction", &W::force_tolerance_fraction, 0, 1, "",
          "and this fraction of the hydraulic force on top"),
     time("force_implausible_persistence_ms", "force_implausible_persistence_ns",

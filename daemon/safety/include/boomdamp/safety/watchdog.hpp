@@ -96,10 +96,16 @@ struct WatchdogConfig {
   double position_frozen_min_speed_m_s = 5e-3;
 
   // ---- force_implausible: strain-gauge force F vs the hydraulic force F_h = p_A*A_A - p_B*A_B.
-  // They differ by seal friction (~1 kN), the gauges' zero error (~0.8 kN), noise and the two
+  // They differ by the seals' friction, the gauges' zero error (~0.8 kN), noise and the two
   // messages' sampling skew, so only |F - F_h| > tolerance_N + tolerance_fraction * |F_h| held
   // for longer than the persistence time counts. Evaluated only while both messages are fresh.
-  double force_tolerance_N = 10e3;
+  // The friction is what a healthy cylinder puts between the two whenever its piston slides, and
+  // a pump maker's seals may have up to 3 % of the maximum force, 18 kN on this 603 kN cylinder
+  // (the uncertainty set's high corner): 25 kN leaves the rest for the zero error and the skew.
+  // At 10 kN the 18 kN plant raised this on 50 of the 80 points of the pumping envelope, damping
+  // off as on, where C carries little load; a broken gauge or transducer (tens of kN, a stuck
+  // bridge, a lost pressure) is still far beyond it.
+  double force_tolerance_N = 25e3;
   double force_tolerance_fraction = 0.1;
   std::uint64_t force_implausible_persistence_ns = 100 * kNsPerMs;
 
