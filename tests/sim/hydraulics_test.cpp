@@ -271,7 +271,7 @@ std::vector<double> knock_rod_force_N(const PlantConfig& p) {
   PlantInputs in;
   std::vector<double> f;
   for (int i = 0; i < 2150; ++i) {
-    in.tip_force_N = (i >= 0 && i < 150) ? 3000.0 : 0.0;
+    in.tip_force_N = i < 150 ? 3000.0 : 0.0;
     plant.step(0.002, in);
     f.push_back(plant.truth(false).rod_force_N);
   }
