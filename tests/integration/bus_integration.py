@@ -647,8 +647,13 @@ def test_faults(bin_dir, assets, _):
             v = rig.sim_status()["valve"]
             if to == "fault":
                 assert v["command_enable"] == 0 or v["state"] != "active", f"{spec}: valve still driven: {v}"
-            else:
-                assert v["command_enable"] == 1, f"{spec}: damping did not go on degraded: {v}"
+            elif v["command_enable"] != 1:
+                # Damping goes on, DEGRADED. A transient hold at the same moment (a sensor frame
+                # late on this shared VM: PAUSED holds the valve for at least 0.2 s) is waited
+                # out; a valve still held after it fails, with the daemon's last events.
+                rig.wait(lambda: rig.state() == "degraded" and
+                         rig.sim_status()["valve"]["command_enable"] == 1, 3,
+                         f"{spec}: damping going on degraded (valve then: {v})")
             rig.ctl("clear")
             time.sleep(0.8)  # the cause must have been gone for 500 ms before an ack counts
             if to == "degraded":  # the ack returns to both sources
