@@ -2,10 +2,12 @@
 // sensors through the CAN encoding. The paper's experiments, and the figures we hold ourselves to.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "boomdamp/daemon/config.hpp"
 #include "boomdamp/sim/linear.hpp"
@@ -223,6 +225,50 @@ TEST_P(ModelMismatch, AcceptanceHoldsWithinTenPercent) {
 INSTANTIATE_TEST_SUITE_P(ValveOff, ModelMismatch,
                          ::testing::Values(std::pair{0.8, 0.025}, std::pair{1.2, 0.025},
                                            std::pair{0.8, -0.01}));
+
+// Issue 16 SS2: what a resting loop hunts against on the default plant is the valve's 1 % play. A
+// stiff c (the commissioning's suggestion is 1.48e6) ends a knock either at rest in ~2 s or in a
+// slow relaxation cycle that keeps the force out of its 5 % band for 30-85 s: the piston creeps
+// with the leakage, the command creeps up through the play, the valve opens late and the boom
+// rings with each pop. Which one changes with 0.2 ms of delay. Without the play in the plant, or
+// with it compensated (valve_hysteresis, the commissioning measures it), none of the eight
+// delays hunts (README, "Robust damping").
+TEST(ClosedLoop, TheRestingLoopHuntsAgainstTheValvesPlayAndItsLeadEndsThat) {
+  std::ifstream in(kConfig);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string cfg = text.str();
+  const std::string key = "\nvalve_hysteresis = 0\n";
+  const std::size_t at = cfg.find(key);
+  ASSERT_NE(at, std::string::npos) << "the shipped config's valve_hysteresis is no longer 0";
+  cfg.replace(at, key.size(), "\nvalve_hysteresis = 0.01\n");
+  const std::string led_config = ::testing::TempDir() + "/boomdampd-play-led.toml";
+  std::ofstream(led_config) << cfg;
+  const Scenario knock = scenario("tip-impulse");
+  const auto settle_times = [&](const PlantConfig& p, const std::string& config) {
+    std::vector<double> s;
+    for (int i = 0; i < 8; ++i) {
+      RunOptions o;
+      o.damping = true;
+      o.config_path = config;
+      o.c_N_per_m = 1.48e6;
+      o.d_Ns_per_m = 1.2e6;
+      o.extra_delay_ms = 0.2 * i;  // 0.6-2.0 ms sample to valve
+      const RunResult r = run_lockstep(p, knock, o);
+      EXPECT_TRUE(r.faults.empty()) << r.faults.front();
+      s.push_back(r.decay.settled ? r.decay.settle_time_s : 1e9);
+    }
+    return s;
+  };
+  const auto count_over = [](const std::vector<double>& s, double limit_s) {
+    return std::count_if(s.begin(), s.end(), [&](double t) { return t > limit_s; });
+  };
+  PlantConfig no_play = plant();
+  no_play.cylinder->valve_curve.hysteresis = 0;
+  EXPECT_EQ(count_over(settle_times(no_play, kConfig), 2.5), 0) << "without the play";
+  EXPECT_GE(count_over(settle_times(plant(), kConfig), 10.0), 3) << "the premise: it hunts";
+  EXPECT_EQ(count_over(settle_times(plant(), led_config), 2.5), 0) << "the play led through";
+}
 
 // Issue 16 SS3: the valve adaptation learns the valve on the truck, not the bench's: after 40 s of
 // pumping at resonance its null and dead band within 0.004 of the plant's (0.0031 measured, the

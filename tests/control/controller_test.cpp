@@ -421,6 +421,54 @@ TEST(ValveCurve, BlendKeepsTheCommandContinuous) {
   }
 }
 
+// Issue 16 SS2: the valve's play. The command leads by half of it in the direction it moves, and
+// turns over within hysteresis_blend of travel after a reversal; without it, bit for bit the
+// command of before.
+TEST(VelocityController, TheCommandLeadsThroughTheValvesPlay) {
+  ControllerParams p = plain();
+  ControllerParams q = p;
+  q.valve_hysteresis = 0.01;
+  q.hysteresis_blend = 0.002;
+  DampingController plain_ctl(p), led(q);
+  const double h = q.valve_hysteresis, blend = q.hysteresis_blend;
+  double prev_diff = 0, prev_u = 0, turn_u = 0;
+  int direction = 0, full_up = 0, full_down = 0;
+  for (int i = 0; i < 2000; ++i) {
+    // A force swing of +-20 kN at 0.5 Hz: v_set (and the command) swings +-17 mm/s.
+    const double t = i * kDt;
+    const Measurements m = at_rest(170e3 + 20e3 * std::sin(2 * std::numbers::pi * 0.5 * t));
+    const Output a = plain_ctl.step(m, {true, 0}, kDt);
+    const Output b = led.step(m, {true, 0}, kDt);
+    ASSERT_TRUE(b.valve_enable);
+    const double u = a.valve_command, diff = b.valve_command - u;
+    if (i > 0) {
+      // The lead is a play's inverse: it changes by at most h/blend per unit of command travel.
+      EXPECT_LE(std::abs(diff - prev_diff), h / blend * std::abs(u - prev_u) + 1e-12) << t;
+      const int d = u > prev_u ? 1 : (u < prev_u ? -1 : direction);
+      if (d != direction) turn_u = prev_u, direction = d;
+      // More than the blend past the last turning point: the full h/2, the way the command moves.
+      if (std::abs(u - turn_u) > blend + 1e-9) {
+        EXPECT_NEAR(diff, 0.5 * h * direction, 1e-12) << t;
+        (direction > 0 ? full_up : full_down)++;
+      }
+      EXPECT_LE(std::abs(diff), 0.5 * h + 1e-12);
+    }
+    prev_diff = diff;
+    prev_u = u;
+  }
+  EXPECT_GT(full_up, 100);
+  EXPECT_GT(full_down, 100);
+  // Off: the same command as a controller that never heard of it.
+  ControllerParams r = p;
+  r.valve_hysteresis = 0;
+  r.hysteresis_blend = 0.05;
+  DampingController off(r), ref(p);
+  for (int i = 0; i < 500; ++i) {
+    const Measurements m = at_rest(170e3 + 20e3 * std::sin(0.01 * i));
+    EXPECT_EQ(off.step(m, {true, 0}, kDt).valve_command, ref.step(m, {true, 0}, kDt).valve_command);
+  }
+}
+
 TEST(VelocityController, IntegralIsBoundedWhenSaturated) {
   ControllerParams p = plain();
   p.integral_gain_1_per_s = 20;

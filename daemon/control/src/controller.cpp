@@ -320,6 +320,7 @@ void DampingController::set_adaptation(const ValveAdaptation& learned) {
 
 void DampingController::disengage() {
   active_ = false;
+  play_init_ = false;
   jog_rate_ = 0;
 }
 
@@ -466,6 +467,19 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   if (p_.valve_adapt_apply >= 0.5 && p_.valve_adapt_time_constant_s > 0) {
     u += adaptation_shift(adapt_, opening, p_.opening_blend);
   }
+  // The valve's play (issue 16 SS2): its metering edges follow the spool only after the spool
+  // has moved back by the hysteresis h, so after each reversal the first h of command travel
+  // does nothing. The command leads by h/2 the way it moves: the inverse of a play. Which way it
+  // moves comes from a play of width hysteresis_blend on the command itself; the lead turns
+  // over linearly within that travel. Off by default (valve_hysteresis = 0), for what the
+  // corners measured (README, "Robust damping").
+  const double m_cmd = u;  // where the curve wants the metering edge
+  if (p_.valve_hysteresis > 0) {
+    const double half_blend = 0.5 * p_.hysteresis_blend;
+    if (!play_init_) play_ = m_cmd, play_init_ = true;
+    play_ = std::clamp(play_, m_cmd - half_blend, m_cmd + half_blend);
+    u += 0.5 * p_.valve_hysteresis * std::clamp((m_cmd - play_) / half_blend, -1.0, 1.0);
+  }
   const bool saturated = std::abs(u) >= 1.0;
   if (saturated) out.events |= kEventValveSaturated;
   u = std::clamp(u, -1.0, 1.0);
@@ -489,7 +503,8 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   // coverage: output-check end
   out.valve_command = u;
   out.valve_enable = true;
-  u_last_ = u;
+  // The adaptation learns where the metering edges are: it is given the command they follow.
+  u_last_ = std::clamp(m_cmd, -1.0, 1.0);
   u_last_enabled_ = !saturated;
   out.v_set_m_s = v_set;
   out.spring_base_m = y0_;

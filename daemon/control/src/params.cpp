@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 39> kParamSpecs = {{
+const std::array<ParamSpec, 41> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -63,6 +63,11 @@ const std::array<ParamSpec, 39> kParamSpecs = {{
     {"valve", "min_pressure_drop_Pa", 0.5e6, 1e3, 1e7, "Pa", kTech,
      "floor under the pressure drop of eqs. 14-17 (keeps u finite near a stall)",
      &P::min_pressure_drop_Pa},
+    {"valve", "valve_hysteresis", 0, 0, 0.1, "", kTech,
+     "the valve's hysteresis (bench or commissioning, command units): the play between the "
+     "spool and its metering edges; the command leads by half of it in the direction it moves; "
+     "0 = not compensated",
+     &P::valve_hysteresis},
     {"velocity_controller", "integral_gain_1_per_s", 15, 0, 1000, "1/s", kTech,
      "gain on the integrated velocity error (seed Fig. 5)", &P::integral_gain_1_per_s},
     {"velocity_controller", "integral_limit_m", 0.01, 0, 1, "m", kTech,
@@ -82,6 +87,10 @@ const std::array<ParamSpec, 39> kParamSpecs = {{
      &P::force_filter_hz},
     {"velocity_controller", "opening_blend", 0.002, 0, 0.2, "", kTech,
      "|opening| below which the dead-band jump of the inverse curve is blended", &P::opening_blend},
+    {"velocity_controller", "hysteresis_blend", 0.002, 1e-4, 0.1, "", kTech,
+     "command travel after a reversal over which the hysteresis compensation changes side "
+     "(above the command's noise, so that noise does not flip it)",
+     &P::hysteresis_blend},
     {"velocity_controller", "pressure_side_B", 0, 0, 1, "", kTech,
      "0: feed-forward from p_A (eqs. 14/15), 1: from p_B (eqs. 16/17)", &P::pressure_side_B},
     {"valve_adaptation", "time_constant_s", 10, 0, 600, "s", kTech,

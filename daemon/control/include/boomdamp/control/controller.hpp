@@ -206,6 +206,10 @@ class DampingController {
   double preload_ = 0;
   bool hold_was_on_ = false;  // position_hold_s > 0 in the last active cycle
   ValveAdaptation adapt_;
+  // Hysteresis compensation: a play of width hysteresis_blend on the curve's command; where the
+  // command sits in it says which way it moves (-1..1), and the valve's play is led by that.
+  double play_ = 0;
+  bool play_init_ = false;
   double u_last_ = 0;  // the command sent last cycle (0 = held)
   bool u_last_enabled_ = false;
 };

@@ -70,6 +70,8 @@ struct ControllerParams {
   double valve_flow_coefficient;  // B_V, m^3/(s*sqrt(Pa)) per edge
   double tank_pressure_Pa;
   double min_pressure_drop_Pa;  // floor under the sqrt of eqs. 14-17
+  // The valve's hysteresis: the metering edges lag the spool by up to half of it (a play).
+  double valve_hysteresis;  // command units; 0 = not compensated
   // Velocity controller (seed Fig. 5).
   double integral_gain_1_per_s;  // velocity correction per m of integrated velocity error
   double integral_limit_m;       // anti-windup: |integrated error| bound
@@ -79,6 +81,7 @@ struct ControllerParams {
   double velocity_filter_hz;     // bandwidth of the velocity estimate
   double force_filter_hz;        // first-order low-pass on the strain-gauge force (noise)
   double opening_blend;          // |opening| below which the dead-band jump is blended
+  double hysteresis_blend;       // command travel over which the play compensation turns
   double pressure_side_B;        // 0: eqs. 14/15 from p_A, 1: eqs. 16/17 from p_B
   // Online valve adaptation (issue 16 SS3): the dead-band edges' shifts follow what the motion
   // shows with this time constant (of excited time); 0 = off.
@@ -114,7 +117,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 39> kParamSpecs;
+extern const std::array<ParamSpec, 41> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();
