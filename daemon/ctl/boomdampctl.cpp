@@ -306,6 +306,10 @@ void print_commission(const json& c, const std::string& action) {
       std::printf(
           "  proposed [valve_curve]: command = [%s]\n                          opening = [%s]\n",
           cmd.c_str(), open.c_str());
+      // The play, for [valve] valve_hysteresis: measured on this valve, where the config's 0 is
+      // one value for every valve (README, "Robust damping").
+      std::printf("  proposed [valve] valve_hysteresis = %.4f (the config ships 0: not led)\n",
+                  v.value("valve_hysteresis", 0.0));
     } else {
       std::printf("valve: not measured: %s\n", v.value("reason", "").c_str());
     }
