@@ -307,9 +307,9 @@ void print_commission(const json& c, const std::string& action) {
           "  proposed [valve_curve]: command = [%s]\n                          opening = [%s]\n",
           cmd.c_str(), open.c_str());
       // The play, for [valve] valve_hysteresis: measured on this valve, where the config's 0 is
-      // one value for every valve (README, "Robust damping").
-      std::printf("  proposed [valve] valve_hysteresis = %.4f (the config ships 0: not led)\n",
-                  v.value("valve_hysteresis", 0.0));
+      // one value for every valve (README, "Robust damping"). `apply` sets it.
+      std::printf("  proposed [valve] valve_hysteresis = %.4f (set by apply)\n",
+                  std::clamp(v.value("valve_hysteresis", 0.0), 0.0, 0.1));
     } else {
       std::printf("valve: not measured: %s\n", v.value("reason", "").c_str());
     }
@@ -401,8 +401,12 @@ int commission_main(ipc::Connection& conn, const std::string& action, bool as_js
   if (action == "apply") {
     const json r = conn.command(ipc::cmd::kCommission, {{"action", "apply"}});
     if (!r.value("ok", false)) return refused(r);
-    std::printf("applied: c %s N/m, d %s N*s/m\n", num(r["c_N_per_m"]).c_str(),
+    std::printf("applied: c %s N/m, d %s N*s/m", num(r["c_N_per_m"]).c_str(),
                 num(r["d_Ns_per_m"]).c_str());
+    if (r.contains("valve_hysteresis")) {
+      std::printf(", valve_hysteresis %s", num(r["valve_hysteresis"]).c_str());
+    }
+    std::printf("\n");
     return 0;
   }
   const auto show = [&] {
@@ -522,7 +526,8 @@ int main(int argc, char** argv) try {
       "commission",
       "Commissioning (technicians): valve | boom run a test while this holds its hold-to-run "
       "control (Ctrl-C stops it, valve held); show | suggest print the results; apply sets the "
-      "suggested c, d; discard forgets the results; point prints the suggestion at the test's "
+      "suggested c, d (and the valve test's play as [valve] valve_hysteresis); discard forgets the "
+      "results; point prints the suggestion at the test's "
       "pose as a [[schedule.point]]; stop ends a test");
   commission
       ->add_option("action", commission_action,

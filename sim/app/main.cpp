@@ -336,7 +336,8 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
             row.f1_err = ferr(0);
             row.f2_err = ferr(1);
             double on_suggested = 0, on_tuned = 0;
-            json settle_suggested = nullptr, settle_fixed = nullptr;
+            json settle_suggested = nullptr, settle_fixed = nullptr, settle_commissioned = nullptr;
+            double on_commissioned = 0;
             if (r.suggestion.ok) {
               sim::RunOptions a = ro;
               a.damping = true;
@@ -360,6 +361,17 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
               b.c_N_per_m = tuned.c_N_per_m;
               b.d_Ns_per_m = tuned.d_Ns_per_m;
               on_tuned = sim::run_lockstep(plant, knock, b).decay.decay_rate_1_s;
+              // As `commission apply` leaves the machine: the suggestion with the play the valve
+              // test measured. (Not its curve: its exact edges make the resting loop creep and
+              // pop, 19 of 31 corners' knocks ringing past 10 s against 5 without.)
+              if (r.valve.ok) {
+                sim::RunOptions m = a;
+                // A valve without play can measure a little below 0.
+                m.valve_hysteresis = std::clamp(r.valve.hysteresis, 0.0, 0.1);
+                const sim::RunResult comm = sim::run_lockstep(plant, knock, m);
+                on_commissioned = comm.decay.decay_rate_1_s;
+                if (comm.decay.settled) settle_commissioned = comm.decay.settle_time_s;
+              }
             }
             row.ratio = on_tuned > 0 ? on_suggested / on_tuned : 0.0;
             row.duration = r.duration_s;
@@ -396,6 +408,8 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
                 {"decay_rate_ratio", row.ratio},
                 {"knock_settle_suggested_s", settle_suggested},
                 {"knock_settle_fixed_s", settle_fixed},
+                {"knock_settle_commissioned_s", settle_commissioned},
+                {"knock_decay_rate_commissioned_1_s", on_commissioned},
                 {"duration_s", r.duration_s},
                 {"piston_travel_max_m", r.piston_travel_max_m},
                 {"tip_excursion_max_m", r.tip_excursion_max_m},
@@ -415,7 +429,7 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
   double worst_duration = 0, worst_travel = 0, worst_tip = 0;
   std::string at_ratio, at_settle;
   double worst_settle = 0;
-  int failed = 0;
+  int failed = 0, rings_suggested = 0, rings_fixed = 0, rings_commissioned = 0;
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const Row& r = rows[i];
     out_rows.push_back(r.j);
@@ -429,6 +443,12 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
     worst_f2 = std::max(worst_f2, r.f2_err);
     if (r.ratio < worst_ratio) worst_ratio = r.ratio, at_ratio = design[i].name;
     if (r.settle_ratio > worst_settle) worst_settle = r.settle_ratio, at_settle = design[i].name;
+    const auto rings = [](const json& settle) {
+      return settle.is_null() || settle.get<double>() > 10.0 ? 1 : 0;
+    };
+    rings_suggested += rings(r.j["knock_settle_suggested_s"]);
+    rings_fixed += rings(r.j["knock_settle_fixed_s"]);
+    rings_commissioned += rings(r.j["knock_settle_commissioned_s"]);
     worst_duration = std::max(worst_duration, r.duration);
     worst_travel = std::max(worst_travel, r.travel);
     worst_tip = std::max(worst_tip, r.tip);
@@ -446,6 +466,12 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
                      {"worst_settle_ratio", worst_settle},
                      {"worst_settle_ratio_corner", at_settle},
                      {"nominal_settle_ratio", rows.front().settle_ratio},
+                     // Of the corners that completed, how many knocks ring past 10 s: with the
+                     // suggestion, with the fixed c, d, and with the suggestion and the measured
+                     // play (what `commission apply` sets).
+                     {"knocks_ringing_suggested", rings_suggested},
+                     {"knocks_ringing_fixed", rings_fixed},
+                     {"knocks_ringing_commissioned", rings_commissioned},
                      {"worst_duration_s", worst_duration},
                      {"worst_piston_travel_m", worst_travel},
                      {"worst_tip_excursion_m", worst_tip},

@@ -71,6 +71,7 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
   control::ControllerParams params = dcfg.controller;
   if (opt.c_N_per_m) params.c_N_per_m = *opt.c_N_per_m;
   if (opt.d_Ns_per_m) params.d_Ns_per_m = *opt.d_Ns_per_m;
+  if (opt.valve_hysteresis) params.valve_hysteresis = *opt.valve_hysteresis;
   // A designer's --c/--d may lie outside the operator's limits: the limits widen to take them
   // (the table's own ranges still hold), so that the daemon's cycle runs what was asked for.
   params.c_min_N_per_m = std::min(params.c_min_N_per_m, params.c_N_per_m);

@@ -225,6 +225,9 @@ def check_commissioning_records(bin_dir, store, expected, valve, boom, suggestio
         r = json.loads(result)
         if kind == "apply":
             assert abs(r["c_N_per_m"] / suggestion["suggested_c_N_per_m"] - 1) < 1e-9, r
+            # The valve test's play comes with it, as [valve] valve_hysteresis.
+            play = min(max(valve["valve_hysteresis"], 0.0), 0.1)
+            assert abs(r["valve_hysteresis"] - play) < 1e-12, (r, valve)
             continue
         if kind == "discard":
             assert r["boom"]["identified_frequencies_hz"] == boom["identified_frequencies_hz"], r
@@ -366,6 +369,8 @@ def test_commission(bin_dir, assets, _):
         params = json.loads(subprocess.check_output([*ctl, "status", "--json"]))["params"]
         assert abs(params["spring_damper.c_N_per_m"] / g["suggested_c_N_per_m"] - 1) < 1e-9, params
         assert abs(params["spring_damper.d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-9, params
+        play = min(max(v["valve_hysteresis"], 0.0), 0.1)
+        assert abs(params["valve.valve_hysteresis"] - play) < 1e-12, (params, v)
 
         # Killed mid-test: nobody holds the control, the daemon holds the valve. A watchdog
         # condition before the kill (a late sensor frame, as above; seen once here) ends

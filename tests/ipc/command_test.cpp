@@ -457,6 +457,15 @@ TEST(CommandHandler, CommissioningStartsOneTestAndAppliesTheSuggestionAudited) {
   ASSERT_EQ(d.audit.size(), 2U);
   EXPECT_STREQ(d.audit[0].kind, "param_changed");
   EXPECT_TRUE(d.commission_apply) << "the apply is a commissioning record besides";
+  EXPECT_EQ(d.params.valve_hysteresis, ctx.params.valve_hysteresis) << "no valve test: untouched";
+  // After a valve test its play comes with it, as [valve] valve_hysteresis.
+  ctx.commission_valve_hysteresis = 0.0088;
+  d = decide_command(command("commission", {{"action", "apply"}}), ctx);
+  ASSERT_EQ(d.action, Action::kParams);
+  EXPECT_EQ(d.params.valve_hysteresis, 0.0088);
+  EXPECT_EQ(d.params.c_N_per_m, 1.1e6);
+  ASSERT_EQ(d.audit.size(), 3U);
+  ctx.commission_valve_hysteresis.reset();
   // A suggestion outside the limits of now (changed since) is refused like any set.
   ctx.commission_suggestion = std::pair{9e6, 1.3e6};
   EXPECT_EQ(decide_command(command("commission", {{"action", "apply"}}), ctx).action,

@@ -110,6 +110,30 @@ TEST(CommissionLockstep, TheSuggestionDampsAKnockAsWellAsTunesOptimum) {
   EXPECT_GE(r.suggestion.d_Ns_per_m, p.suggest_d_min_Ns_per_m);
 }
 
+// `commission apply` sets the valve test's play too: led through it, the suggestion does not hunt
+// at rest at any of the eight delays (without it, 6 of 8 ring for 27-85 s; README,
+// "Commissioning a pump").
+TEST(CommissionLockstep, WithTheMeasuredPlayTheSuggestionSettlesAtEveryDelay) {
+  const CommissionResult& r = nominal();
+  ASSERT_TRUE(r.suggestion.ok) << r.suggestion.reason;
+  ASSERT_TRUE(r.valve.ok) << r.valve.reason;
+  const PlantConfig plant = load_plant(kAssets + "/plants/default.toml");
+  const Scenario knock = load_scenario(kAssets + "/scenarios/tip-impulse.toml");
+  for (int i = 0; i < 8; ++i) {
+    RunOptions o;
+    o.config_path = kAssets + "/config/boomdampd.toml";
+    o.damping = true;
+    o.c_N_per_m = r.suggestion.c_N_per_m;
+    o.d_Ns_per_m = r.suggestion.d_Ns_per_m;
+    o.valve_hysteresis = std::clamp(r.valve.hysteresis, 0.0, 0.1);
+    o.extra_delay_ms = 0.2 * i;
+    const RunResult res = run_lockstep(plant, knock, o);
+    EXPECT_TRUE(res.decay.settled && res.decay.settle_time_s <= 2.5)
+        << "delay +" << o.extra_delay_ms << " ms: " << res.decay.settle_time_s << " s";
+    EXPECT_TRUE(res.faults.empty()) << res.faults.front();
+  }
+}
+
 TEST(CommissionLockstep, ALostSensorMidStepHoldsTheValveWithinItsDetectionTime) {
   CommissionOptions o;
   o.config_path = kAssets + "/config/boomdampd.toml";

@@ -253,10 +253,17 @@ class Decider {
         return refuse(ipc::code::kRefused, "no suggestion to apply: run the boom test first");
       }
       const auto [c, d] = *ctx_.commission_suggestion;
-      const ParamChange changes[] = {{control::find_param(ipc::param::kC), c},
-                                     {control::find_param(ipc::param::kD), d}};
-      CommandDecision out =
-          apply(changes, ipc::make_reply(d_.id, {{"c_N_per_m", c}, {"d_Ns_per_m", d}}));
+      // With the valve test's play: leading the command through the play this valve has keeps
+      // the suggestion from hunting at rest (README, "Commissioning a pump").
+      const std::optional<double> h = ctx_.commission_valve_hysteresis;
+      const ParamChange changes[] = {
+          {control::find_param(ipc::param::kC), c},
+          {control::find_param(ipc::param::kD), d},
+          {control::find_param("valve.valve_hysteresis"), h.value_or(0)}};
+      json reply{{"c_N_per_m", c}, {"d_Ns_per_m", d}};
+      if (h) reply["valve_hysteresis"] = *h;
+      CommandDecision out = apply(std::span<const ParamChange>(changes, h ? 3 : 2),
+                                  ipc::make_reply(d_.id, std::move(reply)));
       out.commission_apply = out.action == Action::kParams;
       return out;
     } else {

@@ -87,7 +87,7 @@ store::CommissioningRow commissioning_row(const Commissioning& c, const commissi
 }
 
 store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who, double c_N_per_m,
-                                  double d_Ns_per_m) {
+                                  double d_Ns_per_m, double valve_hysteresis) {
   store::CommissioningRow row;
   row.kind = "apply";
   row.outcome = "applied";
@@ -96,6 +96,7 @@ store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who,
          {"outcome", "applied"},
          {"c_N_per_m", c_N_per_m},
          {"d_Ns_per_m", d_Ns_per_m},
+         {"valve_hysteresis", valve_hysteresis},
          {"suggestion", c.suggestion ? commission::suggestion_json(*c.suggestion) : json(nullptr)},
          {"boom", c.boom ? commission::boom_json(*c.boom) : json(nullptr)},
          {"pose", pose_json(c.boom_pose)}};

@@ -438,6 +438,10 @@ void IpcServer::run() {
       ctx.commission_suggestion = std::pair{im.commissioning.suggestion->c_N_per_m,
                                             im.commissioning.suggestion->d_Ns_per_m};
     }
+    if (im.commissioning.valve && im.commissioning.valve->ok) {
+      // A valve without play can measure a little below 0.
+      ctx.commission_valve_hysteresis = std::clamp(im.commissioning.valve->hysteresis, 0.0, 0.1);
+    }
     CommandDecision d = decide_command(m, ctx);
     if (d.counted) ++im.stats.commands;
     const store::Who who = who_of(c);
@@ -481,7 +485,8 @@ void IpcServer::run() {
         write_params();
         if (d.commission_apply) {
           auto row = std::make_unique<store::CommissioningRow>(
-              apply_row(im.commissioning, who, d.params.c_N_per_m, d.params.d_Ns_per_m));
+              apply_row(im.commissioning, who, d.params.c_N_per_m, d.params.d_Ns_per_m,
+                        d.params.valve_hysteresis));
           row->t_ns = mono_ns();
           store_.push_commissioning(std::move(row));
         }

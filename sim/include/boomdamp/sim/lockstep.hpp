@@ -35,6 +35,9 @@ struct RunOptions {
   double extra_delay_ms = 0;
   // Faults of the machine's CAN node, in `boomdamp-sim serve --fault` syntax (drop:cyl_state@5).
   std::vector<std::string> faults;
+  // Over the config's [valve] valve_hysteresis: what `commission apply` sets, the play the valve
+  // test measured.
+  std::optional<double> valve_hysteresis;
 };
 
 struct RunResult {

@@ -38,6 +38,8 @@ struct CommandContext {
   // Commissioning (issue 17): a test is running in the loop; the last boom test's suggestion.
   bool commission_running = false;
   std::optional<std::pair<double, double>> commission_suggestion;  // (c, d)
+  // The last valve test's play, for [valve] valve_hysteresis (inside its range).
+  std::optional<double> commission_valve_hysteresis;
 };
 
 struct CommandDecision {

@@ -43,8 +43,9 @@ store::CommissioningRow commissioning_row(const Commissioning& c, const commissi
                                           const control::ControllerParams& p);
 // The technician discarding the results: what was discarded, and who.
 store::CommissioningRow discard_row(const Commissioning& c, const store::Who& who);
+// The technician applying them: the c, d and the valve's play as now set.
 store::CommissioningRow apply_row(const Commissioning& c, const store::Who& who, double c_N_per_m,
-                                  double d_Ns_per_m);
+                                  double d_Ns_per_m, double valve_hysteresis);
 
 // {"inclination_deg": [A, B, C, D], "line": "full" | "empty" | "unknown"}, null without one.
 nlohmann::json pose_json(const std::optional<PoseAtTest>& pose);
