@@ -47,7 +47,8 @@ float WrappedAt(ImDrawList* dl, ImFont* font, ImVec2 at, ImU32 col, const char* 
 // held (the valve is held the moment it is let go); its progress, then its result, show below
 // the step's text; NEXT and BACK move between the steps (a test needs no earlier one: the boom
 // test pulses with the config's curve when the valve was not measured). The last step shows the
-// suggestion beside the c and d in use: APPLY sets them (audited), DISCARD forgets the results.
+// suggestion beside the c and d in use: APPLY sets them and the valve's play (audited), DISCARD
+// forgets the results.
 // The daemon refuses a test unless damping is off.
 struct StepText {
   const char* name;
@@ -64,7 +65,8 @@ constexpr StepText kSteps[3] = {
      "is held."},
     {"SUGGEST",
      "The spring-damper that damps the identified boom best (eq. 9) within your limits. APPLY "
-     "sets c and d (logged with your name); DISCARD forgets the results."},
+     "sets c and d, and the valve's measured hysteresis (logged with your name); DISCARD "
+     "forgets the results."},
 };
 
 // The test of now, or what the step's last test found.
