@@ -491,6 +491,16 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
   return failed == 0 ? 0 : 1;
 }
 
+// Where the element with the position hold turns passive (Re Z >= 0 above it; controller.cpp).
+double passive_above_hz(const sim::RealisationModel& loop, double c, double d) {
+  const double T = loop.position_hold_s;
+  if (!(T > 0)) return 0.0;
+  const double w2 = loop.position_hold_order >= 2
+                        ? 1.0 / (T * T) + 2 * loop.position_hold_damping_ratio / T * c / d
+                        : c / (d * T);
+  return std::sqrt(w2) / (2 * std::numbers::pi);
+}
+
 json corner_json(const sim::UncertaintySet& set, const sim::PlantConfig& nominal,
                  const sim::CornerResult& r) {
   json levels = json::object(), values = json::object(), figures = json::object();
@@ -850,6 +860,8 @@ int limits_main(const std::string& plant_path, const std::string& uncertainty_pa
   base.lead_time_s = cp.lead_time_s;
   base.integral_leak_s = cp.integral_leak_s;
   base.position_hold_s = cp.position_hold_s;
+  base.position_hold_order = static_cast<int>(cp.position_hold_order + 0.5);
+  base.position_hold_damping_ratio = cp.position_hold_damping_ratio;
 
   const std::vector<sim::Corner> design = sim::corner_design(set);
   std::vector<LimitsCase> cases;
@@ -1370,6 +1382,8 @@ int main(int argc, char** argv) {
       // modes' decay (what a knock sees) beside the hold's own slow real poles.
       sim::RealisationModel held_loop = loop;
       held_loop.position_hold_s = dc.controller.position_hold_s;
+      held_loop.position_hold_order = static_cast<int>(dc.controller.position_hold_order + 0.5);
+      held_loop.position_hold_damping_ratio = dc.controller.position_hold_damping_ratio;
       const double c_cfg = dc.controller.c_N_per_m, d_cfg = dc.controller.d_Ns_per_m;
       const sim::ModalResult with_hold = sim::analyse_realised(plant, c_cfg, d_cfg, held_loop);
       const sim::ModalResult without_hold = sim::analyse_realised(plant, c_cfg, d_cfg, loop);
@@ -1388,36 +1402,33 @@ int main(int argc, char** argv) {
         }
       }
       std::sort(hold_rates.begin(), hold_rates.end());
-      out =
-          json{{"c_N_per_m", t.c_N_per_m},
-               {"d_Ns_per_m", t.d_Ns_per_m},
-               {"optimum_damping_ratio", t.modes.dominant_damping_ratio},
-               {"slowest_decay_rate_1_s", t.modes.slowest_decay_rate_1_s},
-               {"settle_time_estimate_s", t.settle_time_estimate_s},
-               {"frequencies_hz", t.modes.frequencies_hz},
-               {"damping_ratios", t.modes.damping_ratios},
-               {"blocked_frequencies_hz", blocked.frequencies_hz},
-               {"blocked_damping_ratios", blocked.damping_ratios},
-               {"realised",
-                {{"c_N_per_m", real.c_N_per_m},
-                 {"d_Ns_per_m", real.d_Ns_per_m},
-                 {"slowest_decay_rate_1_s", real.modes.slowest_decay_rate_1_s},
-                 {"settle_time_estimate_s", real.settle_time_estimate_s},
-                 {"dominant_damping_ratio", real.modes.dominant_damping_ratio},
-                 {"max_real_part_1_s", real.modes.max_real_part_1_s},
-                 {"at_ideal_optimum_decay_rate_1_s", real_at_ideal.slowest_decay_rate_1_s}}},
-               {"position_hold",
-                {{"position_hold_s", held_loop.position_hold_s},
-                 {"c_N_per_m", c_cfg},
-                 {"d_Ns_per_m", d_cfg},
-                 {"passive_above_hz", held_loop.position_hold_s > 0
-                                          ? std::sqrt(c_cfg / (d_cfg * held_loop.position_hold_s)) /
-                                                (2 * std::numbers::pi)
-                                          : 0.0},
-                 {"max_real_part_1_s", with_hold.max_real_part_1_s},
-                 {"oscillatory_decay_rate_1_s", oscillatory_decay(with_hold)},
-                 {"oscillatory_decay_rate_without_hold_1_s", oscillatory_decay(without_hold)},
-                 {"hold_rates_1_s", hold_rates}}}};
+      out = json{{"c_N_per_m", t.c_N_per_m},
+                 {"d_Ns_per_m", t.d_Ns_per_m},
+                 {"optimum_damping_ratio", t.modes.dominant_damping_ratio},
+                 {"slowest_decay_rate_1_s", t.modes.slowest_decay_rate_1_s},
+                 {"settle_time_estimate_s", t.settle_time_estimate_s},
+                 {"frequencies_hz", t.modes.frequencies_hz},
+                 {"damping_ratios", t.modes.damping_ratios},
+                 {"blocked_frequencies_hz", blocked.frequencies_hz},
+                 {"blocked_damping_ratios", blocked.damping_ratios},
+                 {"realised",
+                  {{"c_N_per_m", real.c_N_per_m},
+                   {"d_Ns_per_m", real.d_Ns_per_m},
+                   {"slowest_decay_rate_1_s", real.modes.slowest_decay_rate_1_s},
+                   {"settle_time_estimate_s", real.settle_time_estimate_s},
+                   {"dominant_damping_ratio", real.modes.dominant_damping_ratio},
+                   {"max_real_part_1_s", real.modes.max_real_part_1_s},
+                   {"at_ideal_optimum_decay_rate_1_s", real_at_ideal.slowest_decay_rate_1_s}}},
+                 {"position_hold",
+                  {{"position_hold_s", held_loop.position_hold_s},
+                   {"c_N_per_m", c_cfg},
+                   {"d_Ns_per_m", d_cfg},
+                   {"position_hold_order", held_loop.position_hold_order},
+                   {"passive_above_hz", passive_above_hz(held_loop, c_cfg, d_cfg)},
+                   {"max_real_part_1_s", with_hold.max_real_part_1_s},
+                   {"oscillatory_decay_rate_1_s", oscillatory_decay(with_hold)},
+                   {"oscillatory_decay_rate_without_hold_1_s", oscillatory_decay(without_hold)},
+                   {"hold_rates_1_s", hold_rates}}}};
     } else {
       sim::Scenario scenario = sim::load_scenario(scenario_path);
       scenario.pose = sim::merge_pose(scenario.pose, pose);

@@ -182,10 +182,13 @@ ModalResult analyse_realised(const PlantConfig& config, double c, double d,
   const double b = cyl.viscous_friction_Ns_per_m;  // seals: the rod sees F_oil - b*y'
 
   // States: mechanics | F | F_filtered | delayed command | spool s, s' (velocity units) | e_int |
-  // preload (the position hold's static-force estimate; a dead state without the hold)
-  const int iF = nm, iFf = nm + 1, iD = nm + 2, iS = nm + 3, iSd = nm + 4, iE = nm + 5, iP = nm + 6;
+  // preload (the position hold's static-force estimate) | its rate (order 2); the hold's states
+  // only with the hold.
+  const int iF = nm, iFf = nm + 1, iD = nm + 2, iS = nm + 3, iSd = nm + 4, iE = nm + 5, iP = nm + 6,
+            iPr = nm + 7;
   const double Th = loop.position_hold_s;
-  const int ns = nm + (Th > 0 ? 7 : 6);
+  const bool order2 = Th > 0 && loop.position_hold_order >= 2;
+  const int ns = nm + (Th > 0 ? (order2 ? 8 : 7) : 6);
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(ns, ns);
   A.topLeftCorner(nm, nm) = Am - b * bF * Cv;
   A.block(0, iF, nm, 1) = bF;
@@ -205,12 +208,25 @@ ModalResult analyse_realised(const PlantConfig& config, double c, double d,
   vset_rate(iF) = -wf / d;
   vset_rate.head(nm) = (wf * b / d) * Cv - (c / d) * Cv;
   vset_rate(iFf) = wf / d;
-  if (Th > 0) {
+  if (Th > 0 && !order2) {
+    // P' = (F_f - P)/T
     vset(iP) = 1.0 / d;
     A(iP, iFf) = 1.0 / Th;
     A(iP, iP) = -1.0 / Th;
     vset_rate(iFf) += 1.0 / (d * Th);
     vset_rate(iP) -= 1.0 / (d * Th);
+  } else if (order2) {
+    // P' = 2 zeta w0 (F_f - P) + R, R' = w0^2 (F_f - P)
+    const double w0 = 1.0 / Th, k1 = 2 * loop.position_hold_damping_ratio * w0;
+    vset(iP) = 1.0 / d;
+    A(iP, iFf) = k1;
+    A(iP, iP) = -k1;
+    A(iP, iPr) = 1;
+    A(iPr, iFf) = w0 * w0;
+    A(iPr, iP) = -w0 * w0;
+    vset_rate(iFf) += k1 / d;
+    vset_rate(iP) -= k1 / d;
+    vset_rate(iPr) += 1.0 / d;
   }
   Eigen::RowVectorXd vcmd = vset + loop.lead_time_s * vset_rate;
   vcmd(iE) += ki;

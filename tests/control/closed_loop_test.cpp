@@ -104,6 +104,41 @@ TEST(ClosedLoop, TipLoadStepIsHeldLikeTheUndampedBoom) {
   EXPECT_TRUE(on.faults.empty());
 }
 
+// Order 2 of the position hold (a tracking loop, spring_damper.position_hold_order = 2, 3.5 s,
+// zeta 0.7): it follows the static force where order 1 lags it, and a knock decays as fast. Not
+// the shipped order (the config says why); this holds what the README measured of it.
+TEST(ClosedLoop, TheOrderTwoHoldBringsTheTipBackWithinTenSeconds) {
+  std::ifstream in(kConfig);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string cfg = text.str();
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"\nposition_hold_s = 2.5\n",
+                                                                     "\nposition_hold_s = 3.5\n"},
+                                 {"\nposition_hold_order = 1\n", "\nposition_hold_order = 2\n"}}) {
+    const std::size_t at = cfg.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    cfg.replace(at, from.size(), to);
+  }
+  const std::string order2 = ::testing::TempDir() + "/boomdampd-hold-order2.toml";
+  std::ofstream(order2) << cfg;
+  const auto on = [&](const std::string& name, const std::string& config) {
+    RunOptions o;
+    o.damping = true;
+    o.config_path = config;
+    return run_lockstep(plant(), scenario(name), o);
+  };
+  const RunResult off = run(plant(), "tip-load-step", false);
+  const RunResult one = on("tip-load-step", kConfig), two = on("tip-load-step", order2);
+  // Order 1 is still on its way back 10 s after the load (1.3x the held boom's sag measured);
+  // order 2 is back (0.02x).
+  EXPECT_LE(std::abs(two.tip.offset_10s_m), 0.3 * std::abs(off.tip.static_drift_m));
+  EXPECT_GT(std::abs(one.tip.offset_10s_m), std::abs(two.tip.offset_10s_m) + 0.03);
+  EXPECT_TRUE(two.faults.empty()) << two.faults.front();
+  const double k1 = on("tip-impulse", kConfig).decay.decay_rate_1_s;
+  const double k2 = on("tip-impulse", order2).decay.decay_rate_1_s;
+  EXPECT_GE(k2, 0.97 * k1) << "order 2 " << k2 << " 1/s, order 1 " << k1;
+}
+
 void expect_tracking(const std::string& name, double limit_fraction, const PlantConfig& p) {
   const RunResult r = run(p, name, false);  // the scenario engages damping itself
   ASSERT_GT(r.velocity_setpoint_peak_m_s, 0.02) << name;

@@ -173,10 +173,12 @@ TEST(SpringDamper, DisengageHolds) {
   EXPECT_FALSE(ctl.active());
 }
 
-// The position hold (issue 16): eq. 10 on F - preload, the preload a slow estimate of F.
+// The position hold (issue 16): eq. 10 on F - preload, the preload a slow estimate of F. These
+// tests are of order 1 (a low-pass); order 2 has its own below.
 ControllerParams held(double hold_s = 2.5) {
   ControllerParams p = plain();
   p.position_hold_s = hold_s;
+  p.position_hold_order = 1;
   return p;
 }
 
@@ -283,6 +285,69 @@ TEST(PositionHold, TurningItOnOrOffWhileEngagedDoesNotJumpVSet) {
   after = ctl.step(at_rest(force(5.0), y.y_m), {true, 0}, kDt);
   EXPECT_NEAR(after.v_set_m_s, before.v_set_m_s, 2e-4);
   EXPECT_DOUBLE_EQ(after.preload_N, before.preload_N);  // frozen
+}
+
+// Order 2 (the default): a tracking loop that follows a ramp of the static force without lag,
+// where order 1 lags it by its time constant.
+ControllerParams held2() {
+  ControllerParams p = plain();
+  p.position_hold_s = 3.5;
+  p.position_hold_order = 2;
+  p.position_hold_damping_ratio = 0.7;
+  return p;
+}
+
+TEST(PositionHoldOrder2, FollowsARisingLoadWithoutLag) {
+  // The line filling: the static force rises at 0.5 kN/s for 40 s.
+  const auto ramp = [](double t) { return 170e3 + 500.0 * std::min(t, 40.0); };
+  DampingController one(held(3.5)), two(held2());
+  IdealPiston y1, y2;
+  const Output o1 = y1.run(one, 0, 39.0, ramp);
+  const Output o2 = y2.run(two, 0, 39.0, ramp);
+  // Order 1 lags by T * rate = 1.75 kN, and the piston sags that through the spring.
+  EXPECT_NEAR(ramp(39.0) - o1.preload_N, 3.5 * 500.0, 100.0);
+  EXPECT_NEAR(y1.y_m, 0.75 - 3.5 * 500.0 / plain().c_N_per_m, 2e-4);
+  // Order 2 follows it: no lag, the piston where it was.
+  EXPECT_LT(std::abs(ramp(39.0) - o2.preload_N), 30.0);
+  EXPECT_NEAR(y2.y_m, 0.75, 5e-5);
+  // And after the ramp it settles on the new force.
+  const Output end = y2.run(two, 39.0, 80.0, ramp);
+  EXPECT_NEAR(end.preload_N, ramp(80.0), 20.0);
+  EXPECT_NEAR(y2.y_m, 0.75, 5e-5);
+}
+
+TEST(PositionHoldOrder2, PassiveAboveItsEdgeAndAServoBelow) {
+  const ControllerParams p = held2();
+  const double w0 = 1.0 / p.position_hold_s;
+  const double f_p =
+      std::sqrt(w0 * w0 + 2 * p.position_hold_damping_ratio * w0 * p.c_N_per_m / p.d_Ns_per_m) /
+      (2 * std::numbers::pi);
+  EXPECT_NEAR(f_p, 0.0996, 0.002);
+  for (const double f : {0.4, 0.8, 3.0}) {
+    const double w_hold = work_into_element_J(p, f), w_seed = work_into_element_J(plain(), f);
+    EXPECT_GT(w_hold, 0) << f << " Hz";
+    EXPECT_GT(w_hold, 0.75 * w_seed) << f << " Hz";
+  }
+  EXPECT_LT(work_into_element_J(p, 0.3 * f_p), 0);
+}
+
+TEST(PositionHoldOrder2, ChangingTheOrderWhileEngagedDoesNotJumpVSet) {
+  ControllerParams p = held(3.5);
+  DampingController ctl(p);
+  IdealPiston y;
+  const auto force = [](double t) {
+    return 170e3 + 300.0 * t + 4e3 * std::sin(2 * std::numbers::pi * 0.5 * t);
+  };
+  Output before = y.run(ctl, 0, 3.3, force);
+  p.position_hold_order = 2;
+  ctl.set_params(p);
+  Output after = ctl.step(at_rest(force(3.3), y.y_m), {true, 0}, kDt);
+  EXPECT_NEAR(after.v_set_m_s, before.v_set_m_s, 2e-4);
+  before = y.run(ctl, 3.3 + kDt, 9.0, force);
+  p.position_hold_order = 1;
+  ctl.set_params(p);
+  after = ctl.step(at_rest(force(9.0), y.y_m), {true, 0}, kDt);
+  EXPECT_NEAR(after.v_set_m_s, before.v_set_m_s, 2e-4);
 }
 
 TEST(PositionHold, JogMovesTheHeldPosition) {

@@ -333,6 +333,7 @@ void DampingController::engage(const Measurements& m, double c_N_per_m, double d
   // With the position hold the preload takes the static force and the spring starts relaxed: y0
   // is where the piston is held. Without it, the spring carries the force (y0 = y + F/c).
   preload_ = p_.position_hold_s > 0 ? force_f_ : 0.0;
+  hold_rate_N_s_ = 0;
   hold_was_on_ = p_.position_hold_s > 0;
   y0_ = m.piston_position_m + (force_f_ - preload_) / c_;
   y_ref_ = m.piston_position_m;
@@ -412,20 +413,37 @@ Output DampingController::step(const Measurements& m, const Commands& cmd, doubl
   c_ = c_new;
   d_ += k * (d_set - d_);
 
-  // Position hold (issue 16): the preload follows the filtered force with time constant T, so
-  // eq. 10 sees F - preload. Mechanical impedance of the element, F = -Z(s) v:
-  //   Z(s) = (d + c/s) (1 + 1/(s T)),  Re Z(jw) = d - c/(w^2 T),
-  // passive (Re Z >= 0) above w_p = sqrt(c/(d T)): 0.09 Hz at the defaults (c 9.3e5, d 1.2e6,
-  // T 2.5 s), a decade below the damped boom's first mode (~0.4 Hz). Below w_p it is a position
-  // servo on y0 (a 1 kN slow load leaves no sag after ~4 T). Turning the hold on while engaged
-  // sets the preload to the present force and moves y0 by the same amount in force, so v_set does
-  // not jump; turning it off freezes the preload.
+  // Position hold (issue 16): eq. 10 sees F - P, P the preload, a slow estimate of the static
+  // force F_f. Mechanical impedance of the element, F = -Z(s) v, with P = H(s) F_f:
+  //   Z(s) = (d + c/s) / (1 - H(s)).
+  // Order 1 (the default), H = 1/(1 + sT):  Z = (d + c/s)(1 + 1/(sT)), Re Z(jw) = d - c/(w^2 T),
+  //   passive above sqrt(c/(d T)): 0.09 Hz at the defaults (c 9.3e5, d 1.2e6, T 2.5 s), a decade
+  //   below the damped boom's first mode (~0.4 Hz). It lags a ramp of the static force (the line
+  //   filling while pumping) by T.
+  // Order 2, H = (2 zeta w0 s + w0^2)/(s^2 + 2 zeta w0 s + w0^2), w0 = 1/T: a tracking loop with
+  //   two integrators, so a ramp is followed without lag;
+  //   Z = (d + c/s)(1 + 2 zeta w0/s + w0^2/s^2), Re Z(jw) = d - (d w0^2 + 2 zeta w0 c)/w^2,
+  //   passive above sqrt(w0^2 + 2 zeta w0 c/d): 0.10 Hz at T 3.5 s, zeta 0.7. Not the default,
+  //   for what the corners measured (README, "Position hold").
+  // Below that edge it is a position servo on y0. Turning the hold on while engaged sets the
+  // preload to the present force and moves y0 by the same amount in force, so v_set does not
+  // jump; turning it off freezes the preload; changing the order keeps the preload (its rate
+  // starts from 0).
   if (p_.position_hold_s > 0) {
     if (!hold_was_on_) {
       y0_ -= (force_f_ - preload_) / c_;
       preload_ = force_f_;
+      hold_rate_N_s_ = 0;
     }
-    preload_ += (1.0 - std::exp(-dt / p_.position_hold_s)) * (force_f_ - preload_);
+    if (p_.position_hold_order >= 1.5) {
+      const double w0 = 1.0 / p_.position_hold_s, e = force_f_ - preload_;
+      // Semi-implicit Euler: w0 * dt is 6e-4 at the defaults.
+      hold_rate_N_s_ += dt * w0 * w0 * e;
+      preload_ += dt * (2 * p_.position_hold_damping_ratio * w0 * e + hold_rate_N_s_);
+    } else {
+      hold_rate_N_s_ = 0;
+      preload_ += (1.0 - std::exp(-dt / p_.position_hold_s)) * (force_f_ - preload_);
+    }
   }
   hold_was_on_ = p_.position_hold_s > 0;
 

@@ -10,7 +10,7 @@ using P = ControllerParams;
 constexpr Access kOp = Access::kOperator;
 constexpr Access kTech = Access::kTechnician;
 
-const std::array<ParamSpec, 41> kParamSpecs = {{
+const std::array<ParamSpec, 43> kParamSpecs = {{
     // Defaults as in assets/config/boomdampd.toml, which says where they come from.
     {"spring_damper", "c_N_per_m", 9.3e5, 1e4, 1e8, "N/m", kOp,
      "virtual spring stiffness c (seed eq. 10)", &P::c_N_per_m},
@@ -32,9 +32,17 @@ const std::array<ParamSpec, 41> kParamSpecs = {{
      "c and d changes blend in over this time so that the boom is not jolted",
      &P::parameter_slew_s},
     {"spring_damper", "position_hold_s", 2.5, 0, 60, "s", kTech,
-     "time constant with which the spring's preload follows the static force: the boom holds its "
-     "position under slow loads; 0 = the seed's element (a slow load sags it by dF/c)",
+     "time constant with which the spring's preload follows the static force (order 2: one over "
+     "its natural frequency): the boom holds its position under slow loads; 0 = the seed's "
+     "element (a slow load sags it by dF/c)",
      &P::position_hold_s},
+    {"spring_damper", "position_hold_order", 1, 1, 2, "", kTech,
+     "1: the preload follows the static force through a low-pass of position_hold_s (it lags a "
+     "rising load by that); 2: through a type-2 tracking loop of natural frequency "
+     "1/position_hold_s, which follows a ramp without lag",
+     &P::position_hold_order},
+    {"spring_damper", "position_hold_damping_ratio", 0.7, 0.3, 3, "", kTech,
+     "damping ratio of the order-2 position hold's tracking loop", &P::position_hold_damping_ratio},
     {"spring_base", "jog_rate_max_m_s", 0.05, 0.001, 0.5, "m/s", kTech,
      "fastest spring-base motion an operator can command", &P::jog_rate_max_m_s},
     {"spring_base", "jog_accel_m_s2", 0.1, 0.001, 10, "m/s^2", kTech, "rate limit of the jog rate",

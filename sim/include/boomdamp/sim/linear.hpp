@@ -36,6 +36,10 @@ struct RealisationModel {
   double lead_time_s = 0.012;
   // The controller's position hold (preload following the filtered force); 0 = without.
   double position_hold_s = 0;
+  // Its order (1: a low-pass of position_hold_s; 2: a type-2 tracking loop of natural frequency
+  // 1/position_hold_s and this damping ratio).
+  int position_hold_order = 1;
+  double position_hold_damping_ratio = 0.7;
   double integral_leak_s = 0;  // the integrated error's leak; 0 = a pure integral
   // What the plant differs in from what the controller assumes (the uncertainty set's corners,
   // `boomdamp-sim limits`): the valve's flow per commanded flow (its gain against the config's

@@ -204,6 +204,7 @@ class DampingController {
   // Position hold: eq. 10 acts on F - preload_, preload_ a slow estimate of the static force
   // (time constant position_hold_s). Frozen, and 0 from an engage, while position_hold_s = 0.
   double preload_ = 0;
+  double hold_rate_N_s_ = 0;  // order 2: the second integrator (the static force's rate)
   bool hold_was_on_ = false;  // position_hold_s > 0 in the last active cycle
   ValveAdaptation adapt_;
   // Hysteresis compensation: a play of width hysteresis_blend on the curve's command; where the

@@ -52,6 +52,10 @@ struct ControllerParams {
   // Position hold: the spring's preload follows the static rod force with this time constant, so
   // that a slow load does not sag the boom through the soft virtual spring. 0: the seed's element.
   double position_hold_s;
+  // 1: the preload is F low-passed with position_hold_s; 2: a type-2 tracking loop of natural
+  // frequency 1/position_hold_s and this damping ratio, which follows a ramp of the static force.
+  double position_hold_order;
+  double position_hold_damping_ratio;
   // Spring-base motion (the operator moves the boom through the spring).
   double jog_rate_max_m_s;
   double jog_accel_m_s2;
@@ -117,7 +121,7 @@ struct ParamSpec {
 };
 
 // The table. Defaults of c and d come from `boomdamp-sim tune` on the default plant.
-extern const std::array<ParamSpec, 41> kParamSpecs;
+extern const std::array<ParamSpec, 43> kParamSpecs;
 
 // Defaults from the table, with the default valve curve.
 ControllerParams default_params();
