@@ -34,6 +34,24 @@ RunResult run(const PlantConfig& p, const std::string& name, bool damping,
   return run_lockstep(p, scenario(name), o);
 }
 
+// The shipped config with whole lines replaced, written to the test's temporary directory; ""
+// when a line to replace is not in it.
+std::string config_with(const std::string& file,
+                        const std::vector<std::pair<std::string, std::string>>& lines) {
+  std::ifstream in(kConfig);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string cfg = text.str();
+  for (const auto& [from, to] : lines) {
+    const std::size_t at = cfg.find("\n" + from + "\n");
+    if (at == std::string::npos) return "";
+    cfg.replace(at + 1, from.size(), to);
+  }
+  const std::string path = ::testing::TempDir() + "/" + file;
+  std::ofstream(path) << cfg;
+  return path;
+}
+
 // The paper: uncontrolled ~60 s, controlled 5 s and a third of the force. We aim for <= 4 s on
 // one 5 % band for off and on (issue 14), and 5x.
 TEST(ClosedLoop, TipShakeBeatsThePaper) {
@@ -108,19 +126,10 @@ TEST(ClosedLoop, TipLoadStepIsHeldLikeTheUndampedBoom) {
 // zeta 0.7): it follows the static force where order 1 lags it, and a knock decays as fast. Not
 // the shipped order (the config says why); this holds what the README measured of it.
 TEST(ClosedLoop, TheOrderTwoHoldBringsTheTipBackWithinTenSeconds) {
-  std::ifstream in(kConfig);
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string cfg = text.str();
-  for (const auto& [from, to] : {std::pair<std::string, std::string>{"\nposition_hold_s = 2.5\n",
-                                                                     "\nposition_hold_s = 3.5\n"},
-                                 {"\nposition_hold_order = 1\n", "\nposition_hold_order = 2\n"}}) {
-    const std::size_t at = cfg.find(from);
-    ASSERT_NE(at, std::string::npos) << from;
-    cfg.replace(at, from.size(), to);
-  }
-  const std::string order2 = ::testing::TempDir() + "/boomdampd-hold-order2.toml";
-  std::ofstream(order2) << cfg;
+  const std::string order2 = config_with("boomdampd-hold-order2.toml",
+                                         {{"position_hold_s = 2.5", "position_hold_s = 3.5"},
+                                          {"position_hold_order = 1", "position_hold_order = 2"}});
+  ASSERT_FALSE(order2.empty()) << "the shipped config's position hold is no longer order 1, 2.5 s";
   const auto on = [&](const std::string& name, const std::string& config) {
     RunOptions o;
     o.damping = true;
@@ -269,16 +278,9 @@ INSTANTIATE_TEST_SUITE_P(ValveOff, ModelMismatch,
 // with it compensated (valve_hysteresis, the commissioning measures it), none of the eight
 // delays hunts (README, "Robust damping").
 TEST(ClosedLoop, TheRestingLoopHuntsAgainstTheValvesPlayAndItsLeadEndsThat) {
-  std::ifstream in(kConfig);
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string cfg = text.str();
-  const std::string key = "\nvalve_hysteresis = 0\n";
-  const std::size_t at = cfg.find(key);
-  ASSERT_NE(at, std::string::npos) << "the shipped config's valve_hysteresis is no longer 0";
-  cfg.replace(at, key.size(), "\nvalve_hysteresis = 0.01\n");
-  const std::string led_config = ::testing::TempDir() + "/boomdampd-play-led.toml";
-  std::ofstream(led_config) << cfg;
+  const std::string led_config =
+      config_with("boomdampd-play-led.toml", {{"valve_hysteresis = 0", "valve_hysteresis = 0.01"}});
+  ASSERT_FALSE(led_config.empty()) << "the shipped config's valve_hysteresis is no longer 0";
   const Scenario knock = scenario("tip-impulse");
   const auto settle_times = [&](const PlantConfig& p, const std::string& config) {
     std::vector<double> s;
