@@ -408,7 +408,9 @@ def case_session(bin_dir, assets):
         welcome = sub.hello("it-subscriber")
         check(welcome["type"] == "welcome" and welcome["role"] == "technician", "welcome %r" % welcome)
         names = [p["name"] for p in welcome["params"]]
-        check(len(names) == 39 and "limits.c_max_N_per_m" in names
+        check(len(names) == 43 and "limits.c_max_N_per_m" in names
+              and "valve.valve_hysteresis" in names
+              and "spring_damper.position_hold_order" in names
               and "valve_adaptation.time_constant_s" in names and "schedule.enabled" in names
               and "spring_damper.position_hold_s" in names
               and "commissioning.suggest_d_min_Ns_per_m" in names
