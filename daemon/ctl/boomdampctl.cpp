@@ -309,7 +309,7 @@ void print_commission(const json& c, const std::string& action) {
       // The play, for [valve] valve_hysteresis: measured on this valve, where the config's 0 is
       // one value for every valve (README, "Robust damping"). `apply` sets it.
       std::printf("  proposed [valve] valve_hysteresis = %.4f (set by apply)\n",
-                  std::clamp(v.value("valve_hysteresis", 0.0), 0.0, 0.1));
+                  v.value("proposed_valve_hysteresis", 0.0));
     } else {
       std::printf("valve: not measured: %s\n", v.value("reason", "").c_str());
     }

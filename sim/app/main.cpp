@@ -366,8 +366,7 @@ int commission_corners_main(const std::string& plant_path, const std::string& un
               // pop, 19 of 31 corners' knocks ringing past 10 s against 5 without.)
               if (r.valve.ok) {
                 sim::RunOptions m = a;
-                // A valve without play can measure a little below 0.
-                m.valve_hysteresis = std::clamp(r.valve.hysteresis, 0.0, 0.1);
+                m.valve_hysteresis = commission::proposed_valve_hysteresis(r.valve);
                 const sim::RunResult comm = sim::run_lockstep(plant, knock, m);
                 on_commissioned = comm.decay.decay_rate_1_s;
                 if (comm.decay.settled) settle_commissioned = comm.decay.settle_time_s;

@@ -108,7 +108,14 @@ TEST(CommissionValve, TheSweepsFindTheEdgesAndThePlay) {
     // The proposed curve crosses zero where the edges were measured.
     EXPECT_NEAR(control::invert_valve_curve(f.curve, 1e-9, 0), f.edge_positive, 1e-6);
     EXPECT_NEAR(control::invert_valve_curve(f.curve, -1e-9, 0), f.edge_negative, 1e-6);
+    // What apply sets: the measured play, never below 0 (a valve without play measures ~0 +-).
+    EXPECT_EQ(proposed_valve_hysteresis(f), std::max(f.hysteresis, 0.0));
   }
+  ValveFit wide;
+  wide.hysteresis = -0.0003;
+  EXPECT_EQ(proposed_valve_hysteresis(wide), 0.0);
+  wide.hysteresis = 0.25;
+  EXPECT_EQ(proposed_valve_hysteresis(wide), 0.1) << "the parameter's range";
 }
 
 TEST(CommissionValve, AValveThatDoesNotOpenIsRefusedWithTheReason) {

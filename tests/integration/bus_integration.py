@@ -226,8 +226,7 @@ def check_commissioning_records(bin_dir, store, expected, valve, boom, suggestio
         if kind == "apply":
             assert abs(r["c_N_per_m"] / suggestion["suggested_c_N_per_m"] - 1) < 1e-9, r
             # The valve test's play comes with it, as [valve] valve_hysteresis.
-            play = min(max(valve["valve_hysteresis"], 0.0), 0.1)
-            assert abs(r["valve_hysteresis"] - play) < 1e-12, (r, valve)
+            assert r["valve_hysteresis"] == valve["proposed_valve_hysteresis"], (r, valve)
             continue
         if kind == "discard":
             assert r["boom"]["identified_frequencies_hz"] == boom["identified_frequencies_hz"], r
@@ -369,8 +368,10 @@ def test_commission(bin_dir, assets, _):
         params = json.loads(subprocess.check_output([*ctl, "status", "--json"]))["params"]
         assert abs(params["spring_damper.c_N_per_m"] / g["suggested_c_N_per_m"] - 1) < 1e-9, params
         assert abs(params["spring_damper.d_Ns_per_m"] / g["suggested_d_Ns_per_m"] - 1) < 1e-9, params
-        play = min(max(v["valve_hysteresis"], 0.0), 0.1)
-        assert abs(params["valve.valve_hysteresis"] - play) < 1e-12, (params, v)
+        # The play the valve test measured, inside the parameter's range [0, 0.1].
+        play = v["proposed_valve_hysteresis"]
+        assert play == min(max(v["valve_hysteresis"], 0.0), 0.1), v
+        assert params["valve.valve_hysteresis"] == play, (params, v)
 
         # Killed mid-test: nobody holds the control, the daemon holds the valve. A watchdog
         # condition before the kill (a late sensor frame, as above; seen once here) ends

@@ -158,6 +158,11 @@ std::vector<Block> decimate(std::span<const RecordSample> rec, std::size_t D) {
 
 }  // namespace
 
+double proposed_valve_hysteresis(const ValveFit& fit) noexcept {
+  const control::ParamSpec* s = control::find_param("valve.valve_hysteresis");
+  return std::clamp(fit.hysteresis, s->min, s->max);
+}
+
 ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerParams& p) {
   ValveFit f;
   f.points.reserve(steps.size());

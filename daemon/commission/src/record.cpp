@@ -73,7 +73,8 @@ json valve_json(const ValveFit& v) {
           {"valve_gain_positive", v.gain_positive},
           {"valve_gain_negative", v.gain_negative},
           {"valve_hysteresis", v.hysteresis},
-          {"proposed_valve_curve", v.ok ? curve_json(v.curve) : json(nullptr)}};
+          {"proposed_valve_curve", v.ok ? curve_json(v.curve) : json(nullptr)},
+          {"proposed_valve_hysteresis", v.ok ? json(proposed_valve_hysteresis(v)) : json(nullptr)}};
 }
 
 json boom_json(const BoomFit& b) {

@@ -439,8 +439,8 @@ void IpcServer::run() {
                                             im.commissioning.suggestion->d_Ns_per_m};
     }
     if (im.commissioning.valve && im.commissioning.valve->ok) {
-      // A valve without play can measure a little below 0.
-      ctx.commission_valve_hysteresis = std::clamp(im.commissioning.valve->hysteresis, 0.0, 0.1);
+      ctx.commission_valve_hysteresis =
+          commission::proposed_valve_hysteresis(*im.commissioning.valve);
     }
     CommandDecision d = decide_command(m, ctx);
     if (d.counted) ++im.stats.commands;

@@ -64,6 +64,9 @@ struct ValveFit {
 };
 
 ValveFit fit_valve(std::span<const StepResult> steps, const control::ControllerParams& p);
+// What `commission apply` sets as [valve] valve_hysteresis: the measured play inside the
+// parameter's range (a valve without play can measure a little below 0).
+double proposed_valve_hysteresis(const ValveFit& fit) noexcept;
 
 // The plan a test runs with, the daemon's and the lockstep's alike: the bounds; the
 // edges the piston is brought back with and the boom test's pulses (6 mm/s at the pressures of
