@@ -188,6 +188,7 @@ json run_json(const sim::RunResult& r) {
               {"final_piston_position_m", r.final_piston_position_m},
               {"relinearisations", r.relinearisations},
               {"plant_step_s", r.plant_step_s},
+              {"integrator", r.integrator},
               {"damping_episodes", r.damping_episodes},
               {"nonfinite_events", r.nonfinite_events}};
 }
@@ -661,9 +662,11 @@ int envelope_main(const std::string& plant_path, const std::string& grid_path,
 
 int corners_main(const std::string& plant_path, const std::string& uncertainty_path,
                  const std::string& config_path, std::vector<std::string> scenario_args, int jobs,
-                 bool as_json, bool as_table, const std::vector<std::string>& faults) {
+                 bool as_json, bool as_table, const std::vector<std::string>& faults,
+                 const std::string& integrator) {
   const auto wall0 = std::chrono::steady_clock::now();
-  const sim::PlantConfig nominal = sim::load_plant(plant_path);
+  sim::PlantConfig nominal = sim::load_plant(plant_path);
+  if (!integrator.empty()) nominal.integrator = *sim::parse_integrator(integrator);
   const sim::UncertaintySet set = sim::load_uncertainty(uncertainty_path);
   try {
     sim::check_uncertainty(set, nominal);  // a value outside what the plant takes: a bad file
@@ -1110,6 +1113,13 @@ int main(int argc, char** argv) {
   run->add_option("--fault", run_faults,
                   "A fault of the machine's CAN node, as `serve --fault` (drop:cyl_state@5+0.1); "
                   "repeatable");
+  std::string integrator;
+  const char* integrator_help =
+      "Over the plant file's `integrator`: rk4 (the reference and default: classical RK4 at "
+      "time_step_s) | multirate (the fast one: linearly implicit Rosenbrock-W, ROS2, at "
+      "fast_step_s; sim/src/plant.cpp)";
+  run->add_option("--integrator", integrator, integrator_help)
+      ->check(CLI::IsMember({"rk4", "multirate"}));
   run->add_option("--csv", csv_path, "Write the time series to this CSV file");
   run->add_flag("--json", as_json, "Print JSON");
   run->add_option("--pose", pose_arg, pose_help);
@@ -1158,6 +1168,8 @@ int main(int argc, char** argv) {
                       "--fault` (freeze:force@0.5: the strain gauges lost); repeatable");
   corners->add_option("--jobs", jobs, "Runs in parallel (threads; default: all cores)")
       ->check(CLI::NonNegativeNumber);
+  corners->add_option("--integrator", integrator, integrator_help)
+      ->check(CLI::IsMember({"rk4", "multirate"}));
   corners->add_flag("--json", as_json, "Print JSON");
   corners->add_flag("--table", as_table,
                     "Print the Markdown table: nominal beside the worst corner");
@@ -1275,9 +1287,10 @@ int main(int argc, char** argv) {
     }
     if (corners->parsed()) {
       return corners_main(plant_path, uncertainty_path, config_path, corner_scenarios, jobs,
-                          as_json, as_table, corner_faults);
+                          as_json, as_table, corner_faults, integrator);
     }
     sim::PlantConfig plant = sim::load_plant(plant_path);
+    if (!integrator.empty()) plant.integrator = *sim::parse_integrator(integrator);
     const sim::Pose pose = pose_arg.empty() ? sim::Pose{} : sim::parse_pose_arg(pose_arg);
     if (!run->parsed()) sim::apply_pose(plant, pose, "--pose");  // run: over the scenario's
     json out;

@@ -96,6 +96,13 @@ void PlantNode::advance_to(std::uint64_t t_ns) noexcept {
   if (k_ == 0) return;
   const std::uint64_t start_ns = (k_ - 1) * opt_.period_ns;
   const std::uint64_t want = t_ns <= start_ns ? 0 : substeps_before(t_ns - start_ns);
+  if (want <= substeps_done_) return;
+  if (plant_.integrator() == Integrator::kMultirate) {
+    // Its steps span the whole stretch up to the command (its own split of it, fast_step_s).
+    plant_.step(static_cast<double>(want - substeps_done_) * substep_s_, inputs_);
+    substeps_done_ = want;
+    return;
+  }
   for (; substeps_done_ < want; ++substeps_done_) plant_.step(substep_s_, inputs_);
 }
 

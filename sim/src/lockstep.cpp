@@ -336,7 +336,9 @@ RunResult run_lockstep(const PlantConfig& file_config, const Scenario& sc, const
   res.final_piston_position_m = last.piston_position_m;
   res.relinearisations =
       truck ? truck->node().plant().relinearisations() : plant->relinearisations();
-  res.plant_step_s = truck ? truck->node().plant().step_s() : plant->step_s();
+  const Plant& stepped = truck ? truck->node().plant() : *plant;
+  res.plant_step_s = stepped.step_s();
+  res.integrator = integrator_name(stepped.integrator());
   if (truck) res.faults = truck->faults();
   return res;
 }

@@ -1,3 +1,23 @@
+// The plant's equations and its two integrators.
+//
+// RK4 at time_step_s (0.2 ms) is the reference. What sets its step is not the structure (modes
+// below 80 Hz, |lambda| <= 500 1/s) but three stiff couplings, found from the Jacobian's
+// eigenvalues (issue 22's note): the seals' tanh friction at rest (-8800 1/s, on the hinge's
+// small inertia), the counterbalance valves and the valve between small hose and chamber volumes
+// (-3800 and -5400 1/s with the valve open), and the oil column (1100 rad/s). They live in six
+// states: the hinge's rate and the pressures in the chambers, the hoses and the supply line.
+//
+// The multirate integrator is therefore not a split of structure from hydraulics (the structure
+// is 25 % of a derivative: at most 1.3x) but ROS2, a linearly implicit Rosenbrock-W method
+// implicit in exactly those states, at fast_step_s (1 ms): W = I - gamma h J with J's modal
+// block exact and constant between re-linearisations (Omega^2, 2 zeta Omega, M_r's arrow), its
+// stiff columns by forward differences of hinge_and_hydraulics() once per 2 ms, the seals' slope
+// analytically at every step. ROS2 is second order for any W and L-stable for an exact one; the
+// solve is O(n) plus a 5x5 (w_solve). A step halves on the embedded error estimate of the stiff
+// pressures: a valve opening into a hose with air has a positive eigenvalue near 1/h there.
+// Measured against RK4 (tests/sim/integrator_test.cpp, README): the damping-off figures within
+// 0.2 %, on the corners too; with damping on, stick-slip against 18 kN of seals and the soft oil
+// column's pumping are not yet within 1 %. Hence RK4 stays the default.
 #include "boomdamp/sim/plant.hpp"
 
 #include <algorithm>
@@ -117,6 +137,7 @@ Plant::Plant(const PlantConfig& config, PlantOptions options) : cfg_(config), op
 
 void Plant::prepare_linearisation() {
   arrow_mass_ = false;
+  multirate_ = false;
   bound_step_by_friction();
   if (opt_.bench) return;
   if (cfg_.cylinder) {
@@ -145,6 +166,9 @@ void Plant::prepare_linearisation() {
     hinge_schur_inv_ = 1.0 / schur;
   }
   arrow_mass_ = true;
+  w_.diag_inv.resize(n);
+  w_.scratch.resize(n);
+  multirate_ = cfg_.integrator == Integrator::kMultirate && cfg_.cylinder && h == 1 && !opt_.ideal;
 }
 
 void Plant::bound_step_by_friction() {
@@ -333,15 +357,47 @@ Eigen::VectorXd Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& i
 
 void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::VectorXd& dx) const {
   // The mechanical part is written whole below (q' = qdot, qdot' by solve_mass or the bench's
-  // sled); of the hydraulics only what the configuration has.
-  dx.tail<kHydraulicStates>().setZero();
+  // sled); the hinge's and the hydraulics' by hinge_and_hydraulics().
   dx.head(nq_) = x.segment(nq_, nq_);
   const bool hinge = !opt_.bench && model_.frame.has_hinge;
   Eigen::VectorXd& Q = Q_;
   Q.setZero();
+  Q(0) = hinge_and_hydraulics(x, in, dx);
+
+  if (opt_.bench) {
+    dx(nq_) = Q(0) / cfg_.bench.load_mass_kg;
+    return;
+  }
+
+  const int h = hinge ? 1 : 0;
+  const int n = model_.n_modes();
+  {
+    // Omega^2 and 2 zeta Omega of each mode, from prepare_linearisation().
+    const double* k = modal_stiffness_.data();
+    const double* c = modal_damping_.data();
+    const double* g = model_.gravity_eta.data();
+    const double* eta = x.data() + h;
+    const double* eta_dot = x.data() + nq_ + h;
+    double* q = Q.data() + h;
+    for (int i = 0; i < n; ++i) q[i] += g[i] - k[i] * eta[i] - c[i] * eta_dot[i];
+  }
+  if (in.tip_force_N != 0) Q += model_.tip_w_q * in.tip_force_N;
+  if (in.line_pressure_Pa != 0 || in.line_inertial_pressure_Pa != 0 ||
+      in.line_momentum_flux_Pa != 0) {
+    Q.noalias() +=
+        model_.line_q * Eigen::Vector3d(in.line_pressure_Pa, in.line_inertial_pressure_Pa,
+                                        in.line_momentum_flux_Pa);
+  }
+  solve_mass(Q, dx.segment(nq_, nq_));
+}
+
+double Plant::hinge_and_hydraulics(const Eigen::VectorXd& x, const PlantInputs& in,
+                                   Eigen::VectorXd& dx) const {
+  dx.tail<kHydraulicStates>().setZero();
+  const bool hinge = !opt_.bench && model_.frame.has_hinge;
+  double Q0 = 0;
   double cos_dq = 1, sin_dq = 0;  // of the hinge angle's offset from theta_ref_ (x(0))
   bool have_dq = false;
-
   if (cfg_.cylinder) {
     const CylinderConfig& c = *cfg_.cylinder;
     double y, r = 1.0;
@@ -433,9 +489,9 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
     }
 
     if (opt_.bench) {
-      Q(0) = F_rod - cfg_.bench.load_damping_Ns_per_m * ydot;
+      Q0 = F_rod - cfg_.bench.load_damping_Ns_per_m * ydot;
     } else {
-      Q(0) = F_rod * r;
+      Q0 = F_rod * r;
     }
 
     // Spool: second order towards the command; spring-centred when disabled.
@@ -448,40 +504,20 @@ void Plant::derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::V
         w * w * (u - x(idx_spool())) - 2 * c.spool_damping_ratio * w * x(idx_spool_rate());
   }
 
-  if (opt_.bench) {
-    dx(nq_) = Q(0) / cfg_.bench.load_mass_kg;
-    return;
-  }
-
-  const int h = hinge ? 1 : 0;
-  const int n = model_.n_modes();
   if (hinge) {
     if (!have_dq) small_angle_cos_sin(x(0), cos_dq, sin_dq);
     // gravity_moment_Nm(theta_ref_ + x(0)), with the rotation's cos/sin already at hand.
     const Eigen::Vector2d& cm = model_.frame.outboard_cm_m;
-    Q(0) -= cfg_.gravity_m_s2 * model_.frame.outboard_mass_kg * (cos_dq * cm.x() - sin_dq * cm.y());
+    Q0 -= cfg_.gravity_m_s2 * model_.frame.outboard_mass_kg * (cos_dq * cm.x() - sin_dq * cm.y());
   }
-  {
-    // Omega^2 and 2 zeta Omega of each mode, from prepare_linearisation().
-    const double* k = modal_stiffness_.data();
-    const double* c = modal_damping_.data();
-    const double* g = model_.gravity_eta.data();
-    const double* eta = x.data() + h;
-    const double* eta_dot = x.data() + nq_ + h;
-    double* q = Q.data() + h;
-    for (int i = 0; i < n; ++i) q[i] += g[i] - k[i] * eta[i] - c[i] * eta_dot[i];
-  }
-  if (in.tip_force_N != 0) Q += model_.tip_w_q * in.tip_force_N;
-  if (in.line_pressure_Pa != 0 || in.line_inertial_pressure_Pa != 0 ||
-      in.line_momentum_flux_Pa != 0) {
-    Q.noalias() +=
-        model_.line_q * Eigen::Vector3d(in.line_pressure_Pa, in.line_inertial_pressure_Pa,
-                                        in.line_momentum_flux_Pa);
-  }
-  solve_mass(Q, dx.segment(nq_, nq_));
+  return Q0;
 }
 
 void Plant::step(double dt_s, const PlantInputs& in) {
+  if (multirate_) {
+    step_multirate(dt_s, in);
+    return;
+  }
   // An ideal damper on the hinge is a stiff term (d r^2 over the smallest effective inertia of the
   // reduced model): the reference runs with it take ten times finer steps.
   const double h_max = opt_.ideal ? 0.1 * cfg_.time_step_s : step_max_s_;
@@ -496,28 +532,170 @@ void Plant::step(double dt_s, const PlantInputs& in) {
     tmp_ = x_ + h * k3_;
     derivative(tmp_, in, k4_);
     x_ += (h / 6.0) * (k1_ + 2 * k2_ + 2 * k3_ + k4_);
-    if (cfg_.cylinder) {
-      const CylinderConfig& c = *cfg_.cylinder;
-      const double rate_max = c.spool_max_rate_1_s;
-      if (rate_max > 0)
-        x_(idx_spool_rate()) = std::clamp(x_(idx_spool_rate()), -rate_max, rate_max);
-      x_(idx_spool_play()) = metering_edge(x_);
-      x_(idx_cb_A()) = std::clamp(x_(idx_cb_A()), 0.0, 1.0);
-      x_(idx_cb_B()) = std::clamp(x_(idx_cb_B()), 0.0, 1.0);
-      x_(idx_pump_flow()) = std::max(0.0, x_(idx_pump_flow()));
-    }
-    if (cfg_.cylinder && !opt_.bench) {
-      const double s = x_(idx_spool());
-      if (std::abs(s) > 1) {  // spool against its mechanical stop
-        x_(idx_spool()) = std::clamp(s, -1.0, 1.0);
-        x_(idx_spool_rate()) = 0;
-      }
-      if (std::abs(x_(0)) > cfg_.structure.relinearise_deg * kDegToRad) {
-        relinearise(theta_ref_ + x_(0));
-      }
-    }
+    project_after_step();
   }
   t_s_ += dt_s;
+}
+
+void Plant::project_after_step() {
+  if (cfg_.cylinder) {
+    const CylinderConfig& c = *cfg_.cylinder;
+    const double rate_max = c.spool_max_rate_1_s;
+    if (rate_max > 0) x_(idx_spool_rate()) = std::clamp(x_(idx_spool_rate()), -rate_max, rate_max);
+    x_(idx_spool_play()) = metering_edge(x_);
+    x_(idx_cb_A()) = std::clamp(x_(idx_cb_A()), 0.0, 1.0);
+    x_(idx_cb_B()) = std::clamp(x_(idx_cb_B()), 0.0, 1.0);
+    x_(idx_pump_flow()) = std::max(0.0, x_(idx_pump_flow()));
+  }
+  if (cfg_.cylinder && !opt_.bench) {
+    const double s = x_(idx_spool());
+    if (std::abs(s) > 1) {  // spool against its mechanical stop
+      x_(idx_spool()) = std::clamp(s, -1.0, 1.0);
+      x_(idx_spool_rate()) = 0;
+    }
+    if (std::abs(x_(0)) > cfg_.structure.relinearise_deg * kDegToRad) {
+      relinearise(theta_ref_ + x_(0));
+    }
+  }
+}
+
+// ROS2 (Verwer, Spee, Blom & Hundsdorfer 1999): with W = I - gamma h J,
+//   W k1 = f(x),  W k2 = f(x + h k1) - 2 k1,  x+ = x + 3/2 h k1 + 1/2 h k2,  gamma = 1 + 1/sqrt 2.
+// It is second order for any W (a W-method), and L-stable when J is the Jacobian.
+void Plant::step_multirate(double dt_s, const PlantInputs& in) {
+  const int n = std::max(1, static_cast<int>(std::ceil(dt_s / cfg_.fast_step_s - 1e-9)));
+  const double h = dt_s / n;
+  const double t_end_s = t_s_ + dt_s;
+  for (int i = 0; i < n; ++i) advance_rosenbrock(h, in, 0);
+  t_s_ = t_end_s;
+}
+
+void Plant::advance_rosenbrock(double h, const PlantInputs& in, int depth) {
+  constexpr double kGamma = 1.0 + 0.5 * std::numbers::sqrt2;
+  const double alpha = kGamma * h;
+  if (depth > 0 || !(t_s_ - w_.time_s < kJacobianInterval_s)) {
+    refresh_w(in);
+    w_.time_s = t_s_;
+    factor_w(alpha);
+  } else {
+    // The seals' slope, the stiffest term, changes within a step as the piston stops: it is
+    // taken at every step (an O(n) update of the factors); the rest of J each period.
+    w_.cv0 = w_.cv0_rest - friction_moment_slope(x_);
+    if (alpha != w_.alpha) {
+      factor_w(alpha);
+    } else {
+      w_.schur_inv = 1 / (w_.a00_rest - alpha * w_.cv0);
+    }
+  }
+  derivative(x_, in, k1_);
+  w_solve(k1_);
+  tmp_ = x_ + h * k1_;
+  derivative(tmp_, in, k2_);
+  k2_ -= 2 * k1_;
+  w_solve(k2_);
+  if (depth < kMaxHalvings) {
+    // The embedded first-order solution x + h k1 differs by h (k1 + k2) / 2: on the stiff
+    // pressures, more than the tolerance halves the step.
+    double err = 0;
+    for (int a = 0; a < kStiffStates; ++a) {
+      const int i = stiff_index(a);
+      err = std::max(err, 0.5 * h * std::abs(k1_(i) + k2_(i)) /
+                              (kPressureTolerance_Pa + kRelativeTolerance * std::abs(x_(i))));
+    }
+    if (!(err <= 1)) {
+      ++halvings_;
+      advance_rosenbrock(0.5 * h, in, depth + 1);
+      advance_rosenbrock(0.5 * h, in, depth + 1);
+      return;
+    }
+  }
+  x_ += (1.5 * h) * k1_ + (0.5 * h) * k2_;
+  project_after_step();
+  t_s_ += h;
+}
+
+void Plant::refresh_w(const PlantInputs& in) {
+  // The stiff part of the Jacobian by forward differences of hinge_and_hydraulics(): its columns
+  // qdot0 and the five pressures, in their rows. The modal rows are the constants Omega^2,
+  // 2 zeta Omega and M_r between relinearisations.
+  tmp_ = x_;
+  const double Q0_base = hinge_and_hydraulics(tmp_, in, k3_);
+  StiffVector base;
+  for (int a = 0; a < kStiffStates; ++a) base(a) = k3_(stiff_index(a));
+  auto column = [&](int c, double& dQ0, auto dh) {
+    const double d = 1e-7 * std::max(std::abs(x_(c)), 1e-2);
+    tmp_(c) = x_(c) + d;
+    const double Q0 = hinge_and_hydraulics(tmp_, in, k3_);
+    tmp_(c) = x_(c);
+    dQ0 = (Q0 - Q0_base) / d;
+    for (int a = 0; a < kStiffStates; ++a) dh(a) = (k3_(stiff_index(a)) - base(a)) / d;
+  };
+  column(nq_, w_.cv0, w_.hv.col(0));
+  w_.cv0_rest = w_.cv0 + friction_moment_slope(x_);
+  for (int a = 0; a < kStiffStates; ++a) column(stiff_index(a), w_.p(a), w_.H.col(a));
+}
+
+double Plant::friction_moment_slope(const Eigen::VectorXd& x) const {
+  if (!opt_.friction) return 0;
+  const CylinderConfig& c = *cfg_.cylinder;
+  double cos_dq, sin_dq, y, r;
+  small_angle_cos_sin(x(0), cos_dq, sin_dq);
+  linkage_at(cos_dq, sin_dq, y, r);
+  const double v = r * x(nq_);
+  double slope = c.viscous_friction_Ns_per_m;
+  if (opt_.coulomb_friction) {
+    const double vs = v / c.stribeck_velocity_m_s;
+    const double e = std::exp(-vs * vs);
+    const double th = std::tanh(v / c.friction_smoothing_m_s);
+    slope += (c.coulomb_friction_N + c.stribeck_friction_N * e) * (1 - th * th) /
+                 c.friction_smoothing_m_s -
+             c.stribeck_friction_N * e * 2 * vs / c.stribeck_velocity_m_s * th;
+  }
+  return slope * r * r;
+}
+
+void Plant::factor_w(double alpha) {
+  w_.alpha = alpha;
+  w_.Mh_inv = (StiffMatrix::Identity() - alpha * w_.H).inverse();
+  w_.g = alpha * (w_.Mh_inv * w_.hv);
+  const int n = model_.n_modes();
+  const double* b = mass_coupling_.data();
+  double a00 = model_.M_r(0, 0) - alpha * w_.p.dot(w_.g);
+  for (int i = 0; i < n; ++i) {
+    const double d_i = 1 + alpha * alpha * modal_stiffness_(i) + alpha * modal_damping_(i);
+    w_.diag_inv(i) = 1 / d_i;
+    a00 -= b[i] * b[i] / d_i;
+  }
+  w_.a00_rest = a00;
+  w_.schur_inv = 1 / (a00 - alpha * w_.cv0);
+}
+
+void Plant::w_solve(Eigen::VectorXd& r) {
+  // W = I - alpha J in blocks: q' = qdot; M qdot' = Q(qdot0, p) - Omega^2 eta - 2 zeta Omega
+  // eta'; p' = f(qdot0, p) for the five stiff pressures p. The q rows give kq = rq + alpha kv;
+  // the pressures' kp = kp0 + g kv0; what is left is M's arrow in kv, solved in O(n).
+  const int n = model_.n_modes();
+  const double alpha = w_.alpha;
+  const double* b = mass_coupling_.data();
+  StiffVector rp;
+  for (int a = 0; a < kStiffStates; ++a) rp(a) = r(stiff_index(a));
+  const StiffVector kp0 = w_.Mh_inv * rp;
+  double* rq = r.data();
+  double* rv = r.data() + nq_;
+  double* re = w_.scratch.data();
+  double r0 = model_.M_r(0, 0) * rv[0] + alpha * w_.p.dot(kp0);
+  for (int i = 0; i < n; ++i) r0 += b[i] * rv[1 + i];
+  double s = r0;
+  for (int i = 0; i < n; ++i) {
+    re[i] = b[i] * rv[0] + rv[1 + i] - alpha * modal_stiffness_(i) * rq[1 + i];
+    s -= b[i] * re[i] * w_.diag_inv(i);
+  }
+  const double kv0 = s * w_.schur_inv;
+  rv[0] = kv0;
+  for (int i = 0; i < n; ++i) rv[1 + i] = (re[i] - b[i] * kv0) * w_.diag_inv(i);
+  for (int i = 0; i < nq_; ++i) rq[i] += alpha * rv[i];
+  const StiffVector kp = kp0 + kv0 * w_.g;
+  for (int a = 0; a < kStiffStates; ++a) r(stiff_index(a)) = kp(a);
 }
 
 void Plant::relinearise(double hinge_angle_rad) {

@@ -245,6 +245,13 @@ PlantConfig plant_from_table(const toml::table& root, const std::string& path) {
   p.name = r.get_string("name", "unnamed");
   p.gravity_m_s2 = r.require_double("gravity_m_s2", 0, 30);
   p.time_step_s = r.get_double("time_step_s", p.time_step_s, 1e-6, 1e-2);
+  const std::string integrator = r.get_string("integrator", integrator_name(p.integrator));
+  if (const auto i = parse_integrator(integrator)) {
+    p.integrator = *i;
+  } else {
+    r.fail("integrator", "must be \"rk4\" or \"multirate\", not \"" + integrator + "\"");
+  }
+  p.fast_step_s = r.get_double("fast_step_s", p.fast_step_s, 1e-6, 1e-2);
 
   if (auto s = r.get_table("structure")) {
     StructureConfig& st = p.structure;
@@ -320,6 +327,14 @@ PlantConfig plant_from_table(const toml::table& root, const std::string& path) {
 }
 
 }  // namespace
+
+std::optional<Integrator> parse_integrator(std::string_view name) {
+  if (name == "rk4") return Integrator::kRk4;
+  if (name == "multirate" || name == "rosenbrock") return Integrator::kMultirate;
+  return std::nullopt;
+}
+
+const char* integrator_name(Integrator i) { return i == Integrator::kRk4 ? "rk4" : "multirate"; }
 
 PlantConfig load_plant(const std::string& path) {
   return plant_from_table(TableReader::parse_file(path), path);

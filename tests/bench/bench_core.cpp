@@ -49,6 +49,22 @@ void BM_PlantSecond(benchmark::State& state) {
 }
 BENCHMARK(BM_PlantSecond)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
 
+// The same on the multirate integrator (issue 22: its speed-up over RK4, in one run).
+void BM_PlantSecondMultirate(benchmark::State& state) {
+  boomdamp::sim::PlantConfig p =
+      boomdamp::sim::load_plant(std::string(BOOMDAMP_ASSETS) + "/plants/default.toml");
+  p.structure.elements_per_link = static_cast<int>(state.range(0));
+  p.integrator = boomdamp::sim::Integrator::kMultirate;
+  boomdamp::sim::Plant plant(p);
+  boomdamp::sim::PlantInputs in;
+  for (auto _ : state) {
+    for (int i = 0; i < 500; ++i) plant.step(0.002, in);
+  }
+  state.counters["realtime_factor"] =
+      benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_PlantSecondMultirate)->Arg(8)->Unit(benchmark::kMillisecond);
+
 // Assembling and reducing the FE model (at start and at every re-linearisation as C moves): the
 // part of the simulator's cost that grows with the elements; the step's cost follows the modes.
 void BM_ReduceModel(benchmark::State& state) {

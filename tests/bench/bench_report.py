@@ -291,12 +291,28 @@ def main():
                         "lockstep_cpu_rtf_damping_on": cpu_rtf("on"),
                         "lockstep_cpu_rtf_damping_off": cpu_rtf("off")})
     default = next(s for s in scaling if s["elements_per_link"] == 8)
+    mr_cpu = []
+    for r in (1, 2, 3):
+        j = load_json(f"{raw}/lockstep-8-on-multirate-{r}.json")
+        t = read(f"{raw}/lockstep-8-on-multirate-{r}.cpu").split()
+        if j.get("simulated_s") and len(t) == 2 and float(t[0]) + float(t[1]) > 0:
+            mr_cpu.append(j["simulated_s"] / (float(t[0]) + float(t[1])))
+    mr_cpu = median(mr_cpu)
+    mr_alone = core.get("BM_PlantSecondMultirate/8", {}).get("realtime_factor")
+
+    def ratio(a, b):
+        return num(a / b) if a is not None and b else None
     sim = {"load": loads(f"{raw}/sim-load.txt"),
            "lockstep_rtf": default["lockstep_rtf_damping_on"],
            "lockstep_cpu_rtf": default["lockstep_cpu_rtf_damping_on"],
            "lockstep_cpu_rtf_damping_off": default["lockstep_cpu_rtf_damping_off"],
            "lockstep_rtf_damping_off": default["lockstep_rtf_damping_off"],
            "plant_alone_rtf": default["plant_alone_rtf"], "target": 500,
+           "integrator": load_json(f"{raw}/lockstep-8-on-1.json").get("integrator"),
+           "lockstep_cpu_rtf_multirate": mr_cpu, "multirate_target": 1000,
+           "lockstep_speedup_multirate": ratio(mr_cpu, default["lockstep_cpu_rtf_damping_on"]),
+           "plant_alone_rtf_multirate": mr_alone,
+           "plant_alone_speedup_multirate": ratio(mr_alone, default["plant_alone_rtf"]),
            "scaling": scaling, "callgrind": callgrind(raw)}
 
     ht = read(f"{raw}/hmi-frame.txt")
@@ -407,6 +423,13 @@ def main():
     rows.append((f"simulator, lockstep, default plant, damping on, load {lstr(sim['load'])}",
                  "%sx real time per CPU second (wall: %sx; target 500x)%s" % (
                      f(rtf), f(sim["lockstep_rtf"]), mark(rtf >= 500 if rtf is not None else None))))
+    mr = sim["lockstep_cpu_rtf_multirate"]
+    rows.append(("  the same on the multirate integrator (`run --integrator multirate`)",
+                 "%sx per CPU s, %sx the %s default (target 1000x)%s; plant alone %sx against "
+                 "%sx (%sx)" % (
+                     f(mr), f(sim["lockstep_speedup_multirate"], "%.2f"), sim["integrator"] or "rk4",
+                     mark(mr >= 1000 if mr is not None else None), f(sim["plant_alone_rtf_multirate"]),
+                     f(sim["plant_alone_rtf"]), f(sim["plant_alone_speedup_multirate"], "%.2f"))))
     for s in scaling:
         rows.append((f"  {s['elements_per_link']} elements/link ({f(s['modes'], '%d')} modes)",
                      "lockstep on %sx / off %sx per CPU s (wall %sx / %sx), plant alone %sx; "

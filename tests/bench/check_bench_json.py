@@ -17,6 +17,8 @@ end_to_end_us.p50* end_to_end_us.p99*
 phase_lock.enabled_in_config phase_lock.locked phase_lock.lag_us* phase_lock.end_to_end_us_locked.p50*
 phase_lock.end_to_end_us_locked.p99* phase_lock.end_to_end_us_free.p50* phase_lock.end_to_end_us_free.p99* phase_lock.target_p99_us*
 simulator.load* simulator.lockstep_rtf* simulator.lockstep_cpu_rtf* simulator.lockstep_cpu_rtf_damping_off* simulator.lockstep_rtf_damping_off* simulator.plant_alone_rtf* simulator.target
+simulator.integrator simulator.lockstep_cpu_rtf_multirate* simulator.lockstep_speedup_multirate*
+simulator.plant_alone_rtf_multirate* simulator.plant_alone_speedup_multirate* simulator.multirate_target
 simulator.scaling simulator.callgrind.total_Ir simulator.callgrind.Ir_per_simulated_s
 simulator.callgrind.top_self simulator.callgrind.inclusive
 hmi.load* hmi.bare_frame_ms* hmi.hmi_frame_ms* hmi.ratio* hmi.triangles* hmi.blocks_4x4* hmi.triangles_by_kind.lines* hmi.triangles_by_kind.glyphs* hmi.renderer hmi.window_idle_cpu_pct*

@@ -73,7 +73,8 @@ struct RunResult {
   bool end_zone_reached = false;
   double loop_rate_hz = 0;
   int relinearisations = 0;
-  double plant_step_s = 0;  // the plant's RK4 sub-step at the end (Plant::step_s)
+  double plant_step_s = 0;  // the plant's integration step at the end (Plant::step_s)
+  std::string integrator;   // "rk4" | "multirate": what stepped the plant (Plant::integrator)
   int damping_episodes = 0;
   int nonfinite_events = 0;
   double damping_time_s = 0;        // time the law drove the valve (the supervisor in DAMPING)

@@ -85,7 +85,9 @@ class Plant {
 
   // Static equilibrium at the file's pose: valve closed, boom held by the oil columns.
   void reset_static();
-  // Advances by dt_s in fixed sub-steps of config.time_step_s (classical RK4).
+  // Advances by dt_s: with the multirate integrator (PlantConfig::integrator) in steps of at most
+  // fast_step_s, else in sub-steps of time_step_s (classical RK4, the reference). The ideal
+  // element, the bench and a model whose mass matrix is not an arrow take RK4.
   void step(double dt_s, const PlantInputs& in);
 
   // `with_oil_energy` false leaves Truth::oil_energy_J NaN: its Simpson integral (with air, a pow
@@ -100,9 +102,13 @@ class Plant {
   bool has_cylinder() const { return cfg_.cylinder.has_value(); }
   bool bench() const { return opt_.bench; }
   int relinearisations() const { return relinearisations_; }
+  // Steps the multirate integrator halved on its error estimate (advance_rosenbrock).
+  long step_halvings() const { return halvings_; }
   // The RK4 sub-step in use: the file's time_step_s, or less where the seals' friction needs it
   // (bound_step_by_friction).
-  double step_s() const { return step_max_s_; }
+  double step_s() const { return multirate_ ? cfg_.fast_step_s : step_max_s_; }
+  // The integrator in use: multirate when the file asks for it and the plant allows it.
+  Integrator integrator() const { return multirate_ ? Integrator::kMultirate : Integrator::kRk4; }
 
   // State vector and its time derivative, for linear analysis and tests.
   const Eigen::VectorXd& state() const { return x_; }
@@ -143,6 +149,32 @@ class Plant {
  private:
   struct Forces;
   void relinearise(double hinge_angle_rad);
+  // What a step does after the integrator: clamps of the spool, poppets and pump; the play; the
+  // re-linearisation.
+  void project_after_step();
+  void step_multirate(double dt_s, const PlantInputs& in);
+  // One ROS2 step of h from x_, or two of h/2 where its error estimate on the stiff pressures
+  // says h was too long: a valve opening into a hose with air in it, whose pressure rise
+  // steepens as the air compresses (a positive eigenvalue near 1/h).
+  void advance_rosenbrock(double h, const PlantInputs& in, int depth);
+  static constexpr int kMaxHalvings = 6;
+  static constexpr double kPressureTolerance_Pa = 1e5;
+  static constexpr double kRelativeTolerance = 1e-2;
+  long halvings_ = 0;
+  // W = I - alpha J for step_multirate(), at the current state (w_).
+  void refresh_w(const PlantInputs& in);
+  void factor_w(double alpha);
+  // d(rod's friction moment)/d(qdot0) at x: r^2 dF/dv.
+  double friction_moment_slope(const Eigen::VectorXd& x) const;
+  // How often refresh_w runs: once per loop period at the daemon's 500 Hz.
+  static constexpr double kJacobianInterval_s = 2e-3 - 1e-9;
+  // r = W^-1 r.
+  void w_solve(Eigen::VectorXd& r);
+  // The hydraulic states' derivatives (into dx's tail) and the state-dependent generalised force
+  // on q0 (the rod's moment and the outboard weight's; the bench: the rod's force less the sled's
+  // damping), from q0, qdot0 and the hydraulic states alone.
+  double hinge_and_hydraulics(const Eigen::VectorXd& x, const PlantInputs& in,
+                              Eigen::VectorXd& dx) const;
   // Caches what derivative() would otherwise recompute at every call from the current
   // linearisation: the linkage's constant angles and the mass matrix's arrow structure. Call
   // whenever model_ or theta_ref_ change.
@@ -194,6 +226,27 @@ class Plant {
   Eigen::VectorXd modal_damping_;           // 2 zeta Omega_i (0 without structural damping)
   std::vector<double> modulus_table_Pa_;    // K_eff at i * kModulusTableStep_Pa (air only)
   double modulus_table_last_ = 0;           // its last index: interpolated below it
+  // The multirate integrator's W (refresh_w, factor_w), its scratch allocated at each
+  // linearisation. Its stiff hydraulic states: the pressures in the chambers, the hoses and the
+  // supply line.
+  static constexpr int kStiffStates = 5;
+  int stiff_index(int a) const {
+    constexpr int kOffset[kStiffStates] = {0, 1, 4, 5, 9};  // pA pB line_A line_B supply
+    return 2 * nq_ + kOffset[a];
+  }
+  using StiffVector = Eigen::Matrix<double, kStiffStates, 1>;
+  using StiffMatrix = Eigen::Matrix<double, kStiffStates, kStiffStates>;
+  struct WMatrix {
+    double alpha = 0, cv0 = 0, schur_inv = 0;
+    double cv0_rest = 0;   // cv0 less the seals' part (friction_moment_slope)
+    double a00_rest = 0;   // the arrow's corner less alpha cv0
+    double time_s = -1e9;  // of the last refresh_w
+    StiffVector p, hv, g;
+    StiffMatrix H, Mh_inv;
+    Eigen::VectorXd diag_inv, scratch;
+  };
+  bool multirate_ = false;
+  WMatrix w_;
   // RK4 scratch, allocated once.
   mutable Eigen::VectorXd k1_, k2_, k3_, k4_, tmp_, Q_;
 };

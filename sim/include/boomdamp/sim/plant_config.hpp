@@ -159,6 +159,14 @@ struct PipelineConfig {
   double added_mass_per_length_kg_m() const;
 };
 
+// How the plant is integrated (Plant::step). kRk4 is the reference: classical RK4 at
+// time_step_s. kMultirate (the name issue 22 gave it) is the fast one: a linearly implicit
+// Rosenbrock-W method (ROS2) at fast_step_s, implicit in the few stiff states (plant.cpp).
+enum class Integrator { kRk4, kMultirate };
+// "rk4" | "multirate" ("rosenbrock" is the same as "multirate"); nullopt for anything else.
+std::optional<Integrator> parse_integrator(std::string_view name);
+const char* integrator_name(Integrator i);
+
 struct PlantConfig {
   std::string file;
   std::string name;
@@ -169,7 +177,11 @@ struct PlantConfig {
   std::optional<CylinderConfig> cylinder;
   SensorConfig sensors;
   BenchConfig bench;
-  double time_step_s = 2e-4;  // fixed integration step
+  double time_step_s = 2e-4;  // RK4's fixed integration step
+  // RK4 until the multirate one agrees with it on the uncertainty set too (README, "The
+  // simulator's integrators"); `run --integrator multirate` or integrator = "multirate".
+  Integrator integrator = Integrator::kRk4;
+  double fast_step_s = 1e-3;  // the multirate integrator's largest step
   std::optional<PipelineConfig> pipeline;
 
   // The delivery line's length from the boom's base to the end hose's exit.
