@@ -125,8 +125,7 @@ void set_compression(TestPlan& plan, const control::ControllerParams& p, double 
   }
 }
 
-TestSignal::TestSignal()
-    : samples_(static_cast<RecordSample*>(::operator new(sizeof(RecordSample) * kMaxSamples))) {}
+TestSignal::TestSignal() : samples_(std::make_unique<std::array<RecordSample, kMaxSamples>>()) {}
 
 void TestSignal::enter(Phase p) noexcept {
   phase_ = p;
@@ -465,7 +464,7 @@ TestOutput TestSignal::step(const control::Measurements& m, double dt) noexcept 
       break;
   }
   if (state_ != TestState::kRunning) return {};
-  RecordSample& s = *new (&samples_[n_samples_++]) RecordSample{};
+  RecordSample& s = (*samples_)[n_samples_++];
   s.t_s = t_;
   s.command = out.enable ? out.command : 0.0;
   s.enable = out.enable ? 1 : 0;

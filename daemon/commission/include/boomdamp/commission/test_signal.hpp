@@ -19,7 +19,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
-#include <new>
 
 #include "boomdamp/control/controller.hpp"
 
@@ -158,7 +157,7 @@ class TestSignal {
 
   // The record: valid once the test has ended (state kDone or kAborted), until the next start.
   std::size_t sample_count() const noexcept { return n_samples_; }
-  const RecordSample& sample(std::size_t i) const noexcept { return samples_[i]; }
+  const RecordSample& sample(std::size_t i) const noexcept { return (*samples_)[i]; }
   std::size_t step_count() const noexcept { return n_steps_; }
   const StepResult& step_result(std::size_t i) const noexcept { return steps_[i]; }
   double max_travel_m() const noexcept { return max_travel_m_; }
@@ -200,13 +199,7 @@ class TestSignal {
   double return_extra_ = 0;
   int return_side_ = -1;  // the side of the start at the return's first cycle (-1: not yet)
 
-  // Raw storage, each sample constructed when recorded: zeroing all 60,000 at construction
-  // (4.3 MB, every page faulted in) was 5 % of a lockstep run that never commissions. The
-  // daemon's mlockall(MCL_FUTURE) faults the pages in at start all the same.
-  struct OperatorDelete {
-    void operator()(RecordSample* p) const noexcept { ::operator delete(p); }
-  };
-  std::unique_ptr<RecordSample[], OperatorDelete> samples_;
+  std::unique_ptr<std::array<RecordSample, kMaxSamples>> samples_;
   std::size_t n_samples_ = 0;
   std::array<StepResult, kMaxSteps> steps_{};
   std::size_t n_steps_ = 0;
