@@ -4,8 +4,9 @@
 // below 80 Hz, |lambda| <= 500 1/s) but three stiff couplings, found from the Jacobian's
 // eigenvalues (issue 22's note): the seals' tanh friction at rest (-8800 1/s, on the hinge's
 // small inertia), the counterbalance valves and the valve between small hose and chamber volumes
-// (-3800 and -5400 1/s with the valve open), and the oil column (1100 rad/s). They live in six
-// states: the hinge's rate and the pressures in the chambers, the hoses and the supply line.
+// (-3800 and -5400 1/s with the valve open), and the oil column (1100 rad/s). They live in eight
+// states: the hinge's rate, the pressures in the chambers, the hoses and the supply line, and the
+// counterbalance poppets that those pressures pilot.
 //
 // The multirate integrator is therefore not a split of structure from hydraulics (the structure
 // is 25 % of a derivative: at most 1.3x) but ROS2, a linearly implicit Rosenbrock-W method
@@ -13,7 +14,7 @@
 // block exact and constant between re-linearisations (Omega^2, 2 zeta Omega, M_r's arrow), its
 // stiff columns by forward differences of hinge_and_hydraulics() once per 2 ms, the seals' slope
 // analytically at every step. ROS2 is second order for any W and L-stable for an exact one; the
-// solve is O(n) plus a 5x5 (w_solve). A step halves on the embedded error estimate of the stiff
+// solve is O(n) plus a 7x7 (w_solve). A step halves on the embedded error estimate of the stiff
 // pressures: a valve opening into a hose with air has a positive eigenvalue near 1/h there.
 // Measured against RK4 (tests/sim/integrator_test.cpp, README): the damping-off figures within
 // 0.2 %, on the corners too; with damping on, stick-slip against 18 kN of seals and the soft oil
@@ -597,7 +598,7 @@ void Plant::advance_rosenbrock(double h, const PlantInputs& in, int depth) {
     // The embedded first-order solution x + h k1 differs by h (k1 + k2) / 2: on the stiff
     // pressures, more than the tolerance halves the step.
     double err = 0;
-    for (int a = 0; a < kStiffStates; ++a) {
+    for (int a = 0; a < kStiffPressures; ++a) {
       const int i = stiff_index(a);
       err = std::max(err, 0.5 * h * std::abs(k1_(i) + k2_(i)) /
                               (kPressureTolerance_Pa + kRelativeTolerance * std::abs(x_(i))));
@@ -616,8 +617,8 @@ void Plant::advance_rosenbrock(double h, const PlantInputs& in, int depth) {
 
 void Plant::refresh_w(const PlantInputs& in) {
   // The stiff part of the Jacobian by forward differences of hinge_and_hydraulics(): its columns
-  // qdot0 and the five pressures, in their rows. The modal rows are the constants Omega^2,
-  // 2 zeta Omega and M_r between relinearisations.
+  // qdot0 and the seven stiff hydraulic states, in their rows. The modal rows are the constants
+  // Omega^2, 2 zeta Omega and M_r between relinearisations.
   tmp_ = x_;
   const double Q0_base = hinge_and_hydraulics(tmp_, in, k3_);
   StiffVector base;
@@ -672,8 +673,8 @@ void Plant::factor_w(double alpha) {
 
 void Plant::w_solve(Eigen::VectorXd& r) {
   // W = I - alpha J in blocks: q' = qdot; M qdot' = Q(qdot0, p) - Omega^2 eta - 2 zeta Omega
-  // eta'; p' = f(qdot0, p) for the five stiff pressures p. The q rows give kq = rq + alpha kv;
-  // the pressures' kp = kp0 + g kv0; what is left is M's arrow in kv, solved in O(n).
+  // eta'; p' = f(qdot0, p) for the seven stiff hydraulic states p. The q rows give kq = rq + alpha
+  // kv; the pressures' kp = kp0 + g kv0; what is left is M's arrow in kv, solved in O(n).
   const int n = model_.n_modes();
   const double alpha = w_.alpha;
   const double* b = mass_coupling_.data();

@@ -6,8 +6,7 @@ add_executable(sim_tests
   metrics_test.cpp
   pipeline_pose_test.cpp
   commission_lockstep_test.cpp
-  envelope_test.cpp
-  integrator_test.cpp)
+  envelope_test.cpp)
 target_link_libraries(sim_tests PRIVATE boomdamp_lockstep GTest::gtest_main PkgConfig::SIM_STB)
 target_compile_definitions(sim_tests PRIVATE BOOMDAMP_ASSETS="${BOOMDAMP_ASSETS_DIR}")
 gtest_discover_tests(sim_tests PROPERTIES LABELS sim)

@@ -228,10 +228,13 @@ class Plant {
   double modulus_table_last_ = 0;           // its last index: interpolated below it
   // The multirate integrator's W (refresh_w, factor_w), its scratch allocated at each
   // linearisation. Its stiff hydraulic states: the pressures in the chambers, the hoses and the
-  // supply line.
-  static constexpr int kStiffStates = 5;
+  // supply line, and the counterbalance poppets (each piloted by the other side's hose: with them
+  // explicit, the 18 kN corner's chambers drifted 1 MPa apart from RK4's after a shake).
+  static constexpr int kStiffStates = 7;
+  static constexpr int kStiffPressures = 5;  // the first five
   int stiff_index(int a) const {
-    constexpr int kOffset[kStiffStates] = {0, 1, 4, 5, 9};  // pA pB line_A line_B supply
+    // pA pB line_A line_B supply cb_A cb_B
+    constexpr int kOffset[kStiffStates] = {0, 1, 4, 5, 9, 6, 7};
     return 2 * nq_ + kOffset[a];
   }
   using StiffVector = Eigen::Matrix<double, kStiffStates, 1>;
