@@ -305,8 +305,11 @@ def test_commission(bin_dir, assets, _):
             out = subprocess.run([*ctl, "commission", kind, "--json"], capture_output=True,
                                  text=True, timeout=120)
             c = json.loads(out.stdout[out.stdout.index("\n{") + 1:]) if "\n{" in out.stdout else {}
+            # not_ready: the daemon refused the start, a condition being active at that very
+            # cycle (stop 36's full run: the boom test, after the valve test had passed).
             if (out.returncode != 0 and time.time() < deadline and
-                    (c.get("test") or {}).get("abort_reason") == "condition_active"):
+                    (c.get("test") or {}).get("abort_reason") in ("condition_active",
+                                                                  "not_ready")):
                 raised = [e.get("fault") for e in rig.event_list()[n_before:]
                           if e["kind"] == "fault_raised"]
                 sim_loop = rig.sim_status().get("loop", {})
