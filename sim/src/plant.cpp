@@ -169,6 +169,8 @@ void Plant::prepare_linearisation() {
   arrow_mass_ = true;
   w_.diag_inv.resize(n);
   w_.scratch.resize(n);
+  w_.time_s = -1e9;  // a new model: the next step refreshes and factors W
+  w_.alpha = 0;
   multirate_ = cfg_.integrator == Integrator::kMultirate && cfg_.cylinder && h == 1 && !opt_.ideal;
 }
 
@@ -288,6 +290,7 @@ double Plant::stroke_of_state(const Eigen::VectorXd& x) const {
 void Plant::reset_static() {
   x_.setZero();
   t_s_ = 0;
+  w_.time_s = -1e9;
   if (theta_ref_ != theta0_) {
     model_ = reduce(cfg_, theta0_);
     theta_ref_ = theta0_;
@@ -574,7 +577,8 @@ void Plant::step_multirate(double dt_s, const PlantInputs& in) {
 void Plant::advance_rosenbrock(double h, const PlantInputs& in, int depth) {
   constexpr double kGamma = 1.0 + 0.5 * std::numbers::sqrt2;
   const double alpha = kGamma * h;
-  if (depth > 0 || !(t_s_ - w_.time_s < kJacobianInterval_s)) {
+  // (abs: reset_static() and set_state() may take the clock or the state back.)
+  if (depth > 0 || !(std::abs(t_s_ - w_.time_s) < kJacobianInterval_s)) {
     refresh_w(in);
     w_.time_s = t_s_;
     factor_w(alpha);

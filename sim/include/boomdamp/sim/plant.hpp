@@ -112,7 +112,10 @@ class Plant {
 
   // State vector and its time derivative, for linear analysis and tests.
   const Eigen::VectorXd& state() const { return x_; }
-  void set_state(const Eigen::VectorXd& x) { x_ = x; }
+  void set_state(const Eigen::VectorXd& x) {
+    x_ = x;
+    w_.time_s = -1e9;  // the multirate integrator's W is of the old state
+  }
   Eigen::VectorXd derivative(const Eigen::VectorXd& x, const PlantInputs& in) const;
   // The same into a preallocated vector: no allocation, for the integrator.
   void derivative(const Eigen::VectorXd& x, const PlantInputs& in, Eigen::VectorXd& dx) const;
