@@ -570,11 +570,28 @@ void Plant::step_multirate(double dt_s, const PlantInputs& in) {
   const int n = std::max(1, static_cast<int>(std::ceil(dt_s / cfg_.fast_step_s - 1e-9)));
   const double h = dt_s / n;
   const double t_end_s = t_s_ + dt_s;
-  for (int i = 0; i < n; ++i) advance_rosenbrock(h, in, 0);
+  for (int i = 0; i < n; ++i) advance_rosenbrock(h, in);
   t_s_ = t_end_s;
 }
 
-void Plant::advance_rosenbrock(double h, const PlantInputs& in, int depth) {
+void Plant::advance_rosenbrock(double h, const PlantInputs& in) {
+  // Halving without recursion: pos counts h / 2^kMaxHalvings from the step's start, depth is the
+  // level of the step being tried; a step that completes its parent's interval climbs back.
+  constexpr long kUnits = 1L << kMaxHalvings;
+  long pos = 0;
+  int depth = 0;
+  while (pos < kUnits) {
+    if (!try_rosenbrock(std::ldexp(h, -depth), in, depth)) {
+      ++halvings_;
+      ++depth;
+      continue;
+    }
+    pos += kUnits >> depth;
+    while (depth > 0 && pos % (kUnits >> (depth - 1)) == 0) --depth;
+  }
+}
+
+bool Plant::try_rosenbrock(double h, const PlantInputs& in, int depth) {
   constexpr double kGamma = 1.0 + 0.5 * std::numbers::sqrt2;
   const double alpha = kGamma * h;
   // (abs: reset_static() and set_state() may take the clock or the state back.)
@@ -607,16 +624,12 @@ void Plant::advance_rosenbrock(double h, const PlantInputs& in, int depth) {
       err = std::max(err, 0.5 * h * std::abs(k1_(i) + k2_(i)) /
                               (kPressureTolerance_Pa + kRelativeTolerance * std::abs(x_(i))));
     }
-    if (!(err <= 1)) {
-      ++halvings_;
-      advance_rosenbrock(0.5 * h, in, depth + 1);
-      advance_rosenbrock(0.5 * h, in, depth + 1);
-      return;
-    }
+    if (!(err <= 1)) return false;
   }
   x_ += (1.5 * h) * k1_ + (0.5 * h) * k2_;
   project_after_step();
   t_s_ += h;
+  return true;
 }
 
 void Plant::refresh_w(const PlantInputs& in) {

@@ -156,10 +156,13 @@ class Plant {
   // re-linearisation.
   void project_after_step();
   void step_multirate(double dt_s, const PlantInputs& in);
-  // One ROS2 step of h from x_, or two of h/2 where its error estimate on the stiff pressures
+  // One ROS2 step of h from x_, or steps halved where its error estimate on the stiff pressures
   // says h was too long: a valve opening into a hose with air in it, whose pressure rise
   // steepens as the air compresses (a positive eigenvalue near 1/h).
-  void advance_rosenbrock(double h, const PlantInputs& in, int depth);
+  void advance_rosenbrock(double h, const PlantInputs& in);
+  // One ROS2 step of h at halving level `depth`: false, x_ untouched, where the error estimate
+  // asks for a shorter one and kMaxHalvings allows it.
+  bool try_rosenbrock(double h, const PlantInputs& in, int depth);
   static constexpr int kMaxHalvings = 6;
   static constexpr double kPressureTolerance_Pa = 1e5;
   static constexpr double kRelativeTolerance = 1e-2;
