@@ -33,11 +33,13 @@ void BM_DaemonCycle(benchmark::State& state) {
 }
 BENCHMARK(BM_DaemonCycle);
 
-// The default plant per simulated second, for 4, 8 and 16 elements per link.
-void BM_PlantSecond(benchmark::State& state) {
+// The default plant per simulated second, for 4, 8 and 16 elements per link; on the RK4
+// reference (the default) and on the multirate integrator (issue 22: its speed-up, in one run).
+void plant_second(benchmark::State& state, boomdamp::sim::Integrator integrator) {
   boomdamp::sim::PlantConfig p =
       boomdamp::sim::load_plant(std::string(BOOMDAMP_ASSETS) + "/plants/default.toml");
   p.structure.elements_per_link = static_cast<int>(state.range(0));
+  p.integrator = integrator;
   boomdamp::sim::Plant plant(p);
   boomdamp::sim::PlantInputs in;
   for (auto _ : state) {
@@ -47,21 +49,12 @@ void BM_PlantSecond(benchmark::State& state) {
       benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["modes"] = plant.model().n_modes();
 }
+void BM_PlantSecond(benchmark::State& state) {
+  plant_second(state, boomdamp::sim::Integrator::kRk4);
+}
 BENCHMARK(BM_PlantSecond)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
-
-// The same on the multirate integrator (issue 22: its speed-up over RK4, in one run).
 void BM_PlantSecondMultirate(benchmark::State& state) {
-  boomdamp::sim::PlantConfig p =
-      boomdamp::sim::load_plant(std::string(BOOMDAMP_ASSETS) + "/plants/default.toml");
-  p.structure.elements_per_link = static_cast<int>(state.range(0));
-  p.integrator = boomdamp::sim::Integrator::kMultirate;
-  boomdamp::sim::Plant plant(p);
-  boomdamp::sim::PlantInputs in;
-  for (auto _ : state) {
-    for (int i = 0; i < 500; ++i) plant.step(0.002, in);
-  }
-  state.counters["realtime_factor"] =
-      benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+  plant_second(state, boomdamp::sim::Integrator::kMultirate);
 }
 BENCHMARK(BM_PlantSecondMultirate)->Arg(8)->Unit(benchmark::kMillisecond);
 

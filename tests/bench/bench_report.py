@@ -206,6 +206,18 @@ def median(v):
     return v[len(v) // 2] if v else None
 
 
+def lockstep_cpu_rtf(raw, tag):
+    """Simulated seconds per CPU second (user + sys, set-up included), the median of the runs
+    {tag}-1..3 (.json from `run --json`, .cpu from bash's time)."""
+    v = []
+    for r in (1, 2, 3):
+        j = load_json(f"{raw}/{tag}-{r}.json")
+        t = read(f"{raw}/{tag}-{r}.cpu").split()
+        if j.get("simulated_s") and len(t) == 2 and float(t[0]) + float(t[1]) > 0:
+            v.append(j["simulated_s"] / (float(t[0]) + float(t[1])))
+    return median(v)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("raw")
@@ -276,13 +288,7 @@ def main():
         off = [load_json(f"{raw}/lockstep-{n}-off-{r}.json").get("realtime_factor") for r in (1, 2, 3)]
 
         def cpu_rtf(damping):
-            v = []
-            for r in (1, 2, 3):
-                j = load_json(f"{raw}/lockstep-{n}-{damping}-{r}.json")
-                t = read(f"{raw}/lockstep-{n}-{damping}-{r}.cpu").split()
-                if j.get("simulated_s") and len(t) == 2 and float(t[0]) + float(t[1]) > 0:
-                    v.append(j["simulated_s"] / (float(t[0]) + float(t[1])))
-            return median(v)
+            return lockstep_cpu_rtf(raw, f"lockstep-{n}-{damping}")
         rm = core.get(f"BM_ReduceModel/{n}", {})
         scaling.append({"elements_per_link": n, "modes": b.get("modes"),
                         "reduce_ms": rm.get("cpu_time"),
@@ -291,13 +297,7 @@ def main():
                         "lockstep_cpu_rtf_damping_on": cpu_rtf("on"),
                         "lockstep_cpu_rtf_damping_off": cpu_rtf("off")})
     default = next(s for s in scaling if s["elements_per_link"] == 8)
-    mr_cpu = []
-    for r in (1, 2, 3):
-        j = load_json(f"{raw}/lockstep-8-on-multirate-{r}.json")
-        t = read(f"{raw}/lockstep-8-on-multirate-{r}.cpu").split()
-        if j.get("simulated_s") and len(t) == 2 and float(t[0]) + float(t[1]) > 0:
-            mr_cpu.append(j["simulated_s"] / (float(t[0]) + float(t[1])))
-    mr_cpu = median(mr_cpu)
+    mr_cpu = lockstep_cpu_rtf(raw, "lockstep-8-on-multirate")
     mr_alone = core.get("BM_PlantSecondMultirate/8", {}).get("realtime_factor")
 
     def ratio(a, b):
